@@ -1,0 +1,36 @@
+"""The `smgdiff` command. Each area registers its own subcommands; this file only wires them."""
+import argparse
+import sys
+
+from .errors import UserError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .data.cli import register as register_data
+    from .render.cli import register as register_render
+
+    parser = argparse.ArgumentParser(
+        prog="smgdiff",
+        description="SMGDiff-RT: real-time soccer motion generation. Data tools, rendering, "
+                    "training, sampling, serving and evaluation.")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    register_data(commands)
+    register_render(commands)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except UserError as error:
+        print(f"smgdiff: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("smgdiff: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
