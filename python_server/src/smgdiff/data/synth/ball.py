@@ -1,0 +1,147 @@
+"""Ball physics: rolling on grass, flight under gravity and drag, bounces, and foot touches.
+
+The ball's velocity changes sharply only at touches. Between two ground touches the ball rolls in
+a straight line with a steady deceleration, and the touch velocity is solved so that it arrives
+exactly where the next touching foot will be (the keyframe); a touch with an explicit velocity
+(a shot) sends it off under free physics.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...motion.clip import BALL_RADIUS, FPS
+
+GRAVITY = 9.81
+AIR_DRAG = 0.013         # quadratic drag 0.5 * rho * Cd * A / m for a size-5 ball, 1/m
+BOUNCE_NORMAL = 0.55     # vertical speed kept at a bounce
+BOUNCE_TANGENT = 0.8     # horizontal speed kept at a bounce
+SETTLE_SPEED = 0.6       # below this vertical speed a bounce ends in rolling, m/s
+SUBSTEPS = 10
+
+
+@dataclass
+class Touch:
+    frame: int
+    foot: int                          # 0 left, 1 right
+    part: str                          # instep, inside, outside, sole
+    position: np.ndarray               # ball centre at the touch, metres
+    velocity: np.ndarray | None = None  # explicit outgoing velocity; None = roll to the next touch
+
+
+@dataclass
+class BallTrack:
+    position: np.ndarray     # [N, 3]
+    orientation: np.ndarray  # [N, 3] axis-angle
+    airborne: np.ndarray     # [N] bool: in flight or bouncing (not rolling or resting)
+
+
+def _roll(start: np.ndarray, velocity: np.ndarray, seconds: np.ndarray, deceleration: float) -> np.ndarray:
+    """Ground positions of a ball rolling from `start` with `velocity` after `seconds`."""
+    speed = np.linalg.norm(velocity[[0, 2]])
+    if speed < 1e-9:
+        return np.repeat(start[None], len(seconds), 0)
+    direction = velocity / speed
+    stop = speed / deceleration
+    t = np.minimum(seconds, stop)
+    distance = speed * t - 0.5 * deceleration * t * t
+    return start[None] + distance[:, None] * direction[None]
+
+
+def roll_velocity(start: np.ndarray, end: np.ndarray, seconds: float, deceleration: float) -> np.ndarray:
+    """Velocity that rolls the ball from `start` to `end` in `seconds` (or to rest there sooner)."""
+    offset = end - start
+    offset[1] = 0.0
+    distance = np.linalg.norm(offset)
+    if distance < 1e-6:
+        return np.zeros(3)
+    if distance >= 0.5 * deceleration * seconds**2:
+        speed = (distance + 0.5 * deceleration * seconds**2) / seconds
+    else:  # too slow to keep rolling that long: it comes to rest on the spot
+        speed = np.sqrt(2 * deceleration * distance)
+    return offset / distance * speed
+
+
+def _free_flight(start: np.ndarray, velocity: np.ndarray, frames: int, deceleration: float):
+    """Free physics from a state for `frames` frames: positions [frames, 3], airborne [frames]."""
+    dt = 1.0 / (FPS * SUBSTEPS)
+    p, v = start.astype(np.float64).copy(), velocity.astype(np.float64).copy()
+    positions, airborne = np.empty((frames, 3)), np.zeros(frames, bool)
+    for frame in range(frames):
+        flew = False
+        for _ in range(SUBSTEPS):
+            if p[1] > BALL_RADIUS + 1e-6 or v[1] > 1e-6:
+                flew = True
+                v = v - dt * (AIR_DRAG * np.linalg.norm(v) * v + np.array([0.0, GRAVITY, 0.0]))
+                p = p + dt * v
+                if p[1] < BALL_RADIUS:
+                    p[1] = BALL_RADIUS
+                    if -v[1] > SETTLE_SPEED:
+                        v = np.array([v[0] * BOUNCE_TANGENT, -v[1] * BOUNCE_NORMAL, v[2] * BOUNCE_TANGENT])
+                    else:
+                        v[1] = 0.0
+            else:
+                speed = np.hypot(v[0], v[2])
+                if speed > 0:
+                    v = v * max(speed - deceleration * dt, 0.0) / speed
+                v[1] = 0.0
+                p = p + dt * v
+                p[1] = BALL_RADIUS
+        positions[frame], airborne[frame] = p, flew
+    return positions, airborne
+
+
+def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
+                  rest_position: np.ndarray | None = None, incoming_velocity: np.ndarray | None = None) -> BallTrack:
+    """The ball over a clip.
+
+    With no touches the ball rests at `rest_position`. Before the first touch it rests at that
+    touch's position, or, given `incoming_velocity`, rolls into it. A touch without velocity must
+    be followed by another touch (the keyframe it rolls to).
+    """
+    position = np.empty((frames, 3))
+    airborne = np.zeros(frames, bool)
+    touches = sorted(touches, key=lambda t: t.frame)
+    if not touches:
+        position[:] = rest_position
+        return BallTrack(position, _rolling_orientation(position), airborne)
+    first = touches[0]
+    before = np.arange(first.frame + 1)
+    if incoming_velocity is None or np.linalg.norm(incoming_velocity) < 1e-6:
+        position[: first.frame + 1] = first.position
+    else:  # rolling in: run the roll backwards in time (faster the earlier)
+        tau = (first.frame - before) / FPS
+        direction = incoming_velocity / np.linalg.norm(incoming_velocity)
+        speed = np.linalg.norm(incoming_velocity)
+        position[: first.frame + 1] = first.position - (speed * tau + 0.5 * deceleration * tau**2)[:, None] * direction
+    for index, touch in enumerate(touches):
+        start, stop = touch.frame, frames if index + 1 == len(touches) else min(touches[index + 1].frame, frames - 1)
+        if touch.velocity is not None:
+            flight, flew = _free_flight(touch.position, touch.velocity, frames - 1 - start, deceleration)
+            position[start + 1:] = flight
+            airborne[start + 1:] = flew
+            break
+        if index + 1 == len(touches):
+            raise ValueError("the last touch needs an explicit velocity")
+        following = touches[index + 1]
+        velocity = roll_velocity(touch.position, following.position, (following.frame - touch.frame) / FPS, deceleration)
+        seconds = (np.arange(start, stop + 1) - start) / FPS
+        position[start:stop + 1] = _roll(touch.position, velocity, seconds, deceleration)
+        position[start:stop + 1, 1] = BALL_RADIUS
+    return BallTrack(position, _rolling_orientation(position), airborne)
+
+
+def _rolling_orientation(position: np.ndarray) -> np.ndarray:
+    """Axis-angle orientation of a ball that rolls without slipping along `position`."""
+    import torch
+
+    from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
+
+    steps = np.diff(position, axis=0)
+    # Rolling over the ground: rotation axis = up x motion, angle = distance / radius.
+    spins = torch.from_numpy(np.stack([steps[:, 2], np.zeros(len(steps)), -steps[:, 0]], -1) / BALL_RADIUS)
+    rotation = torch.eye(3, dtype=torch.float64)
+    rotations = [rotation]
+    for spin in axis_angle_to_matrix(spins):
+        rotation = spin @ rotation
+        rotations.append(rotation)
+    return matrix_to_axis_angle(torch.stack(rotations)).numpy()

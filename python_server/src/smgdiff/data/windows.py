@@ -1,0 +1,217 @@
+"""Training windows (10 past + 45 future frames) in the canonical frame, splits and statistics.
+
+Each clip is encoded and its trajectory smoothed once; a window is then only a slice and a
+canonical transform, so an item costs little and any stride is cheap.
+"""
+import hashlib
+import os
+import pickle
+import random
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..errors import UserError
+from ..motion.canonical import to_canonical
+from ..motion.clip import Clip
+from ..motion.features import encode_clip
+from ..motion.layout import FEATURE_DIM, Slices
+from ..motion.trajectory import (TRAJECTORY_DIM, gaussian_smooth, to_canonical_trajectory,
+                                 trajectory_from_features, waypoints_from_trajectory)
+from ..skills import SKILL_INDEX
+
+PAST = 10
+FUTURE = 45
+WINDOW = PAST + FUTURE
+ANCHOR_FRAME = PAST - 1  # the last past frame: windows are expressed relative to it
+
+# Training mixes raw and smoothed future trajectories (the authors' 50/25/25) so that the smooth
+# trajectories the controller produces at runtime are not out of distribution.
+SMOOTHING_SIGMAS = (0.0, 5.0, 10.0)
+SMOOTHING_PROBABILITIES = (0.5, 0.25, 0.25)
+
+
+def window_count(frames: int, stride: int = 1) -> int:
+    return max(0, (frames - WINDOW) // stride + 1)
+
+
+def window_starts(frames: int, stride: int = 1) -> range:
+    return range(0, window_count(frames, stride) * stride, stride)
+
+
+class WindowDataset(Dataset):
+    """Windows of a list of clips. An item is a dict of tensors:
+
+    features [55, 160] canonical; past_trajectory [10, 4] and future_trajectory [45, 4] in the
+    same frame (the past raw, the future raw or smoothed, chosen per item); waypoints [3, 4] of
+    that future; skill, clip_index, player_index (-1 without a player) and start (frame in clip).
+    The smoothing choice depends only on (seed, index): set `seed` per epoch for fresh choices.
+    """
+
+    def __init__(self, clips: list[Clip], stride: int = 1, seed: int = 0):
+        if stride < 1:
+            raise UserError(f"window stride must be at least 1, got {stride}")
+        self.clips, self.stride, self.seed = clips, stride, seed
+        self.players = tuple(sorted({clip.player for clip in clips if clip.player is not None}))
+        self._player_index = {player: index for index, player in enumerate(self.players)}
+        self.features = [encode_clip(clip) for clip in clips]
+        # trajectories[clip][k] is the world trajectory smoothed with SMOOTHING_SIGMAS[k].
+        self.trajectories = []
+        for features in self.features:
+            raw = trajectory_from_features(features)
+            self.trajectories.append([gaussian_smooth(raw, sigma) for sigma in SMOOTHING_SIGMAS])
+        self.windows = [(clip_index, start) for clip_index, clip in enumerate(clips)
+                        for start in window_starts(clip.frames, stride)]
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def smoothing_choice(self, index: int) -> int:
+        """Which of SMOOTHING_SIGMAS item `index` uses; reproducible across workers and runs."""
+        rng = np.random.default_rng((self.seed, index))
+        return int(rng.choice(len(SMOOTHING_SIGMAS), p=SMOOTHING_PROBABILITIES))
+
+    def __getitem__(self, index: int) -> dict:
+        clip_index, start = self.windows[index]
+        clip = self.clips[clip_index]
+        frames = slice(start, start + WINDOW)
+        features, anchor = to_canonical(self.features[clip_index][frames], ANCHOR_FRAME)
+        raw, chosen = (to_canonical_trajectory(self.trajectories[clip_index][k][frames], anchor)
+                       for k in (0, self.smoothing_choice(index)))
+        future = chosen[PAST:]
+        return {
+            "features": features,
+            "past_trajectory": raw[:PAST],
+            "future_trajectory": future,
+            "waypoints": waypoints_from_trajectory(future),
+            "skill": torch.tensor(SKILL_INDEX[clip.skill]),
+            "clip_index": torch.tensor(clip_index),
+            "player_index": torch.tensor(self._player_index.get(clip.player, -1)),
+            "start": torch.tensor(start),
+        }
+
+    def canonical_windows(self, clip_index: int, batch: int = 1024):
+        """Yield the clip's windows as canonical features [W, 55, 160] and raw trajectories
+        [W, 55, 4], `batch` windows at a time (for statistics without one item at a time)."""
+        starts = window_starts(self.clips[clip_index].frames, self.stride)
+        features = self.features[clip_index]
+        trajectory = self.trajectories[clip_index][0]
+        for first in range(0, len(starts), batch):
+            index = torch.tensor(starts[first:first + batch])[:, None] + torch.arange(WINDOW)
+            canonical, anchor = to_canonical(features[index], ANCHOR_FRAME)
+            yield canonical, to_canonical_trajectory(trajectory[index], anchor)
+
+
+def _name_fraction(name: str, seed: int) -> float:
+    """A stable pseudo-random number in [0, 1) for a clip name (Python's hash() is salted)."""
+    digest = hashlib.blake2b(f"{seed}:{name}".encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "big") / 2**64
+
+
+def split_clips(clips: list[Clip], test_players=None, test_fraction: float = 0.2,
+                seed: int = 0) -> tuple[list[Clip], list[Clip]]:
+    """(train, test) clips. Whole players go to test, so no test window overlaps a training
+    window or shows a player seen in training; `test_players` names them, else a seeded
+    `test_fraction` of the players is drawn. Clips without a player, or data with fewer than
+    two players, are split by a hash of the clip name."""
+    if test_players is None:
+        players = sorted({clip.player for clip in clips if clip.player is not None})
+        test_players = set()
+        if len(players) >= 2:
+            count = min(len(players) - 1, max(1, round(test_fraction * len(players))))
+            test_players = set(random.Random(seed).sample(players, count))
+    test_players = set(test_players)
+    by_player = bool(test_players)
+
+    def is_test(clip: Clip) -> bool:
+        if by_player and clip.player is not None:
+            return clip.player in test_players
+        return _name_fraction(clip.name, seed) < test_fraction
+
+    train = [clip for clip in clips if not is_test(clip)]
+    test = [clip for clip in clips if is_test(clip)]
+    return train, test
+
+
+@dataclass
+class FeatureStats:
+    """Per-dimension mean and std of the last dim, for 160-dim features or 4-dim trajectories."""
+
+    mean: torch.Tensor
+    std: torch.Tensor
+
+    def normalise(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean.to(x)) / self.std.to(x)
+
+    def denormalise(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.std.to(x) + self.mean.to(x)
+
+    def save(self, path) -> None:
+        """Write atomically, so a crash mid-write never leaves a truncated stats file."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        os.close(handle)
+        try:
+            torch.save({"mean": self.mean, "std": self.std}, temporary)
+            os.replace(temporary, path)
+        finally:
+            if os.path.exists(temporary):
+                os.remove(temporary)
+
+    @staticmethod
+    def load(path) -> "FeatureStats":
+        try:
+            state = torch.load(path, weights_only=True)
+            return FeatureStats(state["mean"], state["std"])
+        except (OSError, EOFError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as error:
+            raise UserError(f"cannot read statistics from {path} ({error}); "
+                            "recompute them from the training data") from error
+
+
+# Below this a dimension barely varies; dividing by its std would blow up noise in it.
+MIN_STD = 1e-2
+
+
+class _Moments:
+    """Sums of x and x^2 over rows of the last dim, in float64 so millions of frames add up."""
+
+    def __init__(self, dim: int):
+        self.count = 0
+        self.total = torch.zeros(dim, dtype=torch.float64)
+        self.total_squares = torch.zeros(dim, dtype=torch.float64)
+
+    def add(self, values: torch.Tensor) -> None:
+        rows = values.double().flatten(0, -2)
+        self.count += rows.shape[0]
+        self.total += rows.sum(0)
+        self.total_squares += (rows**2).sum(0)
+
+    def stats(self) -> FeatureStats:
+        mean = self.total / self.count
+        std = (self.total_squares / self.count - mean**2).clamp_min(0).sqrt().clamp_min(MIN_STD)
+        return FeatureStats(mean.float(), std.float())
+
+
+def compute_stats(train: WindowDataset) -> tuple[FeatureStats, FeatureStats]:
+    """(feature stats [160], trajectory stats [4]) over every frame of the canonical windows of
+    a training set (trajectories unsmoothed).
+
+    Contact labels keep mean 0 / std 1, so normalised they are still 0/1 labels.
+    """
+    if len(train) == 0:
+        raise UserError("no training windows to compute statistics from: "
+                        f"clips need at least {WINDOW} frames")
+    features, trajectories = _Moments(FEATURE_DIM), _Moments(TRAJECTORY_DIM)
+    for clip_index in range(len(train.clips)):
+        for window_features, window_trajectories in train.canonical_windows(clip_index):
+            features.add(window_features)
+            trajectories.add(window_trajectories)
+    feature_stats = features.stats()
+    feature_stats.mean[Slices.CONTACTS] = 0.0
+    feature_stats.std[Slices.CONTACTS] = 1.0
+    return feature_stats, trajectories.stats()

@@ -1,0 +1,80 @@
+"""The root trajectory: per frame (x, z, sin heading, cos heading), its smoothing and waypoints.
+
+Heading is stored as a unit (sin, cos) pair rather than an angle so it has no wrap-around, and
+because that pair is the forward direction on the ground it rotates exactly like a position.
+"""
+import math
+
+import torch
+import torch.nn.functional as F
+
+from ..rotations import heading_of, rotation_6d_to_matrix, yaw_matrix
+from .canonical import Anchor
+from .layout import Slices
+
+
+class TrajectorySlices:
+    POS = slice(0, 2)        # root x, z on the ground, metres
+    HEADING = slice(2, 4)    # (sin, cos) of the root heading, forward +Z = (0, 1)
+
+
+TRAJECTORY_DIM = 4
+# Future frames (1-based, of the 45 generated) whose position and heading become waypoints.
+WAYPOINT_FRAMES = (15, 30, 45)
+
+_GROUND = [0, 2]  # x and z of a 3-vector
+
+
+def trajectory_from_features(features: torch.Tensor) -> torch.Tensor:
+    """[..., T, 160] features -> [..., T, 4] trajectory of the root (joint 0)."""
+    root_rotation = rotation_6d_to_matrix(features[..., Slices.ROTATIONS][..., :6])
+    heading = heading_of(root_rotation)
+    position = features[..., Slices.ROOT_POS][..., _GROUND]
+    return torch.cat([position, torch.sin(heading)[..., None], torch.cos(heading)[..., None]], dim=-1)
+
+
+def _rotate_ground(vectors: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """Rotate [..., T, 2] (x, z) vectors by yaw [...] about +Y, as yaw_matrix rotates 3-vectors."""
+    rotation = yaw_matrix(yaw)[..., _GROUND, :][..., _GROUND]
+    return (rotation[..., None, :, :] @ vectors[..., None])[..., 0]
+
+
+def to_canonical_trajectory(trajectory: torch.Tensor, anchor: Anchor) -> torch.Tensor:
+    """World [..., T, 4] trajectory into the anchor's frame, the same map as canonical.to_canonical."""
+    position = trajectory[..., TrajectorySlices.POS] - anchor.origin[..., None, _GROUND]
+    return torch.cat([_rotate_ground(position, -anchor.yaw),
+                      _rotate_ground(trajectory[..., TrajectorySlices.HEADING], -anchor.yaw)], dim=-1)
+
+
+def to_world_trajectory(trajectory: torch.Tensor, anchor: Anchor) -> torch.Tensor:
+    """Inverse of `to_canonical_trajectory`."""
+    position = _rotate_ground(trajectory[..., TrajectorySlices.POS], anchor.yaw)
+    return torch.cat([position + anchor.origin[..., None, _GROUND],
+                      _rotate_ground(trajectory[..., TrajectorySlices.HEADING], anchor.yaw)], dim=-1)
+
+
+def gaussian_smooth(trajectory: torch.Tensor, sigma: float) -> torch.Tensor:
+    """Gaussian filter along time (dim -2), ends padded by repeating the end frames.
+
+    Headings are averaged as (sin, cos) and put back on the unit circle, which is the mean
+    direction and never jumps at +-pi the way averaging angles would.
+    """
+    if sigma <= 0:
+        return trajectory.clone()
+    radius = max(1, math.ceil(3 * sigma))
+    offsets = torch.arange(-radius, radius + 1, dtype=trajectory.dtype, device=trajectory.device)
+    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2)
+    kernel = kernel / kernel.sum()
+    lead, frames = trajectory.shape[:-2], trajectory.shape[-2]
+    channels = trajectory.reshape((-1, frames, TRAJECTORY_DIM)).transpose(1, 2)  # [N, 4, T]
+    padded = F.pad(channels, (radius, radius), mode="replicate")
+    smoothed = F.conv1d(padded.reshape(-1, 1, frames + 2 * radius), kernel.view(1, 1, -1))
+    smoothed = smoothed.reshape(channels.shape).transpose(1, 2).reshape(lead + (frames, TRAJECTORY_DIM))
+    heading = smoothed[..., TrajectorySlices.HEADING]
+    heading = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+    return torch.cat([smoothed[..., TrajectorySlices.POS], heading], dim=-1)
+
+
+def waypoints_from_trajectory(future_trajectory: torch.Tensor, times=WAYPOINT_FRAMES) -> torch.Tensor:
+    """[..., 45, 4] future trajectory -> [..., K, 4] at the given 1-based future frames."""
+    return future_trajectory[..., [t - 1 for t in times], :]
