@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup test data check-data clean
+.PHONY: setup test data check-data clean clean-data
 
 setup: $(STAMP)
 
@@ -19,11 +19,17 @@ $(STAMP): python_server/pyproject.toml
 test: setup
 	$(PY) -m pytest -q tests
 
-data: setup
+# The built-in dataset (about 100k frames); made once, kept until `make clean-data`.
+data: $(DATA)/manifest.json
+
+$(DATA)/manifest.json: | setup
 	$(VENV)/bin/smgdiff data synth --out $(DATA)
 
-check-data: setup
+check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)
 
 clean:
 	rm -rf $(VENV) out reports
+
+clean-data:
+	rm -rf $(DATA)

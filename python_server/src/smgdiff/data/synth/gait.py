@@ -17,6 +17,7 @@ from .players import Player
 
 FOOT_HEIGHT = 0.025          # the foot joint (ball of the foot) above the ground when planted
 MOVING_SPEED = 0.35          # m/s: below this the player stands and only adjusts the feet
+MAX_BEHIND = 0.38            # metres the root may pass a planted foot before that foot must lift
 
 _SPEEDS = [0.0, 0.5, 1.4, 2.5, 4.0, 5.5, 7.5]
 _CADENCE = [1.5, 1.6, 1.85, 2.45, 2.75, 3.1, 3.6]  # steps per second at those speeds
@@ -80,18 +81,38 @@ def initial_feet(path: Path, player: Player) -> list[FootState]:
             for side in (0, 1)]
 
 
+def _leave_by(path: Path, foot: FootState, t: float, behind: float) -> float:
+    """First frame from t at which the root is `behind` metres past a planted foot."""
+    frames = np.arange(int(t), min(int(t) + 90, path.frames))
+    if len(frames) == 0:
+        return float("inf")
+    passed = ((path.ground(frames) - foot.position) * path.forward(frames)).sum(-1)
+    over = np.nonzero(passed > behind)[0]
+    return float(frames[over[0]]) if len(over) else float("inf")
+
+
 def regular_step(path: Path, player: Player, feet: list[FootState], foot: int, t: float,
                  speed: float | None = None) -> Step:
     """The next gait step of `foot`, lifting no earlier than frame t; updates `feet`."""
     other = 1 - foot
     if speed is None:
         speed = max(path.speed[int(min(t, path.frames - 1))], MOVING_SPEED)
-    period = FPS / cadence(speed, player)
-    swing = float(np.clip((1 - duty_factor(speed)) * 2 * period, 0.2 * FPS, 0.55 * FPS))
-    land = max(feet[other].landed + period, t + swing)
-    lift = max(land - swing, feet[foot].landed + 3)
-    land = lift + swing
-    stance = duty_factor(speed) * 2 * period
+    # Step to the speed the body will have over this step, not the speed at the decision: while
+    # accelerating, a period taken from the earlier speed would plant the foot too far ahead.
+    for _ in range(3):
+        period = FPS / cadence(speed, player)
+        swing = float(np.clip((1 - duty_factor(speed)) * 2 * period, 0.2 * FPS, 0.55 * FPS))
+        land = max(feet[other].landed + period, t + swing)
+        lift = max(land - swing, feet[foot].landed + 3)
+        land = lift + swing
+        stance = duty_factor(speed) * 2 * period
+        span = path.speed[int(min(lift, path.frames - 1)):int(min(land + stance, path.frames - 1)) + 1]
+        speed = max(float(span.mean()), MOVING_SPEED)
+    # A planted foot must leave before the body has passed it by more than the leg can reach back.
+    deadline = _leave_by(path, feet[foot], t, MAX_BEHIND * player.bone_scale)
+    if lift > deadline:
+        lift = max(deadline, t, feet[foot].landed + 3)
+        land = lift + swing
     width = player.step_width * float(np.interp(speed, [0.0, 2.0, 6.0], [1.2, 1.0, 0.55])) * player.bone_scale
     target = stance_position(path, land + 0.5 * stance, foot, width, player)
     yaw = path.facing[int(min(land, path.frames - 1))] + _toe_out(foot)

@@ -179,24 +179,27 @@ def trick_segments(rng, player, move) -> list:
     away = rng.choice([-1, 1])  # the side the player escapes to: + left
     approach = [Segment(rng.uniform(1.5, 2.5), rng.uniform(2.0, 3.2), rng.uniform(-0.4, 0.4)),
                 Segment(0.7, 1.0)]
+    # The slow middle lasts as long as the move's steps (up to about 1.3 s with a set-up step), so
+    # the body only accelerates away once the feet have done the move.
     if move == "stepover":
-        middle = [Segment(0.9, 0.6)]
+        middle = [Segment(1.4, 0.5)]
         exit_turn = away * rng.uniform(0.7, 1.1)
     elif move == "dragback":
-        middle = [Segment(0.5, 0.4), Segment(1.1, 0.0, away * np.pi)]
+        middle = [Segment(0.7, 0.3), Segment(1.2, 0.0, away * np.pi)]
         exit_turn = 0.0
     else:
-        middle = [Segment(0.7, 0.7)]
+        middle = [Segment(1.3, 0.6)]
         exit_turn = away * rng.uniform(0.7, 1.1)
-    leave = [Segment(0.8, rng.uniform(3.5, 4.5), exit_turn), Segment(rng.uniform(1.0, 2.0), rng.uniform(3.0, 4.5))]
+    leave = [Segment(0.8, rng.uniform(2.5, 3.5), exit_turn), Segment(rng.uniform(1.0, 2.0), rng.uniform(3.0, 4.5))]
     return approach + middle + leave, float(away)
 
 
 def shoot_segments(rng, player, run_up: bool) -> list:
     approach_speed = rng.uniform(2.8, 4.0) if run_up else rng.uniform(2.2, 3.4)
+    # The approach brakes into the plant; the body all but stops over the strike and recovers.
     return [Segment(rng.uniform(1.5, 3.0), approach_speed, rng.uniform(-0.3, 0.3)),
-            Segment(0.8, approach_speed * 0.8),
-            Segment(rng.uniform(1.5, 2.5), rng.uniform(0.0, 1.5))]
+            Segment(0.6, approach_speed * 0.55), Segment(0.6, 0.6),
+            Segment(rng.uniform(1.2, 2.0), rng.uniform(0.0, 1.5))]
 
 
 def celebrate_segments(rng, player, variant) -> list:
@@ -274,7 +277,7 @@ def do_shot(b: Builder, at: float):
     follow = ball + 0.6 * direction
     follow[1] = (0.35 + 0.5 * elevation) * scale
     kick_lift = max(b.feet[kick].landed + 3, land_plant - 0.14 * FPS)
-    land_kick = strike + 0.5 * FPS
+    land_kick = strike + 0.32 * FPS
     landing = stance_position(path, land_kick + 4, kick, player.step_width * scale, player)
     b.add(Step(kick, kick_lift, land_kick, b.feet[kick].position.copy(), b.feet[kick].yaw, landing,
                path.facing[b.frame(land_kick)], 0.2, 0.7,
