@@ -15,11 +15,14 @@ from .soccerx import read_tree
 
 
 def register(commands):
+    from .synth_cli import register_synth  # here, not on top: synth_cli prints with this module's table
+
     data = commands.add_parser(
-        "data", help="dataset tools: check a Soccer-X folder",
+        "data", help="dataset tools: make the built-in dataset, check a Soccer-X folder",
         description="Dataset tools. A dataset is a Soccer-X folder: <DIR>/clip/Part1 ... PartK, "
                     "one torch file per clip.")
     data_commands = data.add_subparsers(dest="data_command", metavar="SUBCOMMAND", required=True)
+    register_synth(data_commands)
     register_check(data_commands)
 
 

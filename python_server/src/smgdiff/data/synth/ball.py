@@ -15,7 +15,7 @@ GRAVITY = 9.81
 AIR_DRAG = 0.013         # quadratic drag 0.5 * rho * Cd * A / m for a size-5 ball, 1/m
 BOUNCE_NORMAL = 0.55     # vertical speed kept at a bounce
 BOUNCE_TANGENT = 0.8     # horizontal speed kept at a bounce
-SETTLE_SPEED = 0.6       # below this vertical speed a bounce ends in rolling, m/s
+SETTLE_SPEED = 1.0       # below this vertical speed a bounce ends in rolling, m/s
 SUBSTEPS = 10
 
 

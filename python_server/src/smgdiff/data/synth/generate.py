@@ -6,7 +6,7 @@ import torch
 
 from ...motion.clip import FPS, Clip
 from ...rotations import matrix_to_axis_angle
-from ...skeleton import Skeleton
+from ...skeleton import JOINT_INDEX, Skeleton
 from . import scripts
 from .ball import simulate_ball
 from .body import solve_pose
@@ -17,6 +17,7 @@ from .scripts import Builder, Phase
 
 ROLLING_DECELERATION = (0.5, 1.0)   # m/s^2 on grass, drawn per clip
 PREROLL = FPS
+FOOT_JOINT = (JOINT_INDEX["l_foot"], JOINT_INDEX["r_foot"])
 
 # What a clip can be: a single skill, or a transition (the clip is labelled with the skill it
 # ends in, and the manifest keeps the per-frame segments). Weights give the default mix.
@@ -130,11 +131,16 @@ def build_clip(name: str, kind: str, player: Player, rng: np.random.Generator) -
         away = rng.uniform(-np.pi, np.pi)
         rest = path.ground(0) + rng.uniform(25, 40) * np.array([np.sin(away), 0.0, np.cos(away)])
     rest[1] = scripts.BALL_RADIUS
-    ball = simulate_ball(path.frames, touches, deceleration, rest_position=rest, incoming_velocity=incoming)
-
     feet = foot_tracks(path.frames, builder.steps, builder.feet_at_start)
     skeleton = Skeleton.default().scaled(player.bone_scale)
     root, local, diagnostics = solve_pose(path, feet, builder.steps, skeleton.offsets.double().numpy(), player, builder.style)
+    # Put each touch against the foot where the solved body really has it (IK may have drawn a
+    # swinging foot in a little from its plan), so foot and ball meet exactly.
+    joints, _ = skeleton.forward_kinematics(torch.from_numpy(local), torch.from_numpy(root))
+    for touch in touches:
+        foot_point = joints[touch.frame, FOOT_JOINT[touch.foot]].numpy()
+        touch.position = scripts.ball_beside(foot_point, path.facing[touch.frame], touch.foot, touch.part)
+    ball = simulate_ball(path.frames, touches, deceleration, rest_position=rest, incoming_velocity=incoming)
     keep = slice(PREROLL, None)
     poses = matrix_to_axis_angle(torch.from_numpy(local[keep])).float()
     clip = Clip(name=name, skill=phases[-1].skill, root_translation=torch.from_numpy(root[keep]).float(), poses=poses,

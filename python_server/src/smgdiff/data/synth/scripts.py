@@ -18,13 +18,32 @@ from .path import Path, Segment
 from .players import Player
 
 TOUCH_HEIGHT = 0.09      # foot joint height at a ground touch: the foot meets the ball's middle
-TOUCH_GAP = BALL_RADIUS + 0.03  # foot joint to ball centre, along the ground, at a touch
+TOUCH_GAP = BALL_RADIUS + 0.025  # foot joint to ball centre at a touch
 TRICK_MOVES = ("stepover", "dragback", "elastico")
 CELEBRATIONS = ("arms_run", "jump")
 
 
 def _side(foot: int) -> float:
     return 1.0 if foot == 0 else -1.0   # +left axis for the left foot
+
+
+def ball_beside(foot_point: np.ndarray, yaw: float, foot: int, part: str) -> np.ndarray:
+    """Ball centre on the ground touching `part` of a foot whose foot joint is at `foot_point`.
+
+    The ball sits TOUCH_GAP from the foot joint (a few centimetres off the ball's surface): to
+    the front for the instep, to the medial or lateral side for inside and outside, under the
+    sole for a sole touch.
+    """
+    ball = np.array(foot_point, float)
+    ball[1] = BALL_RADIUS
+    if part == "sole":
+        return ball
+    forward = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
+    medial = -_side(foot) * np.array([np.cos(yaw), 0.0, -np.sin(yaw)])
+    direction = {"instep": forward, "inside": medial, "outside": -medial}[part]
+    rise = foot_point[1] - BALL_RADIUS
+    along = np.sqrt(max(TOUCH_GAP**2 - rise**2, 0.0))  # a high foot has the ball right under it
+    return ball + along * direction
 
 
 @dataclass
@@ -83,14 +102,8 @@ class Builder:
     def ground_touch(self, frame: int, foot: int, part: str, foot_point: np.ndarray, yaw: float,
                      velocity=None) -> Touch:
         """A touch by `part` of the foot at `foot_point`; the ball sits beside that part."""
-        forward = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
-        left = np.array([np.cos(yaw), 0.0, -np.sin(yaw)])
-        medial = -_side(foot) * left
-        direction = {"instep": forward, "inside": medial, "outside": -medial,
-                     "toe": forward}[part]
-        ball = foot_point + TOUCH_GAP * direction
-        ball[1] = BALL_RADIUS
-        touch = Touch(frame, foot, part, ball, None if velocity is None else np.asarray(velocity, float))
+        touch = Touch(frame, foot, part, ball_beside(foot_point, yaw, foot, part),
+                      None if velocity is None else np.asarray(velocity, float))
         self.touches.append(touch)
         return touch
 

@@ -1,0 +1,51 @@
+"""`smgdiff data synth`: write the built-in procedural dataset as a Soccer-X folder."""
+from pathlib import Path
+
+from ..motion.clip import FPS
+from ..skills import SKILLS
+from .cli import _print_counts
+from .synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, write_dataset
+
+
+def register_synth(data_commands):
+    synth = data_commands.add_parser(
+        "synth", help="write the built-in procedural soccer dataset",
+        description="Write the built-in procedural dataset as a Soccer-X folder: DIR/clip/PartK/"
+                    "<clip>.pt (100 clips a Part) and DIR/manifest.json (generator version, seed, "
+                    "every player's body and style, the train/test split by player, and per clip "
+                    "its skill, kind, player, frames, skill segments and scripted events). Clips "
+                    "hold one skill or pass from one to another (e.g. stand>dribble; the clip is "
+                    "labelled with the skill it ends in). The same seed gives the same files, with "
+                    f"any number of workers. The defaults ({DEFAULT_CLIPS} clips, {DEFAULT_PLAYERS} "
+                    "players) make about 100k frames (about an hour at 30 fps) in well under a "
+                    "minute on 2 cores. The set is written to a hidden folder next to DIR and "
+                    "moved into place when complete, so a failure or Ctrl-C leaves DIR as it was.",
+        epilog="Example: smgdiff data synth --out data/builtin && smgdiff data check data/builtin")
+    synth.add_argument("--out", metavar="DIR", type=Path, required=True,
+                       help="the folder to write; must be missing or empty unless --force")
+    synth.add_argument("--clips", metavar="N", type=int, default=DEFAULT_CLIPS,
+                       help=f"how many clips (default {DEFAULT_CLIPS}, about 100k frames)")
+    synth.add_argument("--players", metavar="P", type=int, default=DEFAULT_PLAYERS,
+                       help=f"how many players, a quarter of them held out for test (default {DEFAULT_PLAYERS})")
+    synth.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
+    synth.add_argument("--skills", metavar="SKILL", nargs="+",
+                       help=f"only clips ending in these skills: {', '.join(SKILLS)} (Soccer-X's 'beat' "
+                            "is trick); each appears at least once when --clips allows (default: all)")
+    synth.add_argument("--force", action="store_true",
+                       help="replace DIR if it is not empty (the old contents are deleted once the new "
+                            "set is in place)")
+    synth.add_argument("--workers", metavar="W", type=int, default=2,
+                       help="processes that build clips (default 2); the output does not depend on it")
+    synth.set_defaults(run=run_synth)
+
+
+def run_synth(args) -> int:
+    summary = write_dataset(args.out, clips=args.clips, players=args.players, seed=args.seed, skills=args.skills,
+                            overwrite=args.force, workers=args.workers)
+    split = summary["split"]
+    print(f"wrote {args.out}: {summary['clips']} clips, {summary['frames']} frames "
+          f"({summary['frames'] / FPS / 60:.1f} minutes at {FPS} fps), {split['train'] + split['test']} players "
+          f"({split['train']} train, {split['test']} test), seed {summary['seed']}, in {summary['seconds']:.1f} s\n")
+    _print_counts(summary["skills"])
+    print(f"\nnext: smgdiff data check {args.out}   (loads it and prints the sanity figures)")
+    return 0
