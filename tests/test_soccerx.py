@@ -205,3 +205,17 @@ def test_data_check_fails_when_nothing_is_usable(tmp_path, capsys):
 def test_data_check_on_a_missing_folder_says_what_to_do(tmp_path, capsys):
     assert main(["data", "check", str(tmp_path / "nowhere")]) == 2
     assert "smgdiff data synth" in capsys.readouterr().err
+
+
+def test_read_clip_in_tree_takes_player_and_body_size_from_the_manifest(tmp_path):
+    from smgdiff.data.soccerx import read_clip_in_tree
+    clip = walking_clip("scaled")
+    path = tmp_path / "clip" / "Part1" / "scaled.pt"
+    write_clip(path, clip)
+    (tmp_path / "manifest.json").write_text(json.dumps({
+        "players": {"p07": {"bone_scale": 1.08}},
+        "clips": [{"file": "clip/Part1/scaled.pt", "player": "p07"}]}))
+    loaded = read_clip_in_tree(path)
+    assert loaded.player == "p07"
+    assert torch.allclose(loaded.skeleton.offsets, Skeleton.default().offsets * 1.08)
+    assert read_clip(path).player is None

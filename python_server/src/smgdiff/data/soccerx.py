@@ -192,6 +192,24 @@ def _read_manifest(root: Path) -> dict[str, tuple[str, float]]:
                         "it to load every clip with the default skeleton") from None
 
 
+def _attach_player(clip: Clip, relative: str, players: dict):
+    if relative in players:
+        clip.player, bone_scale = players[relative]
+        clip.skeleton = Skeleton.default().scaled(bone_scale)
+
+
+def read_clip_in_tree(path) -> Clip:
+    """Read one clip file and, when it sits in a tree (<root>/clip/PartK/<file>) whose root has a
+    manifest, give it its player and body size, as `read_tree` does."""
+    path = Path(path)
+    clip = read_clip(path)
+    resolved = path.resolve()
+    if len(resolved.parents) >= 3 and resolved.parents[1].name == "clip":
+        root = resolved.parents[2]
+        _attach_player(clip, resolved.relative_to(root).as_posix(), _read_manifest(root))
+    return clip
+
+
 def read_tree(root, progress: bool = True) -> LoadReport:
     """Read every clip under <root>/clip/Part*/; unusable files are listed, never fatal."""
     root = Path(root)
@@ -215,10 +233,7 @@ def read_tree(root, progress: bool = True) -> LoadReport:
         except BrokenClip as broken:
             report.broken.append((path, broken.reason))
         else:
-            relative = path.relative_to(root).as_posix()
-            if relative in players:
-                clip.player, bone_scale = players[relative]
-                clip.skeleton = Skeleton.default().scaled(bone_scale)
+            _attach_player(clip, path.relative_to(root).as_posix(), players)
             report.clips.append(clip)
         if bar:
             bar.update(note=path.name)

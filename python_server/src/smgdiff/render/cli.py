@@ -1,7 +1,7 @@
 """`smgdiff render ...`: pictures of motion people can look at."""
 from pathlib import Path
 
-from ..data.soccerx import UnusableClip, read_clip
+from ..data.soccerx import UnusableClip, read_clip_in_tree
 from ..errors import UserError
 from ..motion.features import foot_ball_contacts, foot_ground_contacts
 from .figure import Track
@@ -57,7 +57,7 @@ def _check_options(args):
 def run_clip(args) -> int:
     _check_options(args)
     try:
-        clip = read_clip(args.file)
+        clip = read_clip_in_tree(args.file)
     except UnusableClip as error:
         raise UserError(f"cannot render {error}") from None
     if args.start >= clip.frames:

@@ -1,0 +1,186 @@
+"""The built-in dataset: determinism, the files and manifest, the physics of the ground truth,
+all-or-nothing writing and `smgdiff data synth`. One small set is generated per module."""
+import json
+
+import pytest
+import torch
+
+from smgdiff.cli import main
+from smgdiff.data.soccerx import MANIFEST, read_tree
+from smgdiff.data.synth import generate
+from smgdiff.data.synth.dataset import write_dataset
+from smgdiff.errors import UserError
+from smgdiff.motion.clip import BALL_RADIUS, FPS
+from smgdiff.motion.features import ball_control_weight, foot_ground_contacts, frame_displacement
+from smgdiff.skeleton import FOOT_JOINTS
+from smgdiff.skills import SKILLS
+
+SET_CLIPS, SET_PLAYERS = 24, 6
+MAX_FOOT_SLIDE = 0.005       # m per frame, mean over the foot joints' ground-contact frames
+BALL_SINK_TOLERANCE = 0.01   # m below the radius height
+KICK_ACCELERATION = 2.0      # m/s^2: a sharper velocity change needs a foot on the ball
+FOOT_ON_BALL = 0.05          # m from a foot joint to the ball's surface
+# m above the radius height: the ball is off the ground (flying or bouncing). Not 1 cm: a bounce's
+# last airborne frame can be under 1 cm up, and its landing is a sharp change with no foot near.
+AIRBORNE_MARGIN = 0.001
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """(folder, manifest, clips by name) of a small set with every skill."""
+    out = tmp_path_factory.mktemp("synth") / "set"
+    write_dataset(out, clips=SET_CLIPS, players=SET_PLAYERS, seed=3, progress=False)
+    manifest = json.loads((out / MANIFEST).read_text())
+    report = read_tree(out, progress=False)
+    return out, manifest, report, {clip.name: clip for clip in report.clips}
+
+
+def clip_tensors(folder) -> dict:
+    return {path.relative_to(folder).as_posix(): torch.load(path, weights_only=True)
+            for path in sorted(folder.glob("clip/Part*/*.pt"))}
+
+
+def within_one_frame(mask: torch.Tensor) -> torch.Tensor:
+    """True where `mask` holds at this frame, the one before or the one after."""
+    spread = mask.clone()
+    spread[1:] |= mask[:-1]
+    spread[:-1] |= mask[1:]
+    return spread
+
+
+def test_same_seed_same_files_with_any_worker_count_other_seed_differs(tmp_path):
+    runs = {name: tmp_path / name for name in ("one_worker", "two_workers", "other_seed")}
+    write_dataset(runs["one_worker"], clips=3, players=2, seed=11, workers=1, progress=False)
+    write_dataset(runs["two_workers"], clips=3, players=2, seed=11, workers=2, progress=False)
+    write_dataset(runs["other_seed"], clips=3, players=2, seed=12, workers=2, progress=False)
+    first, second, other = (clip_tensors(folder) for folder in runs.values())
+    assert list(first) == list(second) and len(first) == 3
+    for file, record in first.items():
+        for key, value in record.items():
+            same = torch.equal(value, second[file][key]) if torch.is_tensor(value) else value == second[file][key]
+            assert same, f"{file} {key} differs between two runs with seed 11"
+    assert (runs["one_worker"] / MANIFEST).read_text() == (runs["two_workers"] / MANIFEST).read_text()
+    assert list(other) == list(first)  # the same names: the first clips go round the skills
+    assert all(not torch.equal(record["human_poses"], other[file]["human_poses"]) for file, record in first.items())
+
+
+def test_reader_loads_every_clip_every_skill_and_the_manifest_agrees(dataset):
+    out, manifest, report, clips = dataset
+    assert report.skipped == [] and report.broken == []
+    assert len(report.clips) == SET_CLIPS == len(manifest["clips"])
+    assert {clip.skill for clip in report.clips} == set(SKILLS)
+    train, test = set(manifest["split"]["train"]), set(manifest["split"]["test"])
+    assert train and test and not train & test and train | test == set(manifest["players"])
+    for entry in manifest["clips"]:
+        clip = clips[entry["name"]]
+        assert (clip.player, clip.skill, clip.frames) == (entry["player"], entry["skill"], entry["frames"])
+        assert manifest["players"][entry["player"]]["split"] in ("train", "test")
+        assert entry["file"].startswith("clip/Part1/") and (out / entry["file"]).is_file()
+        assert 3 * FPS <= clip.frames <= 20 * FPS, f"{clip.name} ({entry['kind']}) has {clip.frames} frames"
+    assert manifest["totals"]["frames"] == sum(clip.frames for clip in report.clips)
+
+
+def test_skills_option_keeps_only_those_skills_each_at_least_once(tmp_path):
+    write_dataset(tmp_path / "set", clips=3, players=2, skills=["beat", "shoot"], progress=False)
+    manifest = json.loads((tmp_path / "set" / MANIFEST).read_text())
+    assert sorted(entry["skill"] for entry in manifest["clips"])[:2] == ["shoot", "trick"]
+    assert {entry["skill"] for entry in manifest["clips"]} == {"shoot", "trick"}
+
+
+def test_feet_do_not_slide_during_ground_contact(dataset):
+    _, manifest, _, clips = dataset
+    slides = {}
+    for entry in manifest["clips"]:
+        joints = clips[entry["name"]].joint_positions().double()
+        ground = foot_ground_contacts(joints)
+        step = frame_displacement(joints[:, FOOT_JOINTS][..., [0, 2]])
+        slides[f"{entry['name']} ({entry['kind']})"] = float((step * ground).sum() / ground.sum())
+    worst = sorted(slides.items(), key=lambda item: -item[1])[:5]
+    assert worst[0][1] < MAX_FOOT_SLIDE, f"mean foot slide in contact, m/frame, worst clips: {worst}"
+
+
+def test_ball_never_sinks_into_the_ground(dataset):
+    _, _, report, _ = dataset
+    lowest = sorted((float(clip.ball_position[:, 1].min()), clip.name) for clip in report.clips)[:3]
+    assert lowest[0][0] >= BALL_RADIUS - BALL_SINK_TOLERANCE, f"lowest ball centre heights, m: {lowest}"
+
+
+def test_ball_changes_velocity_sharply_only_at_a_foot(dataset):
+    _, manifest, _, clips = dataset
+    offenders = []
+    for entry in manifest["clips"]:
+        clip = clips[entry["name"]]
+        ball = clip.ball_position.double()
+        acceleration = torch.zeros(clip.frames, dtype=torch.float64)
+        acceleration[1:-1] = (ball[2:] - 2 * ball[1:-1] + ball[:-2]).norm(dim=-1) * FPS ** 2
+        airborne = within_one_frame(ball[:, 1] > BALL_RADIUS + AIRBORNE_MARGIN)
+        feet = clip.joint_positions().double()[:, FOOT_JOINTS]
+        foot_gap = (feet - ball[:, None]).norm(dim=-1).min(dim=-1).values - BALL_RADIUS
+        touched = within_one_frame(foot_gap <= FOOT_ON_BALL)
+        for frame in ((acceleration > KICK_ACCELERATION) & ~airborne & ~touched).nonzero().flatten().tolist():
+            nearest = float(foot_gap[max(frame - 1, 0):frame + 2].min())
+            offenders.append((entry["name"], entry["kind"], frame, round(float(acceleration[frame]), 2), round(nearest, 3)))
+    worst = sorted(offenders, key=lambda o: -o[3])[:8]
+    assert not offenders, (f"{len(offenders)} ball accelerations above {KICK_ACCELERATION} m/s^2 with no foot "
+                           f"within {FOOT_ON_BALL} m of the ball within a frame; worst (clip, kind, frame, "
+                           f"m/s^2, nearest foot gap m): {worst}")
+
+
+def test_shots_leave_the_control_radius(dataset):
+    _, manifest, _, clips = dataset
+    shots = [entry for entry in manifest["clips"] if "shoot" in entry["kind"]]
+    assert shots
+    for entry in shots:
+        clip = clips[entry["name"]]
+        strike = dict(entry["events"])["strike"]
+        weight = ball_control_weight(clip.ball_position, clip.root_translation)[strike:]
+        free = (weight == 0).nonzero().flatten()
+        assert len(free), f"{clip.name} ({entry['kind']}): the ball stays within 2 m after the strike at {strike}"
+        assert (weight[int(free[0]):] == 0).all(), f"{clip.name}: the ball comes back within 2 m after leaving"
+
+
+@pytest.mark.parametrize("failure", [RuntimeError("generator broke"), KeyboardInterrupt()], ids=["error", "ctrl_c"])
+def test_a_failed_run_leaves_nothing(tmp_path, monkeypatch, failure):
+    real_build, built = generate.build_clip, []
+
+    def build_then_fail(*args):
+        built.append(args[0])
+        if len(built) == 3:
+            raise failure
+        return real_build(*args)
+
+    monkeypatch.setattr(generate, "build_clip", build_then_fail)
+    with pytest.raises(type(failure)):
+        write_dataset(tmp_path / "set", clips=5, players=2, workers=1, progress=False)
+    assert len(built) == 3 and list(tmp_path.iterdir()) == []
+
+
+def test_refuses_a_non_empty_folder_unless_overwrite(tmp_path):
+    out = tmp_path / "set"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    with pytest.raises(UserError, match="--force"):
+        write_dataset(out, clips=1, players=2, progress=False)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    write_dataset(out, clips=1, players=2, overwrite=True, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == ["clip", MANIFEST]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]  # neither the old nor a partial folder left
+
+
+def test_cli_writes_a_set_that_data_check_loads(tmp_path, capsys):
+    out = str(tmp_path / "set")
+    assert main(["data", "synth", "--out", out, "--clips", "2", "--players", "2", "--workers", "1"]) == 0
+    written = capsys.readouterr().out
+    assert "2 clips" in written and f"smgdiff data check {out}" in written
+    assert main(["data", "check", out]) == 0
+    assert "2 usable clips, 0 skipped, 0 broken" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--clips", "0"], "--clips must be at least 1"),
+    (["--skills", "dribble", "juggle"], "unknown skill 'juggle'; choose from dribble, trick, shoot"),
+])
+def test_cli_says_what_was_wrong(tmp_path, capsys, options, message):
+    assert main(["data", "synth", "--out", str(tmp_path / "set"), *options]) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
