@@ -103,6 +103,8 @@ def build_clip(name: str, kind: str, player: Player, rng: np.random.Generator) -
             event = scripts.do_shot(builder, at)
             events.append(("strike", int(event)))
             windows.append((int(at - 0.8 * FPS), path.frames))
+        elif phase.skill == "stand":
+            scripts.do_weight_shifts(builder, phase.start, phase.end)
         elif phase.skill == "celebrate" and phase.variant == "jump":
             at = _script_start(phase)
             events.append(("jump", scripts.do_jump(builder, at)))

@@ -230,6 +230,20 @@ def _foot_frame(path: Path, frame: int):
     return path.forward(frame), path.left(frame)
 
 
+def do_weight_shifts(b: Builder, start: int, end: int):
+    """Standing idle: the pelvis drifts slowly over one leg and then the other."""
+    frames = np.arange(start, min(end, b.path.frames))
+    if len(frames) < 2:
+        return
+    amplitude = b.rng.uniform(0.02, 0.05) * b.player.bone_scale
+    period = b.rng.uniform(2.5, 5.0) * FPS
+    phase = b.rng.uniform(0, 2 * np.pi)
+    # Fade in and out over half a second so the shift starts and ends at rest.
+    fade = np.clip(np.minimum(frames - start, end - frames) / (0.5 * FPS), 0.0, 1.0)
+    shift = amplitude * fade * np.sin(2 * np.pi * (frames - start) / period + phase)
+    b.style.root_offset[frames] += shift[:, None] * b.path.left(frames)[:, [0, 2]]
+
+
 def do_dribble_touches(b: Builder, start: float, end: float, exclude=()):
     """Pick touches among the swing steps lifting in [start, end): more often at speed and in
     turns, more with the preferred foot."""
