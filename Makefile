@@ -17,6 +17,7 @@ $(STAMP): python_server/pyproject.toml
 	@touch $(STAMP)
 
 test: setup
+	$(PY) -m pyflakes python_server/src tests
 	$(PY) -m pytest -q tests
 
 # The built-in dataset (about 100k frames); made once, kept until `make clean-data`.

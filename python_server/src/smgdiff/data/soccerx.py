@@ -14,15 +14,14 @@ Two ways a file can be unusable:
   like a ball track shorter than the body.
 """
 import json
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..atomic import atomic_torch_save
 from ..errors import UserError
 from ..motion.clip import Clip
 from ..progress import Progress
@@ -140,8 +139,6 @@ def _stored(tensor: torch.Tensor, width: int) -> torch.Tensor:
 
 def write_clip(path, clip: Clip):
     """Write `clip` as a Soccer-X file, atomically: a reader never sees half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "human_poses": _stored(clip.poses, NUM_JOINTS * 3),
         "human_trans": _stored(clip.root_translation, 3),
@@ -150,15 +147,8 @@ def write_clip(path, clip: Clip):
         "motion_label": SKILL_TO_SOCCERX_LABEL[clip.skill],
         "frames": clip.frames,
     }
-    # A hidden name in the same folder: os.replace is atomic there, and read_tree ignores it.
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            torch.save(record, file)
-        os.replace(temporary, path)
-    except BaseException:
-        os.unlink(temporary)
-        raise
+    # A hidden name in the same folder: the rename is atomic there, and read_tree ignores it.
+    atomic_torch_save(record, path)
 
 
 @dataclass

@@ -4,17 +4,15 @@ Each clip is encoded and its trajectory smoothed once; a window is then only a s
 canonical transform, so an item costs little and any stride is cheap.
 """
 import hashlib
-import os
 import pickle
 import random
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..atomic import atomic_torch_save
 from ..errors import UserError
 from ..motion.canonical import to_canonical
 from ..motion.clip import Clip
@@ -151,17 +149,7 @@ class FeatureStats:
         return x * self.std.to(x) + self.mean.to(x)
 
     def save(self, path) -> None:
-        """Write atomically, so a crash mid-write never leaves a truncated stats file."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        os.close(handle)
-        try:
-            torch.save({"mean": self.mean, "std": self.std}, temporary)
-            os.replace(temporary, path)
-        finally:
-            if os.path.exists(temporary):
-                os.remove(temporary)
+        atomic_torch_save({"mean": self.mean, "std": self.std}, path)
 
     @staticmethod
     def load(path) -> "FeatureStats":

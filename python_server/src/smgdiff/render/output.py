@@ -1,11 +1,11 @@
 """Rendered motion to files: an animated .gif, or a .png strip of evenly spaced frames."""
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from ..atomic import atomic_path
 from ..errors import UserError
 from ..motion.clip import FPS
 from ..progress import Progress
@@ -78,10 +78,5 @@ def _shared_palette(samples: list[Image.Image]) -> Image.Image:
 
 def _save_atomically(out_path: Path, save):
     """Write next to the target and rename, so a reader never sees half a file."""
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    partial = out_path.with_name(f".{out_path.name}.{os.getpid()}.partial")
-    try:
+    with atomic_path(out_path) as partial:
         save(partial)
-        os.replace(partial, out_path)
-    finally:
-        partial.unlink(missing_ok=True)

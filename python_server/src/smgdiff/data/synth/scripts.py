@@ -353,7 +353,7 @@ def do_stepover(b: Builder, at: float, away: float):
 
 def do_dragback(b: Builder, at: float, away: float):
     """The sole goes on top of the ball and rolls it back; the player turns after it."""
-    path, player = b.path, b.player
+    path = b.path
     b.locomote(at)
     foot = b.next_foot
     lift = max(b.t, b.feet[foot].landed + 3)

@@ -1,0 +1,61 @@
+"""Checkpoints: one file that is enough to serve a model.
+
+A checkpoint is a torch-saved dict of plain data (loaded with weights_only=True):
+  kind            "trajectory" or "motion"
+  config          the model config as a dict
+  feature_stats   {"mean", "std"} [160] (normalisation of motion features)
+  trajectory_stats {"mean", "std"} [4]
+  ema             EMA weights (used for inference)
+  model           raw weights and optimizer / step / schedule state for --resume (optional)
+  meta            data path, seed, steps, losses, timing: what the model card reports
+It is written to a temporary file beside the target and renamed, so a crash never leaves half
+a checkpoint.
+"""
+from pathlib import Path
+
+import torch
+
+from ..atomic import atomic_torch_save
+from ..data.windows import FeatureStats
+from ..errors import UserError
+from .motion import MotionConfig, build_motion_denoiser
+from .trajectory import TrajectoryConfig, TrajectoryModel
+
+KINDS = ("trajectory", "motion")
+
+
+def save_checkpoint(path, payload: dict) -> None:
+    if payload.get("kind") not in KINDS:
+        raise ValueError(f"checkpoint kind must be one of {KINDS}")
+    atomic_torch_save(payload, path)
+
+
+def load_checkpoint(path, kind: str | None = None) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"no checkpoint at {path}; train one with `smgdiff train {kind or 'motion'} "
+                        "--data DIR --out DIR` or use the shipped models/demo")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:
+        raise UserError(f"{path} is not a readable checkpoint ({type(error).__name__}: {error})") from None
+    if not isinstance(payload, dict) or payload.get("kind") not in KINDS:
+        raise UserError(f"{path} is not an SMGDiff checkpoint (no 'kind' of {KINDS})")
+    if kind is not None and payload["kind"] != kind:
+        raise UserError(f"{path} holds a {payload['kind']} model, but a {kind} model is needed here")
+    return payload
+
+
+def stats_of(payload: dict, key: str) -> FeatureStats:
+    return FeatureStats(payload[key]["mean"], payload[key]["std"])
+
+
+def model_from_checkpoint(payload: dict, weights: str = "ema") -> torch.nn.Module:
+    """The model of a checkpoint, with its EMA (default) or raw weights, in eval mode."""
+    if payload["kind"] == "trajectory":
+        model = TrajectoryModel(TrajectoryConfig(**payload["config"]))
+    else:
+        model = build_motion_denoiser(MotionConfig(**payload["config"]))
+    state = payload["ema"] if weights == "ema" else payload["model"]["weights"]
+    model.load_state_dict(state)
+    return model.eval()

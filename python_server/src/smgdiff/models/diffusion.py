@@ -1,0 +1,125 @@
+"""The diffusion schedule and the sampler, independent of any network.
+
+A denoiser is any callable (x_t, t, condition) -> predicted x0. The sampler owns the loop, the
+classifier-free guidance on past motion and the guidance hooks that later parts (contact
+guidance) attach to chosen steps.
+"""
+import math
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import torch
+
+ALLOWED_STEPS = (2, 4, 8, 16, 32)
+
+
+def cosine_alphas_cumprod(steps: int, offset: float = 0.008) -> torch.Tensor:
+    """alpha_bar_t for t = 1..steps of the cosine schedule (Nichol and Dhariwal), float64."""
+    t = torch.arange(steps + 1, dtype=torch.float64) / steps
+    f = torch.cos((t + offset) / (1 + offset) * math.pi / 2) ** 2
+    alpha_bar = f / f[0]
+    betas = (1 - alpha_bar[1:] / alpha_bar[:-1]).clamp(max=0.999)
+    return torch.cumprod(1 - betas, dim=0)
+
+
+class Schedule:
+    """Closed forms of the forward process and the DDPM posterior for a cosine schedule.
+
+    Step indices t run 0..steps-1 (t = steps-1 is the noisiest).
+    """
+
+    def __init__(self, steps: int = 8):
+        if steps not in ALLOWED_STEPS:
+            raise ValueError(f"diffusion steps must be one of {ALLOWED_STEPS}, got {steps}")
+        self.steps = steps
+        alpha_bar = cosine_alphas_cumprod(steps)
+        alpha_bar_prev = torch.cat([torch.ones(1, dtype=torch.float64), alpha_bar[:-1]])
+        betas = 1 - alpha_bar / alpha_bar_prev
+        self.alpha_bar = alpha_bar.float()
+        self.betas = betas.float()
+        # q(x_{t-1} | x_t, x0) = N(coef_x0 * x0 + coef_xt * x_t, posterior_variance)
+        self.posterior_variance = (betas * (1 - alpha_bar_prev) / (1 - alpha_bar)).float()
+        self.posterior_coef_x0 = (betas * alpha_bar_prev.sqrt() / (1 - alpha_bar)).float()
+        self.posterior_coef_xt = ((1 - alpha_bar_prev) * (1 - betas).sqrt() / (1 - alpha_bar)).float()
+
+    def _at(self, values: torch.Tensor, t: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+        return values.to(like.device)[t].reshape(t.shape + (1,) * (like.dim() - t.dim()))
+
+    def q_sample(self, x0: torch.Tensor, t: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """x_t = sqrt(alpha_bar_t) x0 + sqrt(1 - alpha_bar_t) noise; t: [B] step indices."""
+        alpha_bar = self._at(self.alpha_bar, t, x0)
+        return alpha_bar.sqrt() * x0 + (1 - alpha_bar).sqrt() * noise
+
+    def posterior(self, x0: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor):
+        """Mean and variance of q(x_{t-1} | x_t, x0)."""
+        mean = self._at(self.posterior_coef_x0, t, x0) * x0 + self._at(self.posterior_coef_xt, t, x0) * x_t
+        return mean, self._at(self.posterior_variance, t, x0)
+
+
+class Denoiser(Protocol):
+    def __call__(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor: ...
+
+
+@dataclass
+class GuidanceContext:
+    """What a guidance hook sees at one step."""
+
+    step: int                   # t, steps-1 .. 0
+    x_t: torch.Tensor
+    x0: torch.Tensor            # the (CFG-combined) prediction
+    mean: torch.Tensor          # posterior mean of x_{t-1}
+    variance: torch.Tensor      # posterior variance (0 at the last step)
+    noise: torch.Tensor         # the standard normal draw the plain step would use
+    condition: object
+    denoise: Callable           # x_t -> x0 at this step (for gradients through the denoiser)
+
+
+# A hook returns x_{t-1} for its step in place of mean + sqrt(variance) * noise.
+GuidanceHook = Callable[[GuidanceContext], torch.Tensor]
+
+
+class Sampler:
+    """DDPM ancestral sampling with x0 prediction.
+
+    Classifier-free guidance on past motion: x0 = x0_uncond + w * (x0_cond - x0_uncond), where
+    the unconditional pass drops the past motion (the denoiser's `drop_past(condition)`); w = 1
+    is the plain conditional output and skips the extra pass.
+    """
+
+    def __init__(self, schedule: Schedule, guidance_weight: float = 1.0):
+        self.schedule = schedule
+        self.guidance_weight = guidance_weight
+        self.hooks: dict[int, GuidanceHook] = {}
+
+    def attach(self, steps, hook: GuidanceHook):
+        """Run `hook` at the given step indices (e.g. the last two: [1, 0])."""
+        for step in steps:
+            self.hooks[int(step)] = hook
+
+    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, uncondition=None) -> torch.Tensor:
+        x0 = denoiser(x_t, t, condition)
+        if self.guidance_weight != 1.0 and uncondition is not None:
+            x0_uncond = denoiser(x_t, t, uncondition)
+            x0 = x0_uncond + self.guidance_weight * (x0 - x0_uncond)
+        return x0
+
+    def sample(self, denoiser, shape, condition, uncondition=None, generator: torch.Generator | None = None,
+               device=None, dtype=torch.float32) -> torch.Tensor:
+        x_t = torch.randn(shape, generator=generator, device=device, dtype=dtype)
+        for step in reversed(range(self.schedule.steps)):
+            t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
+            hook = self.hooks.get(step)
+            with torch.no_grad():
+                x0 = self.predict(denoiser, x_t, t, condition, uncondition)
+            if step == 0:
+                mean, variance = x0, torch.zeros_like(x0[..., :1])
+                noise = torch.zeros_like(x0)
+            else:
+                mean, variance = self.schedule.posterior(x0, x_t, t)
+                noise = torch.randn(shape, generator=generator, device=x_t.device, dtype=dtype)
+            if hook is None:
+                x_t = mean + variance.sqrt() * noise
+            else:
+                x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
+                                           lambda x: self.predict(denoiser, x, t, condition, uncondition))).detach()
+        return x_t.detach()

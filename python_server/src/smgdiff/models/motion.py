@@ -1,0 +1,184 @@
+"""The motion denoiser: (x_t, t, condition) -> clean future frames x0.
+
+Condition = skill, 10 past frames (the full 160-dim vector), 45 future trajectory frames. Two
+architectures behind one interface:
+
+- `fast` (default): one transformer over [skill][45 trajectory][10 past] + [45 noisy] tokens with
+  a mask that keeps the 56 condition tokens from attending to noisy ones. The condition tokens
+  then do not depend on the noisy input or the step, so their keys and values are computed once
+  per generation and cached; each denoising step runs only the 45 noisy tokens. The step
+  embedding is added to the noisy tokens.
+- `paper`: one encoder over 147 tokens [t][skill][45 trajectory positions][45 trajectory
+  headings][10 past][45 noisy], post-LN, as the authors built it; kept for comparison.
+
+All inputs are normalised features (see smgdiff.data.windows.FeatureStats).
+"""
+from dataclasses import asdict, dataclass, replace
+
+import torch
+from torch import nn
+
+from .transformer import Block, TimestepEmbedder
+
+
+@dataclass
+class MotionConfig:
+    architecture: str = "fast"
+    width: int = 128
+    layers: int = 4
+    heads: int = 4
+    ff: int = 512
+    dropout: float = 0.1
+    past_frames: int = 10
+    future_frames: int = 45
+    feature_dim: int = 160
+    trajectory_dim: int = 4
+    skills: int = 6
+    steps: int = 8                 # diffusion steps in training and sampling
+    past_drop: float = 0.15        # share of training samples without past motion (for CFG)
+    # Loss weights. L_simple is MSE on normalised features (order 1 at the start of training); the
+    # FK terms are in metres, so their weights bring them to a similar size: a 5 cm joint error
+    # costs as much as a normalised feature error of about 0.3.
+    loss_simple: float = 1.0
+    loss_velocity: float = 1.0     # MSE of frame-to-frame differences of normalised features
+    loss_position: float = 40.0    # MSE of FK joint positions, m^2
+    loss_foot: float = 40.0        # squared foot joint velocity (m/frame) where the foot is planted
+
+    @staticmethod
+    def paper() -> "MotionConfig":
+        """The authors' size: 4 layers, d 256, 4 heads, ff 1024, dropout 0.2, over 147 tokens."""
+        return MotionConfig(architecture="paper", width=256, layers=4, heads=4, ff=1024, dropout=0.2)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class MotionCondition:
+    skill: torch.Tensor        # [B] long
+    past: torch.Tensor         # [B, 10, 160] normalised
+    trajectory: torch.Tensor   # [B, 45, 4] normalised
+    keep_past: torch.Tensor    # [B] bool; False = past motion dropped
+
+    @staticmethod
+    def of(skill, past, trajectory) -> "MotionCondition":
+        return MotionCondition(skill, past, trajectory, torch.ones(skill.shape[0], dtype=torch.bool, device=skill.device))
+
+    def drop_past(self) -> "MotionCondition":
+        return replace(self, keep_past=torch.zeros_like(self.keep_past))
+
+
+@dataclass
+class EncodedCondition:
+    """What a denoiser keeps of a condition between steps of one generation."""
+
+    condition: MotionCondition
+    cache: object
+
+
+class _Embeddings(nn.Module):
+    def __init__(self, config: MotionConfig):
+        super().__init__()
+        d = config.width
+        self.skill = nn.Embedding(config.skills, d)
+        self.past = nn.Linear(config.feature_dim, d)
+        self.past_position = nn.Parameter(torch.randn(config.past_frames, d) * 0.02)
+        self.null_past = nn.Parameter(torch.zeros(config.past_frames, d))
+        self.future_position = nn.Parameter(torch.randn(config.future_frames, d) * 0.02)
+        self.noisy = nn.Linear(config.feature_dim, d)
+
+    def past_tokens(self, condition: MotionCondition) -> torch.Tensor:
+        tokens = self.past(condition.past) + self.past_position
+        return torch.where(condition.keep_past[:, None, None], tokens, self.null_past + self.past_position)
+
+
+class FastMotionDenoiser(nn.Module):
+    def __init__(self, config: MotionConfig):
+        super().__init__()
+        self.config = config
+        d = config.width
+        self.embed = _Embeddings(config)
+        self.trajectory = nn.Linear(config.trajectory_dim, d)
+        self.time = TimestepEmbedder(d)
+        self.blocks = nn.ModuleList(Block(d, config.heads, config.ff, config.dropout, True) for _ in range(config.layers))
+        self.norm = nn.LayerNorm(d)
+        self.head = nn.Linear(d, config.feature_dim)
+
+    def condition_tokens(self, condition: MotionCondition) -> torch.Tensor:
+        trajectory = self.trajectory(condition.trajectory) + self.embed.future_position
+        skill = self.embed.skill(condition.skill)[:, None]
+        return torch.cat([skill, trajectory, self.embed.past_tokens(condition)], dim=1)
+
+    def encode(self, condition: MotionCondition) -> EncodedCondition:
+        """Run the condition tokens through the layers once; keep each layer's keys and values."""
+        h = self.condition_tokens(condition)
+        cache = []
+        for block in self.blocks:
+            cache.append(block.keys_values(h))
+            h = block(h)
+        return EncodedCondition(condition, cache)
+
+    def noisy_tokens(self, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        return self.embed.noisy(x_t) + self.embed.future_position + self.time(t)[:, None]
+
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        if isinstance(condition, MotionCondition):
+            condition = self.encode(condition)
+        h = self.noisy_tokens(x_t, t)
+        for block, context in zip(self.blocks, condition.cache):
+            h = block(h, context=context)
+        return self.head(self.norm(h))
+
+    def forward_full_sequence(self, x_t: torch.Tensor, t: torch.Tensor, condition: MotionCondition) -> torch.Tensor:
+        """The same function as `forward` without a cache: all tokens in one sequence and an
+        attention mask (condition rows may not see noisy columns). Slower; it shows the cache is
+        exact."""
+        c = self.condition_tokens(condition)
+        h = torch.cat([c, self.noisy_tokens(x_t, t)], dim=1)
+        n_c, n = c.shape[1], h.shape[1]
+        allowed = torch.ones(n, n, dtype=torch.bool, device=h.device)
+        allowed[:n_c, n_c:] = False
+        for block in self.blocks:
+            h = block(h, mask=allowed)
+        return self.head(self.norm(h[:, n_c:]))
+
+
+class PaperMotionDenoiser(nn.Module):
+    def __init__(self, config: MotionConfig):
+        super().__init__()
+        self.config = config
+        d = config.width
+        self.embed = _Embeddings(config)
+        self.trajectory_position = nn.Linear(2, d)
+        self.trajectory_heading = nn.Linear(config.trajectory_dim - 2, d)
+        self.time = TimestepEmbedder(d)
+        tokens = 2 + 2 * config.future_frames + config.past_frames + config.future_frames
+        self.position = nn.Parameter(torch.randn(tokens, d) * 0.02)
+        self.blocks = nn.ModuleList(Block(d, config.heads, config.ff, config.dropout, False) for _ in range(config.layers))
+        self.head = nn.Linear(d, config.feature_dim)
+
+    def encode(self, condition: MotionCondition) -> EncodedCondition:
+        """Only the condition embeddings can be kept: every layer mixes them with noisy tokens."""
+        trajectory = condition.trajectory
+        tokens = torch.cat([self.embed.skill(condition.skill)[:, None],
+                            self.trajectory_position(trajectory[..., :2]) + self.embed.future_position,
+                            self.trajectory_heading(trajectory[..., 2:]) + self.embed.future_position,
+                            self.embed.past_tokens(condition)], dim=1)
+        return EncodedCondition(condition, tokens)
+
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        if isinstance(condition, MotionCondition):
+            condition = self.encode(condition)
+        noisy = self.embed.noisy(x_t) + self.embed.future_position
+        h = torch.cat([self.time(t)[:, None], condition.cache, noisy], dim=1) + self.position
+        for block in self.blocks:
+            h = block(h)
+        return self.head(h[:, -self.config.future_frames:])
+
+
+def build_motion_denoiser(config: MotionConfig) -> nn.Module:
+    if config.architecture == "fast":
+        return FastMotionDenoiser(config)
+    if config.architecture == "paper":
+        return PaperMotionDenoiser(config)
+    raise ValueError(f"unknown motion architecture {config.architecture!r}; use 'fast' or 'paper'")

@@ -1,0 +1,60 @@
+"""Both stages together: waypoints -> trajectory (TGM) -> motion (denoiser + sampler).
+
+Everything here is batched and in the canonical frame of each item (the last past frame's root
+on the ground, facing +Z), in real units; normalisation happens inside.
+"""
+from pathlib import Path
+
+import torch
+
+from ..motion.trajectory import TrajectorySlices
+from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
+from .diffusion import Sampler, Schedule
+from .motion import MotionCondition
+from .trajectory import TrajectoryCondition
+
+TRAJECTORY_FILE = "trajectory.pt"
+MOTION_FILE = "motion.pt"
+
+
+class Pipeline:
+    def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
+                 guidance_weight: float = 1.0):
+        self.device = torch.device(device)
+        self.trajectory_model = model_from_checkpoint(trajectory_payload).to(self.device)
+        self.denoiser = model_from_checkpoint(motion_payload).to(self.device)
+        self.feature_stats = stats_of(motion_payload, "feature_stats")
+        self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
+        self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")
+        self.sampler = Sampler(Schedule(steps or motion_payload["config"]["steps"]), guidance_weight)
+        self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
+
+    @staticmethod
+    def load(model_dir, **options) -> "Pipeline":
+        model_dir = Path(model_dir)
+        return Pipeline(load_checkpoint(model_dir / TRAJECTORY_FILE, "trajectory"),
+                        load_checkpoint(model_dir / MOTION_FILE, "motion"), **options)
+
+    @torch.no_grad()
+    def future_trajectory(self, skill: torch.Tensor, waypoints: torch.Tensor, past_trajectory: torch.Tensor,
+                          generator: torch.Generator | None = None) -> torch.Tensor:
+        """[B] skills, [B, K, 4] waypoints, [B, 10, 4] past -> [B, 45, 4] future trajectory."""
+        stats = self.trajectory_stats
+        condition = TrajectoryCondition.of(skill.to(self.device), stats.normalise(waypoints.to(self.device)),
+                                           stats.normalise(past_trajectory.to(self.device)))
+        future = stats.denormalise(self.trajectory_model.sample(condition, generator))
+        heading = future[..., TrajectorySlices.HEADING]
+        future[..., TrajectorySlices.HEADING] = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        return future
+
+    def future_motion(self, skill: torch.Tensor, past_features: torch.Tensor, future_trajectory: torch.Tensor,
+                      generator: torch.Generator | None = None) -> torch.Tensor:
+        """[B] skills, [B, 10, 160] past frames, [B, 45, 4] trajectory -> [B, 45, 160] frames."""
+        condition = MotionCondition.of(skill.to(self.device), self.feature_stats.normalise(past_features.to(self.device)),
+                                       self.motion_trajectory_stats.normalise(future_trajectory.to(self.device)))
+        with torch.no_grad():
+            encoded = self.denoiser.encode(condition)
+            unconditioned = self.denoiser.encode(condition.drop_past()) if self.sampler.guidance_weight != 1.0 else None
+        shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
+        x0 = self.sampler.sample(self.denoiser, shape, encoded, unconditioned, generator, device=self.device)
+        return self.feature_stats.denormalise(x0)
