@@ -1,0 +1,170 @@
+"""The diffusion schedule and sampler against closed forms; the denoisers' shapes and cache."""
+import math
+
+import pytest
+import torch
+
+from smgdiff.models.diffusion import ALLOWED_STEPS, Sampler, Schedule
+from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
+from smgdiff.models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
+
+
+def closed_form_alpha_bar(t: int, steps: int, s: float = 0.008) -> float:
+    f = lambda u: math.cos((u / steps + s) / (1 + s) * math.pi / 2) ** 2  # noqa: E731
+    return f(t + 1) / f(0)
+
+
+@pytest.mark.parametrize("steps", ALLOWED_STEPS)
+def test_cosine_schedule_matches_its_closed_form(steps):
+    schedule = Schedule(steps)
+    expected = torch.tensor([closed_form_alpha_bar(t, steps) for t in range(steps)])
+    # The last beta is clipped at 0.999 as usual; everything before it is the plain formula.
+    assert torch.allclose(schedule.alpha_bar[:-1], expected[:-1].float(), atol=1e-6)
+    assert schedule.alpha_bar[-1] < 1e-3  # the noisiest step is nearly pure noise
+    assert torch.all(schedule.alpha_bar[1:] < schedule.alpha_bar[:-1])
+
+
+def test_unsupported_step_count_is_refused():
+    with pytest.raises(ValueError, match="one of"):
+        Schedule(5)
+
+
+def test_q_sample_is_the_closed_form():
+    schedule = Schedule(8)
+    x0, noise = torch.randn(4, 45, 160), torch.randn(4, 45, 160)
+    t = torch.tensor([0, 3, 5, 7])
+    alpha_bar = schedule.alpha_bar[t][:, None, None]
+    assert torch.allclose(schedule.q_sample(x0, t, noise), alpha_bar.sqrt() * x0 + (1 - alpha_bar).sqrt() * noise)
+
+
+def test_posterior_matches_bayes_rule_for_gaussians():
+    """q(x_{t-1} | x_t, x0) is the product of q(x_{t-1} | x0) and q(x_t | x_{t-1}), normalised:
+    check mean and variance against that product computed directly."""
+    schedule = Schedule(8)
+    x0, x_t = torch.randn(3, 5), torch.randn(3, 5)
+    for step in range(1, 8):
+        t = torch.full((3,), step)
+        mean, variance = schedule.posterior(x0, x_t, t)
+        a_prev = schedule.alpha_bar[step - 1].double()
+        beta = schedule.betas[step].double()
+        # Prior from x0: N(sqrt(a_prev) x0, 1 - a_prev); likelihood of x_t: N(sqrt(1 - beta) x_{t-1}, beta).
+        precision = 1 / (1 - a_prev) + (1 - beta) / beta
+        expected_mean = (a_prev.sqrt() * x0.double() / (1 - a_prev) + (1 - beta).sqrt() * x_t.double() / beta) / precision
+        assert torch.allclose(variance.double().squeeze(), 1 / precision, rtol=1e-4)
+        assert torch.allclose(mean.double(), expected_mean, atol=1e-5)
+
+
+def constant_denoiser(value: torch.Tensor):
+    return lambda x_t, t, condition: value.expand_as(x_t) + 0 * x_t
+
+
+def test_sampler_ends_exactly_at_a_constant_prediction():
+    target = torch.randn(1, 45, 3)
+    sampler = Sampler(Schedule(8))
+    out = sampler.sample(constant_denoiser(target), (2, 45, 3), condition=None, generator=torch.Generator().manual_seed(0))
+    assert torch.allclose(out, target.expand(2, 45, 3))
+
+
+def test_sampler_is_seeded_per_call():
+    denoiser = lambda x_t, t, condition: 0.5 * x_t  # noqa: E731
+    sampler = Sampler(Schedule(8))
+    run = lambda seed: sampler.sample(denoiser, (1, 4, 2), None, generator=torch.Generator().manual_seed(seed))  # noqa: E731
+    assert torch.equal(run(3), run(3))
+    assert not torch.equal(run(3), run(4))
+
+
+def test_guidance_weight_one_equals_the_conditional_output_and_other_weights_extrapolate():
+    conditional = lambda x_t, t, condition: x_t * 0 + condition  # noqa: E731
+    x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
+    plain = Sampler(Schedule(8), guidance_weight=1.0).predict(conditional, x_t, t, torch.tensor(2.0), torch.tensor(1.0))
+    assert torch.allclose(plain, torch.full((2, 3), 2.0))
+    guided = Sampler(Schedule(8), guidance_weight=3.0).predict(conditional, x_t, t, torch.tensor(2.0), torch.tensor(1.0))
+    assert torch.allclose(guided, torch.full((2, 3), 1.0 + 3.0 * (2.0 - 1.0)))
+
+
+def test_hooks_run_only_on_the_steps_they_are_attached_to():
+    seen = []
+
+    def hook(context):
+        seen.append(context.step)
+        return context.mean + context.variance.sqrt() * context.noise
+
+    sampler = Sampler(Schedule(8))
+    sampler.attach([1, 0], hook)
+    sampler.sample(lambda x_t, t, c: 0.9 * x_t, (1, 4, 2), None, generator=torch.Generator().manual_seed(0))
+    assert seen == [1, 0]
+
+
+def test_a_hook_that_repeats_the_plain_step_changes_nothing():
+    denoiser = lambda x_t, t, condition: 0.7 * x_t  # noqa: E731
+    plain = Sampler(Schedule(8)).sample(denoiser, (1, 5, 3), None, generator=torch.Generator().manual_seed(1))
+    hooked = Sampler(Schedule(8))
+    hooked.attach(range(8), lambda c: c.mean + c.variance.sqrt() * c.noise)
+    again = hooked.sample(denoiser, (1, 5, 3), None, generator=torch.Generator().manual_seed(1))
+    assert torch.allclose(plain, again)
+
+
+def motion_condition(batch: int) -> MotionCondition:
+    generator = torch.Generator().manual_seed(0)
+    return MotionCondition.of(torch.arange(batch) % 6, torch.randn(batch, 10, 160, generator=generator),
+                              torch.randn(batch, 45, 4, generator=generator))
+
+
+@pytest.mark.parametrize("config", [MotionConfig(width=32, layers=2, ff=64),
+                                    MotionConfig.paper()], ids=["fast", "paper"])
+def test_both_architectures_map_noisy_frames_to_frames(config):
+    model = build_motion_denoiser(config).eval()
+    x_t = torch.randn(3, 45, 160)
+    out = model(x_t, torch.tensor([0, 4, 7]), motion_condition(3))
+    assert out.shape == (3, 45, 160)
+    assert torch.isfinite(out).all()
+
+
+def test_the_paper_architecture_reads_147_tokens():
+    model = build_motion_denoiser(MotionConfig.paper())
+    assert model.position.shape[0] == 147
+
+
+def test_fast_cache_is_exact():
+    """Cached condition keys/values give what one masked sequence over all tokens gives."""
+    torch.manual_seed(0)
+    model = build_motion_denoiser(MotionConfig(width=64, layers=3, ff=128)).eval()
+    condition = motion_condition(2)
+    encoded = model.encode(condition)
+    with torch.no_grad():
+        for step in range(8):
+            x_t = torch.randn(2, 45, 160)
+            t = torch.full((2,), step)
+            assert torch.allclose(model(x_t, t, encoded), model.forward_full_sequence(x_t, t, condition), atol=1e-5)
+
+
+def test_fast_condition_tokens_ignore_the_noisy_input():
+    """The premise of the cache: changing x_t changes the output only through the noisy stream,
+    so the same encoded condition serves every step."""
+    model = build_motion_denoiser(MotionConfig(width=32, layers=2, ff=64)).eval()
+    condition = motion_condition(1)
+    first = [k.clone() for k, _ in model.encode(condition).cache]
+    model(torch.randn(1, 45, 160), torch.tensor([3]), condition)
+    assert all(torch.equal(a, k) for a, (k, _) in zip(first, model.encode(condition).cache))
+
+
+def test_dropping_past_motion_changes_the_output():
+    model = build_motion_denoiser(MotionConfig(width=32, layers=2, ff=64)).eval()
+    condition = motion_condition(2)
+    x_t, t = torch.randn(2, 45, 160), torch.tensor([2, 2])
+    with_past = model(x_t, t, condition)
+    without = model(x_t, t, condition.drop_past())
+    assert not torch.allclose(with_past, without)
+    # Without past motion the past values themselves no longer matter.
+    other = MotionCondition(condition.skill, torch.randn_like(condition.past), condition.trajectory, condition.keep_past)
+    assert torch.allclose(without, model(x_t, t, other.drop_past()))
+
+
+def test_trajectory_model_gives_different_trajectories_for_different_noise():
+    model = TrajectoryModel(TrajectoryConfig(width=32, layers=2, ff=64)).eval()
+    condition = TrajectoryCondition.of(torch.tensor([0, 1]), torch.randn(2, 3, 4), torch.randn(2, 10, 4))
+    a = model.sample(condition, torch.Generator().manual_seed(0))
+    b = model.sample(condition, torch.Generator().manual_seed(1))
+    assert a.shape == (2, 45, 4)
+    assert not torch.allclose(a, b)
+    assert torch.equal(a, model.sample(condition, torch.Generator().manual_seed(0)))
