@@ -112,7 +112,7 @@ class Sampler:
             with torch.no_grad():
                 x0 = self.predict(denoiser, x_t, t, condition, uncondition)
             if step == 0:
-                mean, variance = x0, torch.zeros_like(x0[..., :1])
+                mean, variance = x0, x0.new_zeros(x0.shape[:1] + (1,) * (x0.dim() - 1))
                 noise = torch.zeros_like(x0)
             else:
                 mean, variance = self.schedule.posterior(x0, x_t, t)

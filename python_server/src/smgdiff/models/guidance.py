@@ -1,0 +1,133 @@
+"""Contact guidance (CGM): pull a foot to the ball where the ball is kicked, during sampling.
+
+- Contact events: frames where the generated ball accelerates faster than tau_a = 2 m/s^2 (a
+  ball rolling on grass decelerates gently and steadily, so only a touch exceeds it) while it is
+  under control (w_b > 0).
+- Contact distance: d = min over the 4 foot joints of dist(f_j, ball) * (1 + (w_d - 1) c_g_j),
+  w_d = 2, so a foot in the air is preferred over a planted one. The distance is to the ball's
+  surface: a foot joint sits a few centimetres outside the ball at a real touch, so a distance to
+  the centre would never fall under tau_d.
+- Loss: sum over frames of d_i * I(d_i > tau_d) * c_i / (I(d_i > tau_d) + delta), tau_d = 0.1 m:
+  only contact frames where the foot is not there yet pull.
+- Step: DSG (spherical Gaussian constraint). The plain step is mean + sigma * noise; the guided
+  step keeps the distance sigma * sqrt(n) from the posterior mean and turns the direction towards
+  the descent direction: direction = noise_dir + w_r * (descent_dir - noise_dir), w_r = 0.5.
+  The final step adds no noise, so it has no sphere: there the step is Polyak's (the gradient
+  step that would zero the loss if it were linear). `step_rule="polyak"` takes that step on
+  every guided step and adds the usual noise: the DSG step keeps its full length even when the
+  gradient lies in a few dimensions (one leg at one frame), which can overshoot.
+- By default on the last 2 of 8 steps; earlier, at high noise, the prediction is too rough for a
+  contact to mean anything.
+
+Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
+the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
+the network per guided step).
+"""
+from dataclasses import asdict, dataclass
+
+import torch
+
+from ..data.windows import FeatureStats
+from ..motion.clip import BALL_RADIUS, FPS
+from ..motion.features import decode_features
+from ..motion.layout import Slices
+from ..skeleton import FOOT_JOINTS, Skeleton
+from .diffusion import GuidanceContext, Sampler
+
+
+@dataclass
+class GuidanceConfig:
+    enabled: bool = True
+    last_steps: int = 2               # guide the last this-many denoising steps
+    acceleration_threshold: float = 2.0   # tau_a, m/s^2
+    distance_threshold: float = 0.1   # tau_d, m from the ball surface
+    planted_weight: float = 2.0       # w_d: a planted foot counts this much farther away
+    step_weight: float = 0.5          # w_r: how far the DSG step turns towards the gradient
+    delta: float = 1e-6
+    wrt: str = "x0"                   # "x0" or "x_t" (through the denoiser)
+    # "polyak" (a gradient step sized to zero the linearised loss, plus the usual noise) or "dsg"
+    # (the sphere-constrained step). Polyak is the default on measurement: on a constructed miss
+    # (tests/test_guidance.py) it took the foot-ball distance from 0.26 m to 0.03 m, while DSG
+    # at w_r = 0.5 overshot to 0.48 m (its step keeps the full noise length, sigma * sqrt(7200),
+    # and puts half of it into the few rotations of one leg at one frame).
+    step_rule: str = "polyak"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def ball_acceleration(ball: torch.Tensor, fps: int = FPS) -> torch.Tensor:
+    """|second difference| in m/s^2 along time [..., T, 3] -> [..., T] (ends copy neighbours)."""
+    inner = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]).norm(dim=-1) * fps * fps
+    return torch.cat([inner[..., :1], inner, inner[..., -1:]], dim=-1)
+
+
+def contact_distance(joints: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
+                     planted_weight: float) -> torch.Tensor:
+    """[..., T] weighted distance from the nearest foot joint to the ball surface, metres."""
+    feet = joints[..., FOOT_JOINTS, :]
+    surface = ((feet - ball[..., None, :]).norm(dim=-1) - BALL_RADIUS).clamp_min(0.0)
+    return (surface * (1 + (planted_weight - 1) * foot_ground.clamp(0, 1))).min(dim=-1).values
+
+
+class ContactGuidance:
+    def __init__(self, feature_stats: FeatureStats, skeleton: Skeleton | None = None,
+                 config: GuidanceConfig = GuidanceConfig()):
+        self.stats, self.skeleton, self.config = feature_stats, skeleton or Skeleton.default(), config
+
+    def attach(self, sampler: Sampler):
+        if self.config.enabled:
+            steps = range(min(self.config.last_steps, sampler.schedule.steps))
+            sampler.attach(steps, self)
+
+    def events_and_distance(self, x0_normalised: torch.Tensor):
+        """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction."""
+        motion = decode_features(self.stats.denormalise(x0_normalised), self.skeleton)
+        ball = torch.where(motion.ball_known[..., None], motion.ball, motion.root)
+        events = (ball_acceleration(ball) > self.config.acceleration_threshold) & motion.ball_known
+        distance = contact_distance(motion.joints, ball, motion.foot_ground, self.config.planted_weight)
+        return events.to(distance.dtype), distance
+
+    def loss(self, x0_normalised: torch.Tensor) -> torch.Tensor:
+        """Per-item guidance loss [B]."""
+        events, distance = self.events_and_distance(x0_normalised)
+        far = (distance > self.config.distance_threshold).to(distance.dtype)
+        return (distance * far * events / (far + self.config.delta)).sum(-1)
+
+    def loss_and_descent(self, context: GuidanceContext):
+        """Per-item loss [B] and its descent direction (minus the gradient) in x-space."""
+        with torch.enable_grad():
+            if self.config.wrt == "x_t":
+                x = context.x_t.detach().requires_grad_(True)
+                loss = self.loss(context.denoise(x))
+            else:
+                x = context.x0.detach().requires_grad_(True)
+                loss = self.loss(x)
+            (gradient,) = torch.autograd.grad(loss.sum(), x)
+        # Only the joint rotations move: the leg reaches for the ball. Moving the root or the
+        # relative ball at one frame would move the ball there too, a jolt in its path that
+        # reads as a new contact.
+        descent = torch.zeros_like(gradient)
+        descent[..., Slices.ROTATIONS] = -gradient[..., Slices.ROTATIONS]
+        return loss.detach(), descent
+
+    def __call__(self, context: GuidanceContext) -> torch.Tensor:
+        loss, descent = self.loss_and_descent(context)
+        shape = (-1,) + (1,) * (descent.dim() - 1)
+        norm = lambda v: v.flatten(1).norm(dim=1).clamp_min(1e-12).reshape(shape)  # noqa: E731
+        step = context.variance.sqrt() * context.noise
+        # Polyak's step size: the gradient step that would bring the loss to zero if it were linear.
+        polyak = (loss.reshape(shape) / norm(descent) ** 2) * descent
+        if self.config.step_rule == "dsg" and float(context.variance.max()) > 0:
+            # DSG: keep the step's length on the sphere, turn its direction towards the descent.
+            radius = context.variance.sqrt() * context.mean[0].numel() ** 0.5
+            direction = step / norm(step)
+            direction = direction + self.config.step_weight * (descent / norm(descent) - direction)
+            guided = context.mean + radius * direction / norm(direction)
+        else:
+            # The final step adds no noise, so it has no sphere to keep to: DSG takes the Polyak
+            # step there too.
+            guided = context.mean + polyak + step
+        # Items with no contact to fix keep the plain step.
+        needs_guidance = (loss > 0).reshape(shape)
+        return torch.where(needs_guidance, guided, context.mean + step)

@@ -1,0 +1,115 @@
+"""Contact guidance pulls a foot to the ball on a constructed miss."""
+import numpy as np
+import pytest
+import torch
+
+from smgdiff.data.synth.generate import build_clip
+from smgdiff.data.synth.players import sample_players
+from smgdiff.data.windows import PAST, WindowDataset, compute_stats
+from smgdiff.models.diffusion import GuidanceContext, Sampler, Schedule
+from smgdiff.models.guidance import ContactGuidance, GuidanceConfig, ball_acceleration, contact_distance
+from smgdiff.motion.layout import Slices
+from smgdiff.skeleton import FOOT_JOINTS
+
+
+@pytest.fixture(scope="module")
+def missed_touch():
+    """A dribble window with a touch, and the same window with the ball 30 cm to the side, so
+    the foot swings past it."""
+    player = sample_players(2, np.random.default_rng(0))[0]
+    clip, _ = build_clip("touches", "dribble", player, np.random.default_rng(5))
+    windows = WindowDataset([clip], stride=3)
+    stats, _ = compute_stats(windows)
+    guidance = ContactGuidance(stats)
+    for index in range(len(windows)):
+        future = windows[index]["features"][PAST:]
+        events, _ = guidance.events_and_distance(stats.normalise(future)[None])
+        if events.sum() > 0:
+            break
+    missed = future.clone()
+    missed[:, Slices.BALL_REL] += torch.tensor([0.3, 0.0, 0.0]) * missed[:, Slices.BALL_WEIGHT]
+    return stats, stats.normalise(future)[None], stats.normalise(missed)[None]
+
+
+def event_distance(guidance, x0, events):
+    _, distance = guidance.events_and_distance(x0)
+    return float((distance * events).sum() / events.sum())
+
+
+def sample(x0, guidance=None, denoiser=None):
+    sampler = Sampler(Schedule(8))
+    if guidance is not None:
+        guidance.attach(sampler)
+    denoiser = denoiser or (lambda x_t, t, condition: x0.expand_as(x_t) + 0 * x_t)
+    return sampler.sample(denoiser, tuple(x0.shape), None, generator=torch.Generator().manual_seed(0))
+
+
+def test_the_constructed_ground_truth_has_its_foot_at_the_ball(missed_touch):
+    stats, truth, missed = missed_touch
+    guidance = ContactGuidance(stats)
+    events, _ = guidance.events_and_distance(truth)
+    assert event_distance(guidance, truth, events) < 0.05
+    assert event_distance(guidance, missed, events) > 0.15
+
+
+@pytest.mark.parametrize("wrt", ["x0", "x_t"])
+def test_guidance_brings_the_foot_to_a_missed_ball(missed_touch, wrt):
+    stats, _, missed = missed_touch
+    guidance = ContactGuidance(stats, config=GuidanceConfig(wrt=wrt, step_rule="polyak"))
+    events, _ = guidance.events_and_distance(missed)
+    # A denoiser that trusts its input at low noise, so guided steps carry through to the end.
+    follow = lambda x_t, t, condition: missed + (x_t - missed) * (t == 0).float()[:, None, None]  # noqa: E731
+    plain = sample(missed, denoiser=follow)
+    guided = sample(missed, guidance, denoiser=follow)
+    before, after = event_distance(guidance, plain, events), event_distance(guidance, guided, events)
+    assert after < 0.5 * before, (before, after)
+    # Only the body's joint rotations move: the ball's path and the root are left alone, so
+    # guidance makes no new jolt in the ball (no new contact events).
+    for untouched in (Slices.ROOT_POS, Slices.BALL_REL, Slices.BALL_VEL, Slices.BALL_WEIGHT):
+        assert torch.allclose(guided[..., untouched], plain[..., untouched], atol=1e-6)
+
+
+def test_the_dsg_step_keeps_the_length_of_the_noise_step(missed_touch):
+    stats, _, missed = missed_touch
+    guidance = ContactGuidance(stats, config=GuidanceConfig(step_rule="dsg"))
+    schedule = Schedule(8)
+    t = torch.tensor([1])
+    noise = torch.randn(missed.shape, generator=torch.Generator().manual_seed(2))
+    mean, variance = schedule.posterior(missed, missed, t)
+    context = GuidanceContext(1, missed, missed, mean, variance, noise, None, lambda x: x)
+    guided = guidance(context)
+    radius = float(variance.sqrt()) * missed[0].numel() ** 0.5
+    assert abs(float((guided - mean).norm()) - radius) < 1e-3 * radius
+    assert not torch.allclose(guided, mean + variance.sqrt() * noise)
+
+
+def test_guidance_leaves_motion_without_a_miss_unchanged(missed_touch):
+    stats, truth, _ = missed_touch
+    assert torch.allclose(sample(truth, ContactGuidance(stats)), sample(truth))
+
+
+def test_disabled_guidance_attaches_nothing(missed_touch):
+    stats, _, _ = missed_touch
+    sampler = Sampler(Schedule(8))
+    ContactGuidance(stats, config=GuidanceConfig(enabled=False)).attach(sampler)
+    assert sampler.hooks == {}
+    ContactGuidance(stats).attach(sampler)
+    assert sorted(sampler.hooks) == [0, 1]
+
+
+def test_ball_acceleration_of_a_rolling_ball_is_its_deceleration():
+    t = torch.arange(30, dtype=torch.float32) / 30
+    ball = torch.stack([3.0 * t - 0.5 * 0.8 * t**2, torch.full_like(t, 0.11), torch.zeros_like(t)], -1)
+    assert torch.allclose(ball_acceleration(ball), torch.full((30,), 0.8), atol=1e-3)
+
+
+def test_contact_distance_prefers_a_lifted_foot():
+    joints = torch.zeros(1, 24, 3)
+    joints[0, FOOT_JOINTS[0]] = torch.tensor([0.31, 0.11, 0.0])   # planted, 0.2 m from the surface
+    joints[0, FOOT_JOINTS[1]] = torch.tensor([-0.41, 0.11, 0.0])  # lifted, 0.3 m from the surface
+    for joint in FOOT_JOINTS[2:]:
+        joints[0, joint] = torch.tensor([5.0, 0.0, 0.0])
+    ball = torch.tensor([[0.0, 0.11, 0.0]])
+    planted = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
+    # Weighted, the planted foot counts 0.4 m away, so the lifted one (0.3 m) is the contact foot.
+    assert torch.allclose(contact_distance(joints, ball, planted, 2.0), torch.tensor([0.3]), atol=1e-5)
