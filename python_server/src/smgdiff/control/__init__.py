@@ -1,0 +1,1 @@
+"""Turning player input into model conditions: control feel, wished paths, HFTE, controllers."""
