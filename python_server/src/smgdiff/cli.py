@@ -6,7 +6,10 @@ from .errors import UserError
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .bench.cli import register as register_bench
     from .data.cli import register as register_data
+    from .models.sample_cli import register as register_sample
+    from .models.train_cli import register as register_train
     from .render.cli import register as register_render
 
     parser = argparse.ArgumentParser(
@@ -16,6 +19,9 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     register_data(commands)
     register_render(commands)
+    register_train(commands)
+    register_sample(commands)
+    register_bench(commands)
     return parser
 
 

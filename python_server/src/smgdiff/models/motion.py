@@ -36,13 +36,16 @@ class MotionConfig:
     skills: int = 6
     steps: int = 8                 # diffusion steps in training and sampling
     past_drop: float = 0.15        # share of training samples without past motion (for CFG)
-    # Loss weights. L_simple is MSE on normalised features (order 1 at the start of training); the
-    # FK terms are in metres, so their weights bring them to a similar size: a 5 cm joint error
-    # costs as much as a normalised feature error of about 0.3.
+    # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
+    # weights bring them to the size of L_simple once training has settled, and none dominates.
+    # Measured on the built-in set (fast config, batch 64, 800 steps): L_simple 0.27, velocity
+    # 0.06, joint positions 0.022 m^2 (15 cm RMS), planted-foot velocity 0.011 (m/frame)^2. At
+    # initialisation random rotations make the FK terms 100 times larger (positions 1.5-2, foot
+    # about 1) for the first hundred steps or so; gradient clipping keeps that phase harmless.
     loss_simple: float = 1.0
     loss_velocity: float = 1.0     # MSE of frame-to-frame differences of normalised features
-    loss_position: float = 40.0    # MSE of FK joint positions, m^2
-    loss_foot: float = 40.0        # squared foot joint velocity (m/frame) where the foot is planted
+    loss_position: float = 10.0    # MSE of FK joint positions, m^2
+    loss_foot: float = 20.0        # squared foot joint velocity (m/frame) where the foot is planted
 
     @staticmethod
     def paper() -> "MotionConfig":

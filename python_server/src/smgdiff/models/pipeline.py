@@ -10,6 +10,7 @@ import torch
 from ..motion.trajectory import TrajectorySlices
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
 from .diffusion import Sampler, Schedule
+from .fastpath import EXECUTION_PATHS, compiled
 from .motion import MotionCondition
 from .trajectory import TrajectoryCondition
 
@@ -19,10 +20,16 @@ MOTION_FILE = "motion.pt"
 
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
-                 guidance_weight: float = 1.0):
+                 guidance_weight: float = 1.0, execution: str = "eager"):
+        """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath)."""
+        if execution not in EXECUTION_PATHS:
+            raise ValueError(f"execution must be one of {EXECUTION_PATHS}, got {execution!r}")
         self.device = torch.device(device)
         self.trajectory_model = model_from_checkpoint(trajectory_payload).to(self.device)
         self.denoiser = model_from_checkpoint(motion_payload).to(self.device)
+        if execution == "compile":
+            compiled(self.trajectory_model)
+            compiled(self.denoiser, "encode")
         self.feature_stats = stats_of(motion_payload, "feature_stats")
         self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
         self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")

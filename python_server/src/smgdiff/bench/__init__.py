@@ -1,0 +1,1 @@
+"""Benchmarks: commands that print figures (`smgdiff bench ...`); tests never assert timings."""

@@ -1,0 +1,56 @@
+"""`smgdiff bench ...`: benchmarks that print figures. Each benchmark is a subcommand."""
+from pathlib import Path
+
+import torch
+
+from ..errors import UserError
+from ..models.fastpath import EXECUTION_PATHS
+from .model import run_model_bench
+
+
+def register(commands):
+    bench = commands.add_parser(
+        "bench", help="benchmarks that print latency figures",
+        description="Benchmarks that print figures. They time this machine as it is: other work "
+                    "running beside them shows in the p99.")
+    bench_commands = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", required=True)
+    register_model(bench_commands)
+
+
+def register_model(bench_commands):
+    model = bench_commands.add_parser(
+        "model", help="latency of one generation: shipped fast model vs the paper architecture",
+        description="Time one generation (TGM + condition encoding + denoising steps, as the server "
+                    "runs it per player) and print p50 and p99 in ms: the shipped fast model and a "
+                    "paper-architecture model of the authors' size (random weights) at 8 steps, batch "
+                    "1, and their ratio; then the fast model at 2/4/8/16/32 steps and at batch 1/8/32. "
+                    "Each row is timed eager and on the compiled path (torch.compile), side by side.")
+    model.add_argument("--model", metavar="DIR", type=Path,
+                       help="folder with trajectory.pt and motion.pt (default: models/demo if it "
+                            "exists, else a randomly initialised default-size model)")
+    model.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where to run (default cpu)")
+    model.add_argument("--repeats", metavar="N", type=int, default=200,
+                       help="timed runs per row (default 200)")
+    model.add_argument("--warmup", metavar="N", type=int, default=20,
+                       help="untimed runs before each row (default 20)")
+    model.add_argument("--threads", metavar="T", type=int,
+                       help="torch intra-op threads (default: torch's choice, one per core)")
+    model.add_argument("--path", choices=(*EXECUTION_PATHS, "both"), default="both",
+                       help="execution path: eager, compile (torch.compile) or both (default)")
+    model.set_defaults(run=run_model)
+
+
+def run_model(args) -> int:
+    for option in ("repeats", "threads"):
+        value = getattr(args, option)
+        if value is not None and value < 1:
+            raise UserError(f"--{option} must be at least 1, got {value}")
+    if args.warmup < 0:
+        raise UserError(f"--warmup must be at least 0, got {args.warmup}")
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise UserError("--device cuda: no CUDA GPU is visible to torch here; use --device cpu")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
+    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths)
+    return 0

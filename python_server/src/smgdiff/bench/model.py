@@ -1,0 +1,158 @@
+"""`smgdiff bench model`: latency of one generation, the unit of work the server runs per player.
+
+One generation = Pipeline.future_trajectory (TGM, one pass) + Pipeline.future_motion (condition
+encoding + the denoising steps), timed end to end under torch.inference_mode with p50 and p99 over
+repeated runs after warm-up. The `paper` model has random weights: its cost does not depend on
+them. It shares the fast model's TGM, so the ratio is the motion denoiser's.
+"""
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from ..data.windows import FeatureStats
+from ..errors import UserError
+from ..models.checkpoint import load_checkpoint
+from ..models.diffusion import ALLOWED_STEPS, Sampler, Schedule
+from ..models.fastpath import EXECUTION_PATHS
+from ..models.motion import MotionConfig, build_motion_denoiser
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from ..models.trajectory import TrajectoryConfig, TrajectoryModel
+from ..motion.layout import FEATURE_DIM
+from ..motion.trajectory import TRAJECTORY_DIM
+
+DEFAULT_MODEL = Path("models/demo")
+BUDGET_MS = 12.0          # one generation for one player (DESIGN.md, performance stance)
+STEPS = 8
+BATCHES = (1, 8, 32)
+ROW = "{:<6} {:<8} {:>5} {:>5} {:>9} {:>9} {:>8}"
+
+
+def unit_stats(dim: int) -> dict:
+    return {"mean": torch.zeros(dim), "std": torch.ones(dim)}
+
+
+def untrained_payloads(motion_config: MotionConfig, trajectory_config: TrajectoryConfig,
+                       feature_stats: FeatureStats | None = None,
+                       trajectory_stats: FeatureStats | None = None) -> tuple[dict, dict]:
+    """(trajectory, motion) checkpoint payloads (see models.checkpoint) of randomly initialised
+    models, with the given statistics or unit ones."""
+    features = vars(feature_stats) if feature_stats else unit_stats(FEATURE_DIM)
+    trajectories = vars(trajectory_stats) if trajectory_stats else unit_stats(TRAJECTORY_DIM)
+    stats = {"feature_stats": features, "trajectory_stats": trajectories, "meta": {"untrained": True}}
+    trajectory = {"kind": "trajectory", "config": trajectory_config.to_dict(),
+                  "ema": TrajectoryModel(trajectory_config).state_dict(), **stats}
+    motion = {"kind": "motion", "config": motion_config.to_dict(),
+              "ema": build_motion_denoiser(motion_config).state_dict(), **stats}
+    return trajectory, motion
+
+
+@dataclass
+class Latency:
+    p50: float        # ms
+    p99: float        # ms
+    first: float      # s, the first call (includes compiling on the compiled path)
+
+
+def percentile(sorted_values: list[float], fraction: float) -> float:
+    """Nearest-rank percentile of sorted values."""
+    return sorted_values[min(len(sorted_values) - 1, max(0, round(fraction * len(sorted_values)) - 1))]
+
+
+def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
+    """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means."""
+    config = pipeline.denoiser.config
+    skill = torch.arange(batch) % config.skills
+    past = pipeline.feature_stats.mean.expand(batch, config.past_frames, -1)
+    past_trajectory = pipeline.trajectory_stats.mean.expand(batch, config.past_frames, -1)
+    waypoints = pipeline.trajectory_stats.mean.expand(batch, pipeline.trajectory_model.config.waypoints, -1)
+    generator = torch.Generator(pipeline.device).manual_seed(0)
+
+    def generate() -> float:
+        start = time.perf_counter()
+        with torch.inference_mode():
+            trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator)
+            pipeline.future_motion(skill, past, trajectory, generator)
+        if pipeline.device.type == "cuda":
+            torch.cuda.synchronize(pipeline.device)
+        return time.perf_counter() - start
+
+    first = generate()
+    for _ in range(warmup):
+        generate()
+    times = sorted(1000 * generate() for _ in range(repeats))
+    return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
+
+
+def machine() -> str:
+    name = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                  if line.startswith("model name")]
+        name = models[0] if models else name
+    load = f", load average {os.getloadavg()[0]:.2f} at start" if hasattr(os, "getloadavg") else ""
+    return f"{name} ({platform.machine()}), {os.cpu_count()} CPUs{load}"
+
+
+def describe(config: MotionConfig) -> str:
+    return f"{config.architecture}, width {config.width}, {config.layers} layers, ff {config.ff}"
+
+
+def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
+    """The shipped model (models/demo, or `model_dir`), else random MotionConfig() + TrajectoryConfig()."""
+    chosen = model_dir or DEFAULT_MODEL
+    if (chosen / TRAJECTORY_FILE).is_file() and (chosen / MOTION_FILE).is_file():
+        trajectory, motion = load_checkpoint(chosen / TRAJECTORY_FILE, "trajectory"), load_checkpoint(chosen / MOTION_FILE, "motion")
+        return trajectory, motion, f"{chosen} ({describe(MotionConfig(**motion['config']))})"
+    if model_dir is not None:
+        raise UserError(f"{model_dir} holds no {TRAJECTORY_FILE} and {MOTION_FILE}; train them with "
+                        "`smgdiff train`, or leave out --model to time the shipped or a random model")
+    trajectory, motion = untrained_payloads(MotionConfig(), TrajectoryConfig())
+    return trajectory, motion, f"random init MotionConfig() ({describe(MotionConfig())}), no {DEFAULT_MODEL}"
+
+
+def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
+                    paths=EXECUTION_PATHS, out=print) -> dict:
+    """Print the tables; returns {(model, path, steps, batch): Latency}."""
+    trajectory, motion, fast_label = fast_payloads(model_dir)
+    _, paper_motion = untrained_payloads(MotionConfig.paper(), TrajectoryConfig())
+    out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
+        "(Pipeline.future_trajectory + future_motion)")
+    out(f"machine  {machine()}")
+    out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads, inference_mode, "
+        f"{repeats} timed runs after {warmup} warm-up runs")
+    out(f"fast     {fast_label}")
+    out(f"paper    random init MotionConfig.paper() ({describe(MotionConfig.paper())}), the fast model's TGM")
+    out("first s: the first call, which compiles on the compiled path")
+    results = {}
+
+    def measure(model: str, pipeline: Pipeline, path: str, steps: int, batch: int) -> Latency:
+        pipeline.sampler = Sampler(Schedule(steps), pipeline.sampler.guidance_weight)
+        latency = results[model, path, steps, batch] = time_generation(pipeline, batch, repeats, warmup)
+        out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
+        return latency
+
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path),
+                        "paper": Pipeline(trajectory, paper_motion, device, execution=path)} for path in paths}
+    out("\n" + ROW.format("model", "path", "steps", "batch", "p50 ms", "p99 ms", "first s"))
+    for path in paths:
+        fast = measure("fast", pipelines[path]["fast"], path, STEPS, 1)
+        paper = measure("paper", pipelines[path]["paper"], path, STEPS, 1)
+        out(f"ratio paper/fast, {path}: p50 {paper.p50 / fast.p50:.1f}x, p99 {paper.p99 / fast.p99:.1f}x")
+    out("\nsteps (fast, batch 1)")
+    for steps in ALLOWED_STEPS:
+        for path in paths:
+            measure("fast", pipelines[path]["fast"], path, steps, 1)
+    out(f"\nbatch (fast, {STEPS} steps)")
+    for batch in BATCHES:
+        for path in paths:
+            measure("fast", pipelines[path]["fast"], path, STEPS, batch)
+    best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
+    p99 = results["fast", best, STEPS, 1].p99
+    verdict = "within" if p99 <= BUDGET_MS else "over"
+    out(f"\nbudget: fast, {best}, {STEPS} steps, batch 1: p99 {p99:.2f} ms, {verdict} the {BUDGET_MS:g} ms budget")
+    return results

@@ -1,0 +1,58 @@
+"""Autoregressive rollout: generate 45 frames, keep the first k, slide the 10-frame past, repeat.
+
+Each generation runs in the canonical frame of its last past frame and is put back in the world,
+so the rollout can run for as long as there is a trajectory to follow. The trajectory is given in
+world coordinates (a test clip's true one, for offline sampling and evaluation); with
+`use_tgm` the TGM regenerates it from the waypoints of that trajectory instead, as the server does
+from the controller's waypoints.
+"""
+import math
+
+import torch
+
+from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
+from ..motion.canonical import to_canonical, to_world
+from ..motion.trajectory import to_canonical_trajectory, trajectory_from_features, waypoints_from_trajectory
+from ..progress import Progress
+from .pipeline import Pipeline
+
+
+def future_window(trajectory: torch.Tensor, start: int) -> torch.Tensor:
+    """Frames start .. start+44 of a [B, T, 4] trajectory; past its end the last frame repeats
+    (the player stands where the trajectory stops)."""
+    window = trajectory[:, start:start + FUTURE]
+    missing = FUTURE - window.shape[1]
+    return torch.cat([window, trajectory[:, -1:].expand(-1, missing, -1)], dim=1) if missing else window
+
+
+def generations_needed(frames: int, keep: int) -> int:
+    return math.ceil(max(frames - PAST, 0) / keep)
+
+
+def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
+            keep: int = 15, generator: torch.Generator | None = None, use_tgm: bool = False,
+            progress: bool = False) -> torch.Tensor:
+    """World features [B, frames, 160], beginning with `start`.
+
+    start: [B, 10, 160] world features of the first frames; trajectory: [B, T, 4] world root
+    trajectory, its frame 0 at start's frame 0 (frames 10 on are followed; past its end the
+    player stops); skill: [B]; keep: frames kept of each 45 generated (1..45).
+    """
+    if not 1 <= keep <= FUTURE:
+        raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")
+    motion = start
+    bar = Progress(generations_needed(frames, keep), "generating") if progress else None
+    while motion.shape[1] < frames:
+        length = motion.shape[1]
+        past, anchor = to_canonical(motion[:, -PAST:], ANCHOR_FRAME)
+        future_trajectory = to_canonical_trajectory(future_window(trajectory, length), anchor)
+        if use_tgm:
+            future_trajectory = pipeline.future_trajectory(skill, waypoints_from_trajectory(future_trajectory),
+                                                           trajectory_from_features(past), generator)
+        future = pipeline.future_motion(skill, past, future_trajectory, generator).to(start.device)
+        motion = torch.cat([motion, to_world(future[:, :min(keep, frames - length)], anchor)], dim=1)
+        if bar:
+            bar.update(note=f"{motion.shape[1]}/{frames} frames")
+    if bar:
+        bar.close()
+    return motion[:, :frames]

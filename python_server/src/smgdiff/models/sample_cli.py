@@ -1,0 +1,123 @@
+"""`smgdiff sample`: roll a model out along a test clip's trajectory and draw it beside the truth."""
+import json
+from pathlib import Path
+
+import torch
+
+from ..data.soccerx import MANIFEST, UnusableClip, read_clip_in_tree
+from ..data.windows import FUTURE, PAST
+from ..errors import UserError
+from ..motion.clip import Clip
+from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
+from ..motion.trajectory import trajectory_from_features
+from ..render import Track, render_frames
+from ..render.output import OUTPUT_SUFFIXES
+from ..skills import SKILL_INDEX
+from .diffusion import ALLOWED_STEPS
+from .pipeline import Pipeline
+from .rollout import rollout
+
+MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
+LISTED_CLIPS = 8     # clip names an error message offers
+
+
+def register(commands):
+    sample = commands.add_parser(
+        "sample", help="generate motion along a clip's trajectory, drawn beside the ground truth",
+        description="Roll the motion model out autoregressively along a clip's true trajectory: start "
+                    "from the clip's first 10 frames, generate 45 frames, keep the first K, slide the "
+                    "past window and repeat until N frames. Writes OUT.gif (animation) or OUT.png "
+                    "(frame strip) with the generated motion and the ground truth side by side.",
+        epilog="Example: smgdiff sample --model models/demo --data data/builtin "
+               "--clip synth_000001_trick --out trick.gif")
+    sample.add_argument("--model", metavar="DIR", type=Path, required=True,
+                        help="model folder with trajectory.pt and motion.pt (e.g. models/demo)")
+    sample.add_argument("--data", metavar="DIR", type=Path, required=True,
+                        help="the Soccer-X folder the clip is in (holds clip/Part*/)")
+    sample.add_argument("--clip", metavar="ID", required=True,
+                        help="clip name: its file name without .pt (test players' clips show "
+                             "motion the model has not seen)")
+    sample.add_argument("--out", metavar="OUT", type=Path, required=True, help="a .gif or .png to write")
+    sample.add_argument("--frames", metavar="N", type=int,
+                        help=f"frames to show, the first 10 copied from the clip; at most the clip's "
+                             f"length (default: that, capped at {MAX_FRAMES})")
+    sample.add_argument("--keep", metavar="K", type=int, default=15,
+                        help=f"frames kept of each {FUTURE} generated (default 15)")
+    sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
+    sample.add_argument("--steps", metavar="T", type=int, choices=ALLOWED_STEPS,
+                        help="denoising steps (default: the model's, 8)")
+    sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",
+                        help="follow the clip's true trajectory (default), or let the TGM generate "
+                             "each trajectory from the true one's waypoints")
+    sample.set_defaults(run=run_sample)
+
+
+def available_clips(data: Path) -> list[str]:
+    """Clip names in a Soccer-X folder: those of the test players its manifest names, else all."""
+    manifest = data / MANIFEST
+    if manifest.is_file():
+        content = json.loads(manifest.read_text())
+        test_players = set(content.get("split", {}).get("test", []))
+        names = [entry.get("name") for entry in content.get("clips", []) if entry.get("player") in test_players]
+        if names:
+            return names
+    return sorted(path.stem for path in data.glob("clip/Part*/*.pt"))
+
+
+def find_clip(data: Path, name: str) -> Clip:
+    if not data.is_dir():
+        raise UserError(f"--data {data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
+    files = sorted(data.glob(f"clip/Part*/{name}.pt"))
+    if not files:
+        names = available_clips(data)
+        if not names:
+            raise UserError(f"{data} holds no clips under clip/Part*/; make a dataset with `smgdiff data synth`")
+        shown = ", ".join(names[:LISTED_CLIPS]) + (", ..." if len(names) > LISTED_CLIPS else "")
+        raise UserError(f"no clip {name!r} in {data}; test-player clips there include: {shown}")
+    try:
+        return read_clip_in_tree(files[0])
+    except UnusableClip as error:
+        raise UserError(f"cannot sample {error}") from None
+
+
+def check_options(args):
+    if args.out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise UserError(f"--out {args.out}: give a .gif (animation) or a .png (frame strip) name")
+    if args.frames is not None and args.frames <= PAST:
+        raise UserError(f"--frames must be more than {PAST} (the first {PAST} are the clip's own), got {args.frames}")
+    if not 1 <= args.keep <= FUTURE:
+        raise UserError(f"--keep must be in 1..{FUTURE}, got {args.keep}")
+
+
+def truth_track(clip: Clip, frames: int) -> Track:
+    joints = clip.joint_positions()
+    foot_ground = foot_ground_contacts(joints)
+    foot_ball = foot_ball_contacts(joints, clip.ball_position, foot_ground)
+    return Track(joints[:frames], clip.ball_position[:frames], "ground truth", clip.skill,
+                 foot_ground[:frames], foot_ball[:frames])
+
+
+def generated_track(features: torch.Tensor, clip: Clip) -> Track:
+    """Decoded generated features; the ball shows where w_b > 0, contacts are the model's labels."""
+    decoded = decode_features(features, clip.skeleton)
+    return Track(decoded.joints, decoded.ball, "generated", clip.skill, decoded.foot_ground, decoded.foot_ball)
+
+
+def run_sample(args) -> int:
+    check_options(args)
+    pipeline = Pipeline.load(args.model, steps=args.steps)
+    clip = find_clip(args.data, args.clip)
+    if clip.frames <= PAST:
+        raise UserError(f"clip {clip.name} has {clip.frames} frames; sampling needs more than {PAST}")
+    frames = min(args.frames or MAX_FRAMES, clip.frames)
+    features = encode_clip(clip)[None]
+    generator = torch.Generator(pipeline.device).manual_seed(args.seed)
+    generated = rollout(pipeline, features[:, :PAST], trajectory_from_features(features),
+                        torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
+                        use_tgm=args.trajectory == "tgm", progress=True)[0]
+    title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
+             f"steps, seed {args.seed}, {args.trajectory} trajectory")
+    out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
+                        title=title, progress=True)
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
+    return 0

@@ -1,0 +1,411 @@
+"""Training of both stages: one loop for the trajectory model (TGM) and the motion denoiser.
+
+What differs by kind is small and lives in a task: its named configs, its learning rate and how
+a batch becomes a loss. The loop owns the rest: AdamW with a linear warmup and cosine decay,
+gradient clipping, EMA weights (what inference uses), validation on held-out players, atomic
+checkpoints that --resume continues, and DistributedDataParallel when torchrun starts it (the
+environment says so: RANK and WORLD_SIZE), so the same command scales to many GPUs or hosts.
+"""
+import copy
+import json
+import math
+import os
+import platform
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler, Subset
+
+from ..data.soccerx import MANIFEST, read_tree
+from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
+from ..errors import UserError
+from ..progress import Progress
+from .checkpoint import load_checkpoint, save_checkpoint, stats_of
+from .diffusion import Schedule
+from .losses import motion_losses, trajectory_losses
+from .motion import MotionCondition, MotionConfig, build_motion_denoiser
+from .pipeline import MOTION_FILE, TRAJECTORY_FILE
+from .trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
+
+# Validation windows overlap less than training ones: the same players, fewer near-duplicates.
+VALIDATION_STRIDE = 8
+VALIDATION_SEED = 0
+WEIGHT_DECAY = 0.01
+GRADIENT_CLIP = 1.0
+WARMUP_STEPS = 200
+FINAL_LEARNING_RATE = 0.1   # of the peak, at the last step
+EMA_DECAY = 0.999
+RECENT_LOSSES = 50          # the reported train loss is the mean over this many last steps
+
+
+class Task:
+    """How one kind of model is built and trained; subclasses name their configs."""
+
+    def __init__(self, config, feature_stats: FeatureStats, trajectory_stats: FeatureStats):
+        self.config, self.feature_stats, self.trajectory_stats = config, feature_stats, trajectory_stats
+
+
+class MotionTask(Task):
+    """x0 of the 45 future frames from a noised copy at a random step, given skill, past
+    frames (dropped for `past_drop` of the items, for classifier-free guidance) and the true
+    future trajectory."""
+
+    kind, title, file, learning_rate = "motion", "the motion denoiser", MOTION_FILE, 5e-4
+    default_config = "fast"
+    configs = {"fast": MotionConfig, "paper": MotionConfig.paper,
+               "tiny": lambda: MotionConfig(width=32, layers=2, heads=2, ff=64)}
+    config_type = MotionConfig
+
+    def __init__(self, config: MotionConfig, feature_stats: FeatureStats, trajectory_stats: FeatureStats):
+        super().__init__(config, feature_stats, trajectory_stats)
+        self.schedule = Schedule(config.steps)
+
+    def build(self) -> torch.nn.Module:
+        return build_motion_denoiser(self.config)
+
+    def losses(self, model, batch: dict, generator: torch.Generator | None = None) -> dict:
+        features = self.feature_stats.normalise(batch["features"])
+        past, target = features[:, :PAST], features[:, PAST:]
+        items, device = target.shape[0], target.device
+        t = torch.randint(self.schedule.steps, (items,), generator=generator, device=device)
+        noise = torch.randn(target.shape, generator=generator, device=device)
+        keep_past = torch.rand(items, generator=generator, device=device) >= self.config.past_drop
+        condition = MotionCondition(batch["skill"], past, self.trajectory_stats.normalise(batch["future_trajectory"]),
+                                    keep_past)
+        predicted = model(self.schedule.q_sample(target, t, noise), t, condition)
+        return motion_losses(predicted, target, self.feature_stats, self.config)
+
+
+class TrajectoryTask(Task):
+    """The future trajectory from skill, past trajectory and waypoints of the true future,
+    roughened (noise, dropped waypoints) the way keyboard waypoints are rough."""
+
+    kind, title, file, learning_rate = "trajectory", "the trajectory model (TGM)", TRAJECTORY_FILE, 3e-4
+    default_config = "default"
+    configs = {"default": TrajectoryConfig, "tiny": lambda: TrajectoryConfig(width=32, layers=1, heads=2, ff=64)}
+    config_type = TrajectoryConfig
+
+    def build(self) -> torch.nn.Module:
+        return TrajectoryModel(self.config)
+
+    def losses(self, model, batch: dict, generator: torch.Generator | None = None) -> dict:
+        stats = self.trajectory_stats
+        waypoints = stats.normalise(batch["waypoints"])
+        waypoints = waypoints + self.config.waypoint_noise * torch.randn(
+            waypoints.shape, generator=generator, device=waypoints.device)
+        keep = torch.rand(waypoints.shape[:2], generator=generator, device=waypoints.device) >= self.config.waypoint_drop
+        condition = TrajectoryCondition(batch["skill"], waypoints, stats.normalise(batch["past_trajectory"]), keep)
+        return trajectory_losses(model, condition, stats.normalise(batch["future_trajectory"]), self.config, generator)
+
+
+TASKS = {task.kind: task for task in (TrajectoryTask, MotionTask)}
+
+
+@dataclass
+class TrainSettings:
+    kind: str                      # "trajectory" or "motion"
+    data: Path
+    out: Path
+    config: str | None = None      # a name in the task's configs; None: the kind's default
+    steps: int = 5000              # total optimiser steps (a resumed run trains up to this)
+    batch_size: int = 256          # per process; under torchrun the effective batch is N times this
+    lr: float | None = None        # peak learning rate; None: the task's
+    seed: int = 0
+    device: str = "auto"           # cpu, cuda or auto
+    workers: int = 0               # DataLoader worker processes
+    stride: int = 2                # frames between training windows
+    val_every: int = 500
+    val_batches: int = 8
+    save_every: int = 1000
+    resume: bool = False
+    force: bool = False            # start over even if OUT already holds a checkpoint of this kind
+    progress: bool = True
+
+
+class EMA:
+    """Exponential moving average of a model's weights; inference uses it.
+
+    The decay ramps up as (1 + n) / (10 + n) towards `decay`, so that after a short run the
+    average is not still mostly the random initial weights."""
+
+    def __init__(self, model: torch.nn.Module, decay: float = EMA_DECAY):
+        self.model = copy.deepcopy(model).eval().requires_grad_(False)
+        self.decay, self.updates = decay, 0
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module):
+        self.updates += 1
+        decay = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for average, current in zip(self.model.state_dict().values(), model.state_dict().values()):
+            if average.is_floating_point():
+                average.lerp_(current, 1 - decay)
+            else:
+                average.copy_(current)
+
+
+def learning_rate_factor(step: int, steps: int) -> float:
+    """Linear warmup, then cosine decay from 1 to FINAL_LEARNING_RATE at the last step."""
+    warmup = min(WARMUP_STEPS, steps // 10)
+    if step < warmup:
+        return (step + 1) / warmup
+    progress = (step - warmup) / max(1, steps - 1 - warmup)
+    return FINAL_LEARNING_RATE + (1 - FINAL_LEARNING_RATE) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+
+
+@dataclass
+class Distributed:
+    rank: int = 0
+    world_size: int = 1
+    local_rank: int = 0
+    enabled: bool = False
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def distributed_from_environment() -> Distributed:
+    """What torchrun says about this process (not started by torchrun: one process)."""
+    if "RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
+        return Distributed()
+    return Distributed(int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"]),
+                       int(os.environ.get("LOCAL_RANK", 0)), enabled=True)
+
+
+def choose_device(name: str, distributed: Distributed) -> torch.device:
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise UserError("--device cuda, but torch sees no CUDA device here; use --device cpu or auto")
+        return torch.device("cuda", distributed.local_rank)
+    if name != "cpu":
+        raise UserError(f"unknown --device {name!r}; use cpu, cuda or auto")
+    return torch.device("cpu")
+
+
+def manifest_test_players(data: Path) -> list[str] | None:
+    """The test players a dataset's manifest names (the built-in set has them), else None."""
+    path = data / MANIFEST
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text()).get("split", {}).get("test")
+
+
+def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:
+    """(training windows, validation windows): whole players held out for validation."""
+    report = read_tree(data, progress=progress)
+    if not report.clips:
+        raise UserError(f"no usable clips in {data}; `smgdiff data check {data}` says why")
+    train_clips, test_clips = split_clips(report.clips, test_players=manifest_test_players(data))
+    if progress:
+        print(f"{len(train_clips)} training clips, {len(test_clips)} validation clips: cutting windows")
+    train_set = WindowDataset(train_clips, stride=stride)
+    if len(train_set) == 0:
+        raise UserError(f"no training windows in {data}: the training clips need at least {WINDOW} frames each")
+    return train_set, WindowDataset(test_clips, stride=VALIDATION_STRIDE)
+
+
+def batches(loader: DataLoader, sampler: DistributedSampler, dataset: WindowDataset, seed: int, epoch: int):
+    """Endless batches, a fresh shuffle and fresh trajectory smoothing choices each epoch."""
+    while True:
+        sampler.set_epoch(epoch)
+        dataset.seed = seed + epoch
+        yield from loader
+        epoch += 1
+
+
+def to_device(batch: dict, device: torch.device) -> dict:
+    return {name: value.to(device, non_blocking=True) for name, value in batch.items()}
+
+
+@torch.no_grad()
+def validate(task, model: torch.nn.Module, loader, device: torch.device) -> dict[str, float]:
+    """Mean loss terms over a fixed set of validation windows with fixed noise."""
+    generator = torch.Generator(device).manual_seed(VALIDATION_SEED)
+    totals, count = {}, 0
+    for batch in loader:
+        for name, value in task.losses(model, to_device(batch, device), generator).items():
+            totals[name] = totals.get(name, 0.0) + float(value)
+        count += 1
+    return {name: total / count for name, total in totals.items()}
+
+
+def validation_loader(dataset: WindowDataset, settings: TrainSettings) -> DataLoader | None:
+    """A fixed random subset of `val_batches` batches (the windows come ordered by clip)."""
+    if len(dataset) == 0:
+        return None
+    order = torch.randperm(len(dataset), generator=torch.Generator().manual_seed(VALIDATION_SEED))
+    subset = Subset(dataset, order[:settings.val_batches * settings.batch_size].tolist())
+    return DataLoader(subset, batch_size=settings.batch_size, num_workers=settings.workers)
+
+
+def hardware(device: torch.device, distributed: Distributed) -> str:
+    parts = [platform.platform(), f"{os.cpu_count()} CPUs", f"{torch.get_num_threads()} torch threads"]
+    if device.type == "cuda":
+        parts.append(torch.cuda.get_device_name(device))
+    if distributed.enabled:
+        parts.append(f"{distributed.world_size} processes")
+    return ", ".join(parts)
+
+
+def stats_dict(stats: FeatureStats) -> dict:
+    return {"mean": stats.mean.cpu(), "std": stats.std.cpu()}
+
+
+def resume_payload(settings: TrainSettings, path: Path) -> dict:
+    payload = load_checkpoint(path, kind=settings.kind)
+    if "model" not in payload:
+        raise UserError(f"{path} holds inference weights only, no training state to resume from; "
+                        "train again without --resume")
+    named = payload.get("meta", {}).get("config_name")
+    if settings.config is not None and settings.config != named:
+        raise UserError(f"{path} was trained with --config {named}; a resumed run keeps it, so leave "
+                        "--config out or start over without --resume")
+    if payload["model"]["step"] >= settings.steps:
+        raise UserError(f"{path} has already trained {payload['model']['step']} steps; pass a larger "
+                        "--steps to train on")
+    return payload
+
+
+def check_settings(settings: TrainSettings):
+    for option, value, least in (("--steps", settings.steps, 1), ("--batch-size", settings.batch_size, 1),
+                                 ("--val-every", settings.val_every, 1), ("--save-every", settings.save_every, 1),
+                                 ("--workers", settings.workers, 0)):
+        if value < least:
+            raise UserError(f"{option} must be at least {least}, got {value}")
+    if settings.lr is not None and settings.lr <= 0:
+        raise UserError(f"--lr must be positive, got {settings.lr}")
+
+
+def make_task(settings: TrainSettings, resumed: dict | None, train_set: WindowDataset):
+    """(task, config name): a resumed run keeps its checkpoint's config and statistics; a new
+    one takes the named config and the statistics of its training windows."""
+    task_type = TASKS[settings.kind]
+    if resumed:
+        return task_type(task_type.config_type(**resumed["config"]), stats_of(resumed, "feature_stats"),
+                         stats_of(resumed, "trajectory_stats")), resumed["meta"]["config_name"]
+    name = settings.config or task_type.default_config
+    if name not in task_type.configs:
+        raise UserError(f"unknown {settings.kind} config {name!r}; choose from {', '.join(task_type.configs)}")
+    return task_type(task_type.configs[name](), *compute_stats(train_set)), name
+
+
+@dataclass
+class TrainingState:
+    network: torch.nn.Module      # the raw model (not the DDP wrapper)
+    ema: EMA
+    optimizer: torch.optim.Optimizer
+    step: int = 0
+
+
+def start_state(task, learning_rate: float, device: torch.device, resumed: dict | None) -> TrainingState:
+    network = task.build().to(device)
+    state = TrainingState(network, EMA(network),
+                          torch.optim.AdamW(network.parameters(), lr=learning_rate, weight_decay=WEIGHT_DECAY))
+    if resumed:
+        saved = resumed["model"]
+        network.load_state_dict(saved["weights"])
+        state.optimizer.load_state_dict(saved["optimizer"])
+        state.ema.model.load_state_dict(resumed["ema"])
+        state.ema.updates, state.step = saved["ema_updates"], saved["step"]
+    return state
+
+
+def checkpoint_payload(task, state: TrainingState, meta: dict) -> dict:
+    """Plain tensors and values only, so that it loads with weights_only=True."""
+    return {
+        "kind": task.kind, "config": task.config.to_dict(),
+        "feature_stats": stats_dict(task.feature_stats), "trajectory_stats": stats_dict(task.trajectory_stats),
+        "ema": state.ema.model.state_dict(),
+        "model": {"weights": state.network.state_dict(), "optimizer": state.optimizer.state_dict(),
+                  "step": state.step, "ema_updates": state.ema.updates, "rng": torch.get_rng_state()},
+        "meta": meta,
+    }
+
+
+def train_step(task, model, state: TrainingState, batch: dict, learning_rate: float, steps: int) -> float:
+    for group in state.optimizer.param_groups:
+        group["lr"] = learning_rate * learning_rate_factor(state.step, steps)
+    loss = task.losses(model, batch)["total"]
+    state.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(state.network.parameters(), GRADIENT_CLIP)
+    state.optimizer.step()
+    state.ema.update(state.network)
+    state.step += 1
+    return loss.item()
+
+
+def dataset_meta(dataset: WindowDataset) -> dict:
+    return {"clips": len(dataset.clips), "frames": sum(clip.frames for clip in dataset.clips), "windows": len(dataset)}
+
+
+def train(settings: TrainSettings) -> dict:
+    """Train one model and write OUT/<kind>.pt; returns the checkpoint's meta (the first process's:
+    the others neither save nor report)."""
+    started = time.monotonic()
+    check_settings(settings)
+    path = Path(settings.out) / TASKS[settings.kind].file
+    resumed = resume_payload(settings, path) if settings.resume else None
+    if resumed is None and path.exists() and not settings.force:
+        raise UserError(f"{path} exists; pass --resume to continue it or --force to start over")
+    distributed = distributed_from_environment()
+    device = choose_device(settings.device, distributed)
+    show = settings.progress and distributed.is_main
+    train_set, val_set = load_windows(Path(settings.data), settings.stride, show)
+    task, config_name = make_task(settings, resumed, train_set)
+
+    if distributed.enabled:
+        if device.type == "cuda":
+            torch.cuda.set_device(device)
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    learning_rate = settings.lr or task.learning_rate
+    # Each process draws its own noise; a resumed run draws fresh noise rather than replaying
+    # (its first process continues the saved random state).
+    torch.manual_seed(settings.seed + 1009 * distributed.rank + (resumed["model"]["step"] if resumed else 0))
+    state = start_state(task, learning_rate, device, resumed)
+    if resumed and distributed.is_main:
+        torch.set_rng_state(resumed["model"]["rng"])
+    model = DistributedDataParallel(state.network, device_ids=[device.index] if device.type == "cuda" else None) \
+        if distributed.enabled else state.network
+
+    sampler = DistributedSampler(train_set, num_replicas=distributed.world_size, rank=distributed.rank,
+                                 shuffle=True, seed=settings.seed)
+    loader = DataLoader(train_set, batch_size=settings.batch_size, sampler=sampler, num_workers=settings.workers,
+                        pin_memory=device.type == "cuda")
+    stream = batches(loader, sampler, train_set, settings.seed, epoch=state.step // max(1, len(loader)))
+    validation = validation_loader(val_set, settings) if distributed.is_main else None
+    meta = {"data": str(settings.data), "train": dataset_meta(train_set), "test": dataset_meta(val_set),
+            "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
+            "processes": distributed.world_size, "learning_rate": learning_rate,
+            "hardware": hardware(device, distributed), "torch": str(torch.__version__)}
+    previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
+    recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
+    bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None
+    state.network.train()
+    while state.step < settings.steps:
+        recent.append(train_step(task, model, state, to_device(next(stream), device), learning_rate, settings.steps))
+        if not distributed.is_main:
+            continue
+        last = state.step == settings.steps
+        if validation is not None and (state.step % settings.val_every == 0 or last):
+            val_losses = validate(task, state.ema.model, validation, device)
+        if state.step % settings.save_every == 0 or last:
+            meta.update(steps=state.step, train_loss=sum(recent) / len(recent), val_loss=val_losses.get("total"),
+                        val_losses=val_losses, wall_seconds=previous_seconds + time.monotonic() - started)
+            save_checkpoint(path, checkpoint_payload(task, state, dict(meta)))
+        if bar:
+            val = f", val {val_losses['total']:.4f}" if val_losses else ""
+            bar.update(note=f"loss {sum(recent) / len(recent):.4f}{val}")
+    if bar:
+        bar.close()
+    if distributed.enabled:
+        dist.barrier()
+        dist.destroy_process_group()
+    return meta

@@ -1,0 +1,70 @@
+"""`smgdiff train trajectory|motion`: train one stage on a Soccer-X folder."""
+from pathlib import Path
+
+from .train import TASKS, TrainSettings, train
+
+DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
+
+
+def register(commands):
+    parser = commands.add_parser(
+        "train", help="train the trajectory model or the motion denoiser",
+        description="Train one of the two stages on a Soccer-X folder and write OUT/trajectory.pt or "
+                    "OUT/motion.pt: config, feature statistics, EMA weights (used for inference) and "
+                    "the training state that --resume continues. Players named as test in the "
+                    "dataset's manifest (else a seeded fifth of them) are held out for the validation "
+                    "loss. Under `torchrun --nproc_per_node=N` it trains with DistributedDataParallel "
+                    "(gloo on CPU, nccl on GPU) with no other change. Train both into one OUT folder "
+                    "for a model folder that sampling and the server load.",
+        epilog="Example: smgdiff train trajectory --data data/builtin --out out/models && "
+               "smgdiff train motion --data data/builtin --out out/models")
+    kinds = parser.add_subparsers(dest="kind", metavar="KIND", required=True)
+    for kind, task in TASKS.items():
+        register_kind(kinds, kind, task)
+
+
+def register_kind(kinds, kind: str, task):
+    names = ", ".join(task.configs)
+    command = kinds.add_parser(
+        kind, help=f"train {task.title} (writes OUT/{task.file})",
+        description=f"Train {task.title} and write OUT/{task.file}.")
+    command.add_argument("--data", metavar="DIR", type=Path, required=True,
+                         help="a Soccer-X folder (holds clip/Part*/); e.g. the built-in set from `make data`")
+    command.add_argument("--out", metavar="DIR", type=Path, required=True,
+                         help=f"the model folder to write {task.file} to")
+    command.add_argument("--config", metavar="NAME", choices=list(task.configs),
+                         help=f"named model config: {names} (default {task.default_config})")
+    command.add_argument("--steps", metavar="N", type=int, default=DEFAULTS.steps,
+                         help=f"total optimiser steps; a resumed run trains up to N (default {DEFAULTS.steps})")
+    command.add_argument("--batch-size", metavar="B", type=int, default=DEFAULTS.batch_size,
+                         help=f"windows per step and process (default {DEFAULTS.batch_size})")
+    command.add_argument("--lr", metavar="LR", type=float,
+                         help=f"peak learning rate after the warmup (default {task.learning_rate:g})")
+    command.add_argument("--seed", metavar="S", type=int, default=DEFAULTS.seed, help="random seed (default 0)")
+    command.add_argument("--device", choices=("auto", "cpu", "cuda"), default=DEFAULTS.device,
+                         help="where to train (default auto: the GPU when there is one)")
+    command.add_argument("--workers", metavar="W", type=int, default=DEFAULTS.workers,
+                         help="DataLoader worker processes (default 0: windows are cut in the main process)")
+    command.add_argument("--stride", metavar="K", type=int, default=DEFAULTS.stride,
+                         help=f"frames between training windows (default {DEFAULTS.stride})")
+    command.add_argument("--val-every", metavar="N", type=int, default=DEFAULTS.val_every,
+                         help=f"validation loss every N steps and at the end (default {DEFAULTS.val_every})")
+    command.add_argument("--save-every", metavar="N", type=int, default=DEFAULTS.save_every,
+                         help=f"checkpoint every N steps and at the end (default {DEFAULTS.save_every})")
+    command.add_argument("--resume", action="store_true",
+                         help=f"continue OUT/{task.file}: its config, weights, optimiser, EMA and step")
+    command.add_argument("--force", action="store_true", help=f"start over even if OUT/{task.file} exists")
+    command.set_defaults(run=run_train)
+
+
+def run_train(args) -> int:
+    settings = TrainSettings(kind=args.kind, data=args.data, out=args.out, config=args.config, steps=args.steps,
+                             batch_size=args.batch_size, lr=args.lr, seed=args.seed, device=args.device,
+                             workers=args.workers, stride=args.stride, val_every=args.val_every,
+                             save_every=args.save_every, resume=args.resume, force=args.force)
+    meta = train(settings)
+    if "train_loss" in meta:  # under torchrun only the first process saves and reports
+        val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
+        print(f"wrote {args.out / TASKS[args.kind].file}: {meta['steps']} steps, train loss "
+              f"{meta['train_loss']:.4f}{val}, {meta['wall_seconds']:.0f} s")
+    return 0

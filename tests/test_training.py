@@ -1,0 +1,204 @@
+"""Losses and the trainer: tiny models on a tiny synthetic dataset, real optimisation, real files."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from smgdiff.cli import main
+from smgdiff.data.soccerx import write_tree
+from smgdiff.data.synth.dataset import write_dataset
+from smgdiff.data.windows import FeatureStats, WindowDataset, compute_stats
+from smgdiff.errors import UserError
+from smgdiff.models.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from smgdiff.models.losses import motion_losses
+from smgdiff.models.motion import MotionCondition, MotionConfig
+from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState, checkpoint_payload,
+                                  load_windows, train)
+from smgdiff.models.trajectory import TrajectoryCondition
+from smgdiff.motion.clip import Clip
+from smgdiff.motion.layout import FEATURE_DIM, Slices
+from smgdiff.rotations import matrix_to_6d
+from smgdiff.skeleton import NUM_JOINTS
+
+TINY = {"motion": "tiny", "trajectory": "tiny"}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """Tiny models gain nothing from a second thread, and on a busy 2-core machine its waits for
+    the other core cost up to 50 times the work."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("data") / "synth"
+    write_dataset(folder, clips=8, players=4, seed=1, workers=1, progress=False)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def windows(dataset):
+    train_set, _ = load_windows(dataset, stride=8, progress=False)
+    return train_set, *compute_stats(train_set)
+
+
+def fixed_batch(train_set: WindowDataset, size: int = 16) -> dict:
+    return next(iter(DataLoader(train_set, batch_size=size, shuffle=True, generator=torch.Generator().manual_seed(0))))
+
+
+def settings(dataset, out, kind, **options) -> TrainSettings:
+    values = dict(kind=kind, data=dataset, out=out, config=TINY[kind], steps=4, batch_size=8, val_every=2,
+                  save_every=100, progress=False)
+    return TrainSettings(**{**values, **options})
+
+
+def standing_features(frames: int = 45, step=(0.0, 0.0, 0.0), planted: float = 1.0) -> torch.Tensor:
+    """[1, T, 160] of a rest pose whose root moves `step` metres a frame; feet labelled planted."""
+    features = torch.zeros(1, frames, FEATURE_DIM)
+    features[..., Slices.ROOT_POS] = torch.tensor([0.0, 0.95, 0.0]) + torch.arange(frames)[:, None] * torch.tensor(step)
+    features[..., Slices.ROTATIONS] = matrix_to_6d(torch.eye(3)).repeat(NUM_JOINTS)
+    features[..., Slices.FOOT_GROUND] = planted
+    return features
+
+
+def test_foot_loss_counts_only_sliding_on_planted_frames():
+    identity = FeatureStats(torch.zeros(FEATURE_DIM), torch.ones(FEATURE_DIM))
+    config = MotionConfig()
+    still = standing_features()
+    sliding = standing_features(step=(0.02, 0.0, 0.0))
+    assert motion_losses(still, still, identity, config)["foot"] == 0
+    # The target's labels decide: feet sliding 2 cm a frame where the target plants them cost
+    # (0.02 m)^2 per joint and step; where the target's feet are off the ground, nothing.
+    assert motion_losses(sliding, still, identity, config)["foot"] == pytest.approx(0.02**2, rel=1e-4)
+    assert motion_losses(sliding, standing_features(planted=0.0), identity, config)["foot"] == 0
+    exact = motion_losses(sliding, sliding, identity, config)
+    assert exact["simple"] == exact["velocity"] == exact["position"] == 0
+
+
+def fixed_loss(task, model, batch) -> float:
+    """The loss with the same noise, steps and dropout every time, in eval mode."""
+    model.eval()
+    with torch.no_grad():
+        loss = float(task.losses(model, batch, torch.Generator().manual_seed(1))["total"])
+    model.train()
+    return loss
+
+
+@pytest.mark.parametrize("task_type", [MotionTask, TrajectoryTask])
+def test_tiny_model_overfits_one_batch(windows, task_type):
+    train_set, feature_stats, trajectory_stats = windows
+    torch.manual_seed(0)
+    task = task_type(task_type.configs["tiny"](), feature_stats, trajectory_stats)
+    model = task.build()
+    batch = fixed_batch(train_set)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3)
+    before = fixed_loss(task, model, batch)
+    for _ in range(150):
+        loss = task.losses(model, batch)["total"]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert fixed_loss(task, model, batch) < 0.5 * before
+
+
+def motion_output(model, batch, task) -> torch.Tensor:
+    features = task.feature_stats.normalise(batch["features"])
+    condition = MotionCondition.of(batch["skill"], features[:, :10], task.trajectory_stats.normalise(batch["future_trajectory"]))
+    return model(features[:, 10:], torch.full(batch["skill"].shape, 3), condition)
+
+
+def trajectory_output(model, batch, task) -> torch.Tensor:
+    stats = task.trajectory_stats
+    condition = TrajectoryCondition.of(batch["skill"], stats.normalise(batch["waypoints"]),
+                                       stats.normalise(batch["past_trajectory"]))
+    return model.sample(condition, torch.Generator().manual_seed(2))
+
+
+@pytest.mark.parametrize("task_type, output", [(MotionTask, motion_output), (TrajectoryTask, trajectory_output)])
+def test_checkpoint_round_trip_gives_identical_outputs(windows, tmp_path, task_type, output):
+    train_set, feature_stats, trajectory_stats = windows
+    task = task_type(task_type.configs["tiny"](), feature_stats, trajectory_stats)
+    network = task.build()
+    state = TrainingState(network, EMA(network), torch.optim.AdamW(network.parameters()))
+    batch = fixed_batch(train_set, 4)
+    task.losses(network, batch)["total"].backward()
+    state.optimizer.step()
+    state.ema.update(network)
+    save_checkpoint(tmp_path / "model.pt", checkpoint_payload(task, state, {"note": "test"}))
+    payload = load_checkpoint(tmp_path / "model.pt", kind=task.kind)
+    network.eval()
+    with torch.no_grad():
+        for weights, original in (("ema", state.ema.model), ("raw", network)):
+            assert torch.equal(output(model_from_checkpoint(payload, weights), batch, task), output(original, batch, task))
+        assert not torch.equal(output(state.ema.model, batch, task), output(network, batch, task))
+
+
+def test_resume_continues_from_the_saved_step(dataset, tmp_path):
+    first = train(settings(dataset, tmp_path, "motion", steps=3))
+    saved = load_checkpoint(tmp_path / MOTION_FILE, "motion")
+    assert first["steps"] == saved["model"]["step"] == 3
+    resumed = train(settings(dataset, tmp_path, "motion", steps=5, resume=True, config=None))
+    payload = load_checkpoint(tmp_path / MOTION_FILE, "motion")
+    assert resumed["steps"] == payload["model"]["step"] == 5
+    assert payload["model"]["ema_updates"] == 5
+    optimizer_steps = {float(p["step"]) for p in payload["model"]["optimizer"]["state"].values()}
+    assert optimizer_steps == {5.0}
+    assert payload["config"] == saved["config"] and resumed["wall_seconds"] > first["wall_seconds"]
+    with pytest.raises(UserError, match="already trained 5 steps"):
+        train(settings(dataset, tmp_path, "motion", steps=5, resume=True, config=None))
+
+
+def test_cli_trains_both_stages_into_a_folder_the_pipeline_loads(dataset, tmp_path, capsys):
+    for kind in ("trajectory", "motion"):
+        assert main(["train", kind, "--data", str(dataset), "--out", str(tmp_path), "--config", "tiny",
+                     "--steps", "3", "--batch-size", "8", "--val-every", "2"]) == 0
+        assert f"wrote {tmp_path / (TRAJECTORY_FILE if kind == 'trajectory' else MOTION_FILE)}: 3 steps" in capsys.readouterr().out
+    pipeline = Pipeline.load(tmp_path)
+    assert pipeline.meta["motion"]["val_loss"] is not None and pipeline.meta["motion"]["test"]["clips"] > 0
+    generator = torch.Generator().manual_seed(0)
+    skills = torch.tensor([0, 4])
+    trajectory = pipeline.future_trajectory(skills, torch.randn(2, 3, 4), torch.randn(2, 10, 4), generator)
+    motion = pipeline.future_motion(skills, torch.randn(2, 10, FEATURE_DIM), trajectory, generator)
+    assert trajectory.shape == (2, 45, 4) and motion.shape == (2, 45, FEATURE_DIM)
+    assert torch.isfinite(trajectory).all() and torch.isfinite(motion).all()
+
+
+def run_cli_error(capsys, *args) -> str:
+    assert main(["train", *map(str, args)]) == 2
+    return capsys.readouterr().err
+
+
+def test_clear_errors(dataset, tmp_path, capsys):
+    common = ("--out", tmp_path, "--config", "tiny", "--steps", "2", "--batch-size", "8")
+    assert "is not a folder" in run_cli_error(capsys, "motion", "--data", tmp_path / "missing", *common)
+    (tmp_path / "empty" / "clip" / "Part1").mkdir(parents=True)
+    assert "no usable clips in" in run_cli_error(capsys, "motion", "--data", tmp_path / "empty", *common)
+    short = Clip("short", "dribble", torch.zeros(30, 3), torch.zeros(30, NUM_JOINTS, 3), torch.ones(30, 3), torch.zeros(30, 3))
+    write_tree(tmp_path / "short", [short])
+    assert "no training windows in" in run_cli_error(capsys, "motion", "--data", tmp_path / "short", *common)
+    assert main(["train", "motion", "--data", str(dataset), *map(str, common)]) == 0
+    assert "pass --resume to continue it or --force" in run_cli_error(capsys, "motion", "--data", dataset, *common)
+    shutil.copy(tmp_path / MOTION_FILE, tmp_path / TRAJECTORY_FILE)
+    message = run_cli_error(capsys, "trajectory", "--data", dataset, "--out", tmp_path, "--steps", "4", "--resume")
+    assert "holds a motion model, but a trajectory model is needed" in message
+
+
+def test_two_process_torchrun_training_finishes_and_saves(dataset, tmp_path):
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+               "-m", "smgdiff", "train", "trajectory", "--data", str(dataset), "--out", str(tmp_path),
+               "--config", "tiny", "--steps", "3", "--batch-size", "8"]
+    result = subprocess.run(command, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True,
+                            timeout=180)
+    assert result.returncode == 0, result.stderr[-2000:]
+    payload = load_checkpoint(tmp_path / TRAJECTORY_FILE, "trajectory")
+    assert payload["model"]["step"] == 3 and payload["meta"]["processes"] == 2
