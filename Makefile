@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup test data check-data clean clean-data
+.PHONY: setup test data check-data train clean clean-data
 
 setup: $(STAMP)
 
@@ -28,6 +28,19 @@ $(DATA)/manifest.json: | setup
 
 check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)
+
+# Reproduces models/demo on the built-in dataset: each stage on one thread, side by side (two
+# processes on two cores; more torch threads than free cores slows training many times over).
+TRAIN_OUT ?= out/train
+TRAJECTORY_STEPS ?= 1500
+MOTION_STEPS ?= 2500
+train: data
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
+		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
+		--steps $(MOTION_STEPS) --batch-size 128 --save-every 250 --val-every 250 & motion=$$!; \
+	wait $$trajectory && wait $$motion
+	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo
 
 clean:
 	rm -rf $(VENV) out reports

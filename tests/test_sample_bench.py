@@ -11,7 +11,7 @@ from smgdiff.data.synth.dataset import write_dataset
 from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST, WindowDataset, compute_stats
 from smgdiff.models.checkpoint import save_checkpoint
 from smgdiff.models.diffusion import ALLOWED_STEPS
-from smgdiff.models.motion import MotionConfig
+from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.models.rollout import rollout
 from smgdiff.models.trajectory import TrajectoryConfig
@@ -131,6 +131,21 @@ def test_compiled_path_equals_eager(payloads):
                 outputs.append((trajectory, pipeline.future_motion(skill, past, trajectory, generator)))
         for expected, actual in zip(*outputs):
             torch.testing.assert_close(actual, expected, atol=1e-5, rtol=1e-5)
+
+
+def test_compiled_denoiser_gives_eager_gradients(payloads):
+    """Contact guidance through the denoiser (wrt="x_t") differentiates the compiled step."""
+    eager, fast = (Pipeline(*payloads, execution=path) for path in ("eager", "compile"))
+    condition = MotionCondition.of(torch.tensor([2]), torch.randn(1, PAST, 160), torch.randn(1, FUTURE, 4))
+    x_t, t = torch.randn(1, FUTURE, 160), torch.tensor([1])
+    gradients = []
+    for pipeline in (eager, fast):
+        with torch.no_grad():
+            encoded = pipeline.denoiser.encode(condition)
+        x = x_t.clone().requires_grad_(True)
+        pipeline.denoiser(x, t, encoded).square().sum().backward()
+        gradients.append(x.grad)
+    torch.testing.assert_close(gradients[1], gradients[0], atol=1e-5, rtol=1e-5)
 
 
 def test_bench_model_prints_every_row(model_dir, tmp_path, monkeypatch, capsys):

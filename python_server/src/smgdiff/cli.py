@@ -9,6 +9,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .bench.cli import register as register_bench
     from .data.cli import register as register_data
     from .models.sample_cli import register as register_sample
+    from .models.ship import register as register_models
     from .models.train_cli import register as register_train
     from .render.cli import register as register_render
 
@@ -22,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_train(commands)
     register_sample(commands)
     register_bench(commands)
+    register_models(commands)
     return parser
 
 

@@ -14,7 +14,6 @@ from pathlib import Path
 import torch
 
 from ..data.windows import FeatureStats
-from ..errors import UserError
 from ..models.checkpoint import load_checkpoint
 from ..models.diffusion import ALLOWED_STEPS, Sampler, Schedule
 from ..models.fastpath import EXECUTION_PATHS
@@ -94,8 +93,12 @@ def machine() -> str:
         models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
                   if line.startswith("model name")]
         name = models[0] if models else name
-    load = f", load average {os.getloadavg()[0]:.2f} at start" if hasattr(os, "getloadavg") else ""
-    return f"{name} ({platform.machine()}), {os.cpu_count()} CPUs{load}"
+    return f"{name} ({platform.machine()}), {os.cpu_count()} CPUs, {load_average()} at start"
+
+
+def load_average() -> str:
+    """Other work on the machine shows in the p99 (and with several threads, in the p50 too)."""
+    return f"load average {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "load average unknown"
 
 
 def describe(config: MotionConfig) -> str:
@@ -103,16 +106,15 @@ def describe(config: MotionConfig) -> str:
 
 
 def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
-    """The shipped model (models/demo, or `model_dir`), else random MotionConfig() + TrajectoryConfig()."""
+    """The given model folder, else the shipped one (models/demo), else a random MotionConfig() +
+    TrajectoryConfig() model."""
+    if model_dir is None and not (DEFAULT_MODEL / MOTION_FILE).is_file():
+        trajectory, motion = untrained_payloads(MotionConfig(), TrajectoryConfig())
+        return trajectory, motion, f"random init MotionConfig() ({describe(MotionConfig())}), no {DEFAULT_MODEL}"
     chosen = model_dir or DEFAULT_MODEL
-    if (chosen / TRAJECTORY_FILE).is_file() and (chosen / MOTION_FILE).is_file():
-        trajectory, motion = load_checkpoint(chosen / TRAJECTORY_FILE, "trajectory"), load_checkpoint(chosen / MOTION_FILE, "motion")
-        return trajectory, motion, f"{chosen} ({describe(MotionConfig(**motion['config']))})"
-    if model_dir is not None:
-        raise UserError(f"{model_dir} holds no {TRAJECTORY_FILE} and {MOTION_FILE}; train them with "
-                        "`smgdiff train`, or leave out --model to time the shipped or a random model")
-    trajectory, motion = untrained_payloads(MotionConfig(), TrajectoryConfig())
-    return trajectory, motion, f"random init MotionConfig() ({describe(MotionConfig())}), no {DEFAULT_MODEL}"
+    motion = load_checkpoint(chosen / MOTION_FILE, "motion")
+    return (load_checkpoint(chosen / TRAJECTORY_FILE, "trajectory"), motion,
+            f"{chosen} ({describe(MotionConfig(**motion['config']))})")
 
 
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
@@ -154,5 +156,6 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
     p99 = results["fast", best, STEPS, 1].p99
     verdict = "within" if p99 <= BUDGET_MS else "over"
-    out(f"\nbudget: fast, {best}, {STEPS} steps, batch 1: p99 {p99:.2f} ms, {verdict} the {BUDGET_MS:g} ms budget")
+    out(f"\nbudget: fast, {best}, {STEPS} steps, batch 1: p99 {p99:.2f} ms, {verdict} the {BUDGET_MS:g} ms budget "
+        f"({load_average()} at end)")
     return results

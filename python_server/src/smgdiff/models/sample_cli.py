@@ -1,5 +1,6 @@
 """`smgdiff sample`: roll a model out along a test clip's trajectory and draw it beside the truth."""
 import json
+from glob import escape
 from pathlib import Path
 
 import torch
@@ -67,7 +68,7 @@ def available_clips(data: Path) -> list[str]:
 def find_clip(data: Path, name: str) -> Clip:
     if not data.is_dir():
         raise UserError(f"--data {data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
-    files = sorted(data.glob(f"clip/Part*/{name}.pt"))
+    files = sorted(data.glob(f"clip/Part*/{escape(name)}.pt"))
     if not files:
         names = available_clips(data)
         if not names:

@@ -1,0 +1,78 @@
+"""Shipping a trained pair: inference-only checkpoints and the model card.
+
+`smgdiff models ship SRC DST` copies SRC/trajectory.pt and SRC/motion.pt to DST without the
+resume state (raw weights and optimizer moments: three of the four copies of the weights) and
+writes DST/MODEL_CARD.md from what the checkpoints record.
+"""
+from pathlib import Path
+
+from ..atomic import atomic_path, atomic_torch_save
+from .checkpoint import load_checkpoint
+from .pipeline import MOTION_FILE, TRAJECTORY_FILE
+
+CARD = "MODEL_CARD.md"
+
+KNOWN_LIMITS = """\
+- Trained on the built-in procedural dataset only (`smgdiff data synth`, seed 0): its motion is
+  cleaner and less varied than motion capture (no toes, no hands, scripted tricks, one shot
+  technique). Numbers measured on it say how well the models learn that data, not how they would
+  do on Soccer-X.
+- CPU training on 2 cores is short by research standards (see the steps above): the models
+  underfit, and more steps (`smgdiff train ... --resume --steps N`, or a GPU) improve them.
+- Joint positions in the FK loss use the default skeleton; per-player bone scale is not an input.
+- The TGM's variety loss gives diversity from noise, but nothing checks that every hypothesis is
+  plausible for every control.
+"""
+
+
+def _fmt(value) -> str:
+    return f"{value:.4f}" if isinstance(value, float) else str(value)
+
+
+def _section(name: str, payload: dict, size_mb: float) -> str:
+    meta, config = payload.get("meta", {}), payload["config"]
+    minutes = meta.get("wall_seconds", 0.0) / 60
+    lines = [f"## {name} (`{payload['kind']}`)", "",
+             f"- File size: {size_mb:.1f} MB (EMA weights, config and feature statistics).",
+             f"- Config `{meta.get('config_name', '?')}`: " + ", ".join(f"{k}={v}" for k, v in config.items()),
+             f"- Data: `{meta.get('data', '?')}`; train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
+             f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
+             f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
+             f"- Training time: {minutes:.1f} min on {meta.get('hardware', '?')} (torch {meta.get('torch', '?')}).",
+             f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (held-out players, EMA "
+             f"weights) {_fmt(meta.get('val_loss'))}: " +
+             ", ".join(f"{k} {_fmt(v)}" for k, v in (meta.get("val_losses") or {}).items()), ""]
+    return "\n".join(lines)
+
+
+def ship(source, target, notes: str = "") -> Path:
+    source, target = Path(source), Path(target)
+    sections = []
+    for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
+        payload = load_checkpoint(source / file, "trajectory" if file == TRAJECTORY_FILE else "motion")
+        payload.pop("model", None)
+        atomic_torch_save(payload, target / file)
+        sections.append(_section(name, payload, (target / file).stat().st_size / 1e6))
+    card = "\n".join([
+        "# SMGDiff-RT demo models", "",
+        "A trajectory model and a motion denoiser trained on the built-in dataset; together they are",
+        "the default `models/demo` that `smgdiff serve`, `smgdiff sample` and `smgdiff bench model` load.",
+        "Reproduce with `make train` (it writes here and rewrites this card).", "",
+        *sections, "## Speed", "", notes or "Run `smgdiff bench model` for this machine's figures.", "",
+        "## Known limits", "", KNOWN_LIMITS])
+    with atomic_path(target / CARD) as temporary:
+        temporary.write_text(card)
+    return target / CARD
+
+
+def register(commands):
+    models = commands.add_parser("models", help="ship trained models (inference-only files + model card)",
+                                 description="Tools for trained model folders.")
+    sub = models.add_subparsers(dest="models_command", metavar="COMMAND", required=True)
+    command = sub.add_parser("ship", help="copy a trained pair without resume state and write MODEL_CARD.md",
+                             description="Copy SRC/trajectory.pt and SRC/motion.pt to DST without the "
+                                         "optimizer and raw weights, and write DST/MODEL_CARD.md.")
+    command.add_argument("source", metavar="SRC", help="folder that `smgdiff train` wrote")
+    command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/demo")
+    command.add_argument("--notes", default="", help="text for the card's Speed section (e.g. bench figures)")
+    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes)}"))
