@@ -13,24 +13,17 @@ architectures behind one interface:
 
 All inputs are normalised features (see smgdiff.data.windows.FeatureStats).
 """
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 
 import torch
 from torch import nn
 
-from .transformer import Block, TimestepEmbedder
+from .transformer import Block, TimestepEmbedder, TransformerConfig
 
 
 @dataclass
-class MotionConfig:
+class MotionConfig(TransformerConfig):
     architecture: str = "fast"
-    width: int = 128
-    layers: int = 4
-    heads: int = 4
-    ff: int = 512
-    dropout: float = 0.1
-    past_frames: int = 10
-    future_frames: int = 45
     feature_dim: int = 160
     trajectory_dim: int = 4
     skills: int = 6
@@ -51,9 +44,6 @@ class MotionConfig:
     def paper() -> "MotionConfig":
         """The authors' size: 4 layers, d 256, 4 heads, ff 1024, dropout 0.2, over 147 tokens."""
         return MotionConfig(architecture="paper", width=256, layers=4, heads=4, ff=1024, dropout=0.2)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass

@@ -11,24 +11,17 @@ under MSE is the mean trajectory). So training draws `hypotheses` noise samples 
 takes the loss of the best one (a variety loss): each noise region then learns its own plausible
 trajectory, and different noise gives different trajectories for the same control.
 """
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 from torch import nn
 
 from ..motion.trajectory import WAYPOINT_FRAMES
-from .transformer import Block
+from .transformer import Block, TransformerConfig
 
 
 @dataclass
-class TrajectoryConfig:
-    width: int = 128
-    layers: int = 4
-    heads: int = 4
-    ff: int = 512
-    dropout: float = 0.1
-    past_frames: int = 10
-    future_frames: int = 45
+class TrajectoryConfig(TransformerConfig):
     trajectory_dim: int = 4
     waypoints: int = len(WAYPOINT_FRAMES)
     skills: int = 6
@@ -37,9 +30,6 @@ class TrajectoryConfig:
     # Waypoint corruption in training, so keyboard-rough waypoints are in distribution.
     waypoint_noise: float = 0.15  # std of added noise, in normalised units
     waypoint_drop: float = 0.1    # chance per waypoint of being replaced by the null token
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass

@@ -5,10 +5,27 @@ a cached condition without the condition attending back: that is what makes the 
 denoiser's condition encoding reusable across denoising steps.
 """
 import math
+from dataclasses import asdict, dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+
+@dataclass
+class TransformerConfig:
+    """Sizes both stages share; each model's config adds its own fields."""
+
+    width: int = 128
+    layers: int = 4
+    heads: int = 4
+    ff: int = 512
+    dropout: float = 0.1
+    past_frames: int = 10
+    future_frames: int = 45
+
+    def to_dict(self) -> dict:
+        return asdict(self)
 
 
 class Attention(nn.Module):
