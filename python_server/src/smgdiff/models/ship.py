@@ -56,7 +56,8 @@ def ship(source, target, notes: str = "") -> Path:
     card = "\n".join([
         "# SMGDiff-RT demo models", "",
         "A trajectory model and a motion denoiser trained on the built-in dataset; together they are",
-        "the default `models/demo` that `smgdiff serve`, `smgdiff sample` and `smgdiff bench model` load.",
+        "the default `models/demo` that `smgdiff sample` and `smgdiff bench model` load (and the server,",
+        "once it lands).",
         "Reproduce with `make train` (it writes here and rewrites this card).", "",
         *sections, "## Speed", "", notes or "Run `smgdiff bench model` for this machine's figures.", "",
         "## Known limits", "", KNOWN_LIMITS])
