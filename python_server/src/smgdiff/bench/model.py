@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 
 from ..data.windows import FeatureStats
-from ..models.checkpoint import load_checkpoint
+from ..models.checkpoint import load_checkpoint, make_payload
 from ..models.diffusion import ALLOWED_STEPS, Sampler, Schedule
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.motion import MotionConfig, build_motion_denoiser
@@ -30,22 +30,21 @@ BATCHES = (1, 8, 32)
 ROW = "{:<6} {:<8} {:>5} {:>5} {:>9} {:>9} {:>8}"
 
 
-def unit_stats(dim: int) -> dict:
-    return {"mean": torch.zeros(dim), "std": torch.ones(dim)}
+def unit_stats(dim: int) -> FeatureStats:
+    return FeatureStats(torch.zeros(dim), torch.ones(dim))
 
 
 def untrained_payloads(motion_config: MotionConfig, trajectory_config: TrajectoryConfig,
                        feature_stats: FeatureStats | None = None,
                        trajectory_stats: FeatureStats | None = None) -> tuple[dict, dict]:
-    """(trajectory, motion) checkpoint payloads (see models.checkpoint) of randomly initialised
-    models, with the given statistics or unit ones."""
-    features = vars(feature_stats) if feature_stats else unit_stats(FEATURE_DIM)
-    trajectories = vars(trajectory_stats) if trajectory_stats else unit_stats(TRAJECTORY_DIM)
-    stats = {"feature_stats": features, "trajectory_stats": trajectories, "meta": {"untrained": True}}
-    trajectory = {"kind": "trajectory", "config": trajectory_config.to_dict(),
-                  "ema": TrajectoryModel(trajectory_config).state_dict(), **stats}
-    motion = {"kind": "motion", "config": motion_config.to_dict(),
-              "ema": build_motion_denoiser(motion_config).state_dict(), **stats}
+    """(trajectory, motion) checkpoint payloads of randomly initialised models, with the given
+    statistics or unit ones."""
+    stats = (feature_stats or unit_stats(FEATURE_DIM), trajectory_stats or unit_stats(TRAJECTORY_DIM))
+    meta = {"untrained": True}
+    trajectory = make_payload("trajectory", trajectory_config.to_dict(), *stats,
+                              TrajectoryModel(trajectory_config).state_dict(), meta)
+    motion = make_payload("motion", motion_config.to_dict(), *stats,
+                          build_motion_denoiser(motion_config).state_dict(), meta)
     return trajectory, motion
 
 

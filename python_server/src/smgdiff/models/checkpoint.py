@@ -46,6 +46,18 @@ def load_checkpoint(path, kind: str | None = None) -> dict:
     return payload
 
 
+def make_payload(kind: str, config: dict, feature_stats: FeatureStats, trajectory_stats: FeatureStats,
+                 ema: dict, meta: dict, model: dict | None = None) -> dict:
+    """A checkpoint payload of plain data (the layout above); `model` is the resume state."""
+    payload = {"kind": kind, "config": config,
+               "feature_stats": {"mean": feature_stats.mean.cpu(), "std": feature_stats.std.cpu()},
+               "trajectory_stats": {"mean": trajectory_stats.mean.cpu(), "std": trajectory_stats.std.cpu()},
+               "ema": ema, "meta": meta}
+    if model is not None:
+        payload["model"] = model
+    return payload
+
+
 def stats_of(payload: dict, key: str) -> FeatureStats:
     return FeatureStats(payload[key]["mean"], payload[key]["std"])
 

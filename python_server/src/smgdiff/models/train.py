@@ -25,7 +25,7 @@ from ..data.soccerx import MANIFEST, read_tree
 from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
 from ..errors import UserError
 from ..progress import Progress
-from .checkpoint import load_checkpoint, save_checkpoint, stats_of
+from .checkpoint import load_checkpoint, make_payload, save_checkpoint, stats_of
 from .diffusion import Schedule
 from .losses import motion_losses, trajectory_losses
 from .motion import MotionCondition, MotionConfig, build_motion_denoiser
@@ -258,10 +258,6 @@ def hardware(device: torch.device, distributed: Distributed) -> str:
     return ", ".join(parts)
 
 
-def stats_dict(stats: FeatureStats) -> dict:
-    return {"mean": stats.mean.cpu(), "std": stats.std.cpu()}
-
-
 def resume_payload(settings: TrainSettings, path: Path) -> dict:
     payload = load_checkpoint(path, kind=settings.kind)
     if "model" not in payload:
@@ -323,14 +319,10 @@ def start_state(task, learning_rate: float, device: torch.device, resumed: dict 
 
 def checkpoint_payload(task, state: TrainingState, meta: dict) -> dict:
     """Plain tensors and values only, so that it loads with weights_only=True."""
-    return {
-        "kind": task.kind, "config": task.config.to_dict(),
-        "feature_stats": stats_dict(task.feature_stats), "trajectory_stats": stats_dict(task.trajectory_stats),
-        "ema": state.ema.model.state_dict(),
-        "model": {"weights": state.network.state_dict(), "optimizer": state.optimizer.state_dict(),
-                  "step": state.step, "ema_updates": state.ema.updates, "rng": torch.get_rng_state()},
-        "meta": meta,
-    }
+    resume = {"weights": state.network.state_dict(), "optimizer": state.optimizer.state_dict(),
+              "step": state.step, "ema_updates": state.ema.updates, "rng": torch.get_rng_state()}
+    return make_payload(task.kind, task.config.to_dict(), task.feature_stats, task.trajectory_stats,
+                        state.ema.model.state_dict(), meta, resume)
 
 
 def train_step(task, model, state: TrainingState, batch: dict, learning_rate: float, steps: int) -> float:

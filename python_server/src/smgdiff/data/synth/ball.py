@@ -8,8 +8,10 @@ exactly where the next touching foot will be (the keyframe); a touch with an exp
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from ...motion.clip import BALL_RADIUS, FPS
+from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
 GRAVITY = 9.81
 AIR_DRAG = 0.013         # quadratic drag 0.5 * rho * Cd * A / m for a size-5 ball, 1/m
@@ -32,7 +34,6 @@ class Touch:
 class BallTrack:
     position: np.ndarray     # [N, 3]
     orientation: np.ndarray  # [N, 3] axis-angle
-    airborne: np.ndarray     # [N] bool: in flight or bouncing (not rolling or resting)
 
 
 def _roll(start: np.ndarray, velocity: np.ndarray, seconds: np.ndarray, deceleration: float) -> np.ndarray:
@@ -62,15 +63,13 @@ def roll_velocity(start: np.ndarray, end: np.ndarray, seconds: float, decelerati
 
 
 def _free_flight(start: np.ndarray, velocity: np.ndarray, frames: int, deceleration: float):
-    """Free physics from a state for `frames` frames: positions [frames, 3], airborne [frames]."""
+    """Free physics from a state for `frames` frames: positions [frames, 3]."""
     dt = 1.0 / (FPS * SUBSTEPS)
     p, v = start.astype(np.float64).copy(), velocity.astype(np.float64).copy()
-    positions, airborne = np.empty((frames, 3)), np.zeros(frames, bool)
+    positions = np.empty((frames, 3))
     for frame in range(frames):
-        flew = False
         for _ in range(SUBSTEPS):
             if p[1] > BALL_RADIUS + 1e-6 or v[1] > 1e-6:
-                flew = True
                 v = v - dt * (AIR_DRAG * np.linalg.norm(v) * v + np.array([0.0, GRAVITY, 0.0]))
                 p = p + dt * v
                 if p[1] < BALL_RADIUS:
@@ -86,8 +85,8 @@ def _free_flight(start: np.ndarray, velocity: np.ndarray, frames: int, decelerat
                 v[1] = 0.0
                 p = p + dt * v
                 p[1] = BALL_RADIUS
-        positions[frame], airborne[frame] = p, flew
-    return positions, airborne
+        positions[frame] = p
+    return positions
 
 
 def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
@@ -99,11 +98,10 @@ def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
     be followed by another touch (the keyframe it rolls to).
     """
     position = np.empty((frames, 3))
-    airborne = np.zeros(frames, bool)
     touches = sorted(touches, key=lambda t: t.frame)
     if not touches:
         position[:] = rest_position
-        return BallTrack(position, _rolling_orientation(position), airborne)
+        return BallTrack(position, _rolling_orientation(position))
     first = touches[0]
     before = np.arange(first.frame + 1)
     if incoming_velocity is None or np.linalg.norm(incoming_velocity) < 1e-6:
@@ -116,9 +114,7 @@ def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
     for index, touch in enumerate(touches):
         start, stop = touch.frame, frames if index + 1 == len(touches) else min(touches[index + 1].frame, frames - 1)
         if touch.velocity is not None:
-            flight, flew = _free_flight(touch.position, touch.velocity, frames - 1 - start, deceleration)
-            position[start + 1:] = flight
-            airborne[start + 1:] = flew
+            position[start + 1:] = _free_flight(touch.position, touch.velocity, frames - 1 - start, deceleration)
             break
         if index + 1 == len(touches):
             raise ValueError("the last touch needs an explicit velocity")
@@ -127,15 +123,11 @@ def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
         seconds = (np.arange(start, stop + 1) - start) / FPS
         position[start:stop + 1] = _roll(touch.position, velocity, seconds, deceleration)
         position[start:stop + 1, 1] = BALL_RADIUS
-    return BallTrack(position, _rolling_orientation(position), airborne)
+    return BallTrack(position, _rolling_orientation(position))
 
 
 def _rolling_orientation(position: np.ndarray) -> np.ndarray:
     """Axis-angle orientation of a ball that rolls without slipping along `position`."""
-    import torch
-
-    from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
-
     steps = np.diff(position, axis=0)
     # Rolling over the ground: rotation axis = up x motion, angle = distance / radius.
     spins = torch.from_numpy(np.stack([steps[:, 2], np.zeros(len(steps)), -steps[:, 0]], -1) / BALL_RADIUS)
