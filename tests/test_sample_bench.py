@@ -4,53 +4,20 @@ import pytest
 import torch
 from PIL import Image
 
-from smgdiff.bench.model import untrained_payloads
 from smgdiff.cli import main
-from smgdiff.data.soccerx import read_tree
-from smgdiff.data.synth.dataset import write_dataset
-from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST, WindowDataset, compute_stats
-from smgdiff.models.checkpoint import save_checkpoint
+from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
-from smgdiff.models.motion import MotionCondition, MotionConfig
-from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from smgdiff.models.motion import MotionCondition
+from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.rollout import rollout
-from smgdiff.models.trajectory import TrajectoryConfig
 from smgdiff.motion.canonical import to_canonical
 from smgdiff.motion.features import encode_clip
 from smgdiff.motion.trajectory import to_canonical_trajectory, trajectory_from_features
 from smgdiff.render.figure import PANEL_HEIGHT, PANEL_WIDTH, TITLE_HEIGHT
 from smgdiff.skills import SKILL_INDEX
 
-TINY = {"width": 32, "layers": 1, "heads": 2, "ff": 64}
 TEST_CLIP = "synth_000001_trick"   # 195 frames, a test player's (p02) in the seed-1 set
 SEAM = 2
-
-
-@pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("data") / "tiny"
-    write_dataset(out, clips=6, players=3, seed=1, workers=1, progress=False)
-    return out
-
-
-@pytest.fixture(scope="module")
-def clips(data):
-    return {clip.name: clip for clip in read_tree(data, progress=False).clips}
-
-
-@pytest.fixture(scope="module")
-def payloads(clips):
-    feature_stats, trajectory_stats = compute_stats(WindowDataset(list(clips.values()), stride=10))
-    torch.manual_seed(0)
-    return untrained_payloads(MotionConfig(**TINY), TrajectoryConfig(**TINY), feature_stats, trajectory_stats)
-
-
-@pytest.fixture(scope="module")
-def model_dir(payloads, tmp_path_factory):
-    out = tmp_path_factory.mktemp("model")
-    save_checkpoint(out / TRAJECTORY_FILE, payloads[0])
-    save_checkpoint(out / MOTION_FILE, payloads[1])
-    return out
 
 
 def clip_inputs(clip):
@@ -75,17 +42,17 @@ class TruthPipeline:
         return window[:, PAST:]
 
 
-def test_rollout_of_the_true_future_gives_back_the_clip(clips):
-    features, trajectory, skill = clip_inputs(clips[TEST_CLIP])
+def test_rollout_of_the_true_future_gives_back_the_clip(tiny_clips):
+    features, trajectory, skill = clip_inputs(tiny_clips[TEST_CLIP])
     generated = rollout(TruthPipeline(features, keep=15), features[:, :PAST], trajectory, skill, frames=100)
     assert generated.shape == (1, 100, 160)
     torch.testing.assert_close(generated, features[:, :100], atol=1e-3, rtol=0)
 
 
 @pytest.mark.parametrize("use_tgm", [False, True])
-def test_rollout_continues_from_the_clip_start(model_dir, clips, use_tgm):
-    features, trajectory, skill = clip_inputs(clips[TEST_CLIP])
-    pipeline = Pipeline.load(model_dir)
+def test_rollout_continues_from_the_clip_start(tiny_model_dir, tiny_clips, use_tgm):
+    features, trajectory, skill = clip_inputs(tiny_clips[TEST_CLIP])
+    pipeline = Pipeline.load(tiny_model_dir)
 
     def sample(seed):
         generator = torch.Generator().manual_seed(seed)
@@ -98,27 +65,27 @@ def test_rollout_continues_from_the_clip_start(model_dir, clips, use_tgm):
     assert torch.equal(sample(0), generated) and not torch.equal(sample(1), generated)
 
 
-def test_sample_writes_a_gif_with_generated_and_truth_side_by_side(model_dir, data, tmp_path):
+def test_sample_writes_a_gif_with_generated_and_truth_side_by_side(tiny_model_dir, tiny_data, tmp_path):
     out = tmp_path / "sample.gif"
-    assert main(["sample", "--model", str(model_dir), "--data", str(data), "--clip", TEST_CLIP,
+    assert main(["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", TEST_CLIP,
                  "--out", str(out), "--frames", "24", "--keep", "7", "--steps", "4", "--seed", "3"]) == 0
     with Image.open(out) as gif:
         assert gif.format == "GIF" and gif.n_frames == 24
         assert gif.size == (2 * PANEL_WIDTH + SEAM, TITLE_HEIGHT + PANEL_HEIGHT)
 
 
-def test_sample_names_test_player_clips_when_the_clip_is_unknown(model_dir, data, tmp_path, capsys):
-    assert main(["sample", "--model", str(model_dir), "--data", str(data), "--clip", "no_such_clip",
+def test_sample_names_test_player_clips_when_the_clip_is_unknown(tiny_model_dir, tiny_data, tmp_path, capsys):
+    assert main(["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", "no_such_clip",
                  "--out", str(tmp_path / "x.gif")]) == 2
     error = capsys.readouterr().err
     assert "no_such_clip" in error and TEST_CLIP in error and "Traceback" not in error
     assert "synth_000000_dribble" not in error  # a training player's clip
 
 
-def test_compiled_path_equals_eager(payloads):
+def test_compiled_path_equals_eager(tiny_payloads):
     """Same seeds, same outputs within float rounding, with classifier-free guidance on (both
     condition encodings) and at two batch sizes."""
-    eager, fast = (Pipeline(*payloads, guidance_weight=2.0, execution=path) for path in ("eager", "compile"))
+    eager, fast = (Pipeline(*tiny_payloads, guidance_weight=2.0, execution=path) for path in ("eager", "compile"))
     for batch in (1, 3):
         skill = torch.arange(batch)
         waypoints, past_trajectory = torch.randn(batch, 3, 4), torch.randn(batch, PAST, 4)
@@ -133,9 +100,9 @@ def test_compiled_path_equals_eager(payloads):
             torch.testing.assert_close(actual, expected, atol=1e-5, rtol=1e-5)
 
 
-def test_compiled_denoiser_gives_eager_gradients(payloads):
+def test_compiled_denoiser_gives_eager_gradients(tiny_payloads):
     """Contact guidance through the denoiser (wrt="x_t") differentiates the compiled step."""
-    eager, fast = (Pipeline(*payloads, execution=path) for path in ("eager", "compile"))
+    eager, fast = (Pipeline(*tiny_payloads, execution=path) for path in ("eager", "compile"))
     condition = MotionCondition.of(torch.tensor([2]), torch.randn(1, PAST, 160), torch.randn(1, FUTURE, 4))
     x_t, t = torch.randn(1, FUTURE, 160), torch.tensor([1])
     gradients = []
@@ -148,11 +115,11 @@ def test_compiled_denoiser_gives_eager_gradients(payloads):
     torch.testing.assert_close(gradients[1], gradients[0], atol=1e-5, rtol=1e-5)
 
 
-def test_bench_model_prints_every_row(model_dir, tmp_path, monkeypatch, capsys):
+def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     threads = torch.get_num_threads()
     try:
-        assert main(["bench", "model", "--model", str(model_dir), "--repeats", "2", "--warmup", "0",
+        assert main(["bench", "model", "--model", str(tiny_model_dir), "--repeats", "2", "--warmup", "0",
                      "--threads", "1", "--path", "eager"]) == 0
     finally:
         torch.set_num_threads(threads)
@@ -170,4 +137,4 @@ def test_bench_model_prints_every_row(model_dir, tmp_path, monkeypatch, capsys):
     assert any(line.startswith("ratio paper/fast, eager: p50 ") for line in lines)
     assert any(line.startswith("budget: fast, eager, 8 steps, batch 1: p99 ") for line in lines)
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)
-    assert any(str(model_dir) in line for line in lines if line.startswith("fast "))
+    assert any(str(tiny_model_dir) in line for line in lines if line.startswith("fast "))

@@ -15,7 +15,7 @@ import torch
 
 from ..data.windows import FeatureStats
 from ..models.checkpoint import load_checkpoint, make_payload
-from ..models.diffusion import ALLOWED_STEPS, Sampler, Schedule
+from ..models.diffusion import ALLOWED_STEPS
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.motion import MotionConfig, build_motion_denoiser
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
@@ -132,7 +132,7 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     results = {}
 
     def measure(model: str, pipeline: Pipeline, path: str, steps: int, batch: int) -> Latency:
-        pipeline.sampler = Sampler(Schedule(steps), pipeline.sampler.guidance_weight)
+        pipeline.set_steps(steps)
         latency = results[model, path, steps, batch] = time_generation(pipeline, batch, repeats, warmup)
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency

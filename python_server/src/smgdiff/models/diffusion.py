@@ -6,11 +6,24 @@ guidance) attach to chosen steps.
 """
 import math
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable, Protocol, Sequence, Union
 
 import torch
 
 ALLOWED_STEPS = (2, 4, 8, 16, 32)
+
+# One generator for the whole batch, one per item, or None (torch's global generator).
+Generators = Union[torch.Generator, Sequence[torch.Generator], None]
+
+
+def standard_normal(shape, generator: Generators = None, device=None, dtype=torch.float32) -> torch.Tensor:
+    """A standard normal draw of `shape`. With one generator per item, an item's noise is the same
+    whatever else shares its batch: a server session gives the same frames alone or with others."""
+    if isinstance(generator, (list, tuple)):
+        if len(generator) != shape[0]:
+            raise ValueError(f"{len(generator)} generators for a batch of {shape[0]}")
+        return torch.stack([torch.randn(tuple(shape[1:]), generator=g, device=device, dtype=dtype) for g in generator])
+    return torch.randn(shape, generator=generator, device=device, dtype=dtype)
 
 
 def cosine_alphas_cumprod(steps: int, offset: float = 0.008) -> torch.Tensor:
@@ -103,9 +116,9 @@ class Sampler:
             x0 = x0_uncond + self.guidance_weight * (x0 - x0_uncond)
         return x0
 
-    def sample(self, denoiser, shape, condition, uncondition=None, generator: torch.Generator | None = None,
+    def sample(self, denoiser, shape, condition, uncondition=None, generator: Generators = None,
                device=None, dtype=torch.float32) -> torch.Tensor:
-        x_t = torch.randn(shape, generator=generator, device=device, dtype=dtype)
+        x_t = standard_normal(shape, generator, device, dtype)
         for step in reversed(range(self.schedule.steps)):
             t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
             hook = self.hooks.get(step)
@@ -116,7 +129,7 @@ class Sampler:
                 noise = torch.zeros_like(x0)
             else:
                 mean, variance = self.schedule.posterior(x0, x_t, t)
-                noise = torch.randn(shape, generator=generator, device=x_t.device, dtype=dtype)
+                noise = standard_normal(shape, generator, x_t.device, dtype)
             if hook is None:
                 x_t = mean + variance.sqrt() * noise
             else:

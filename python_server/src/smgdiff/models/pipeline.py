@@ -9,8 +9,9 @@ import torch
 
 from ..motion.trajectory import TrajectorySlices
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
-from .diffusion import Sampler, Schedule
+from .diffusion import Generators, Sampler, Schedule
 from .fastpath import EXECUTION_PATHS, compiled
+from .guidance import ContactGuidance, GuidanceConfig
 from .motion import MotionCondition
 from .trajectory import TrajectoryCondition
 
@@ -20,8 +21,9 @@ MOTION_FILE = "motion.pt"
 
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
-                 guidance_weight: float = 1.0, execution: str = "eager"):
-        """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath)."""
+                 guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None):
+        """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
+        `contact_guidance`: CGM settings; None (the default) samples without it."""
         if execution not in EXECUTION_PATHS:
             raise ValueError(f"execution must be one of {EXECUTION_PATHS}, got {execution!r}")
         self.device = torch.device(device)
@@ -33,8 +35,16 @@ class Pipeline:
         self.feature_stats = stats_of(motion_payload, "feature_stats")
         self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
         self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")
-        self.sampler = Sampler(Schedule(steps or motion_payload["config"]["steps"]), guidance_weight)
+        self.contact_guidance = contact_guidance
+        self.guidance_weight = guidance_weight
+        self.set_steps(steps or motion_payload["config"]["steps"])
         self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
+
+    def set_steps(self, steps: int) -> None:
+        """Sample with `steps` denoising steps from now on; contact guidance keeps its last steps."""
+        self.sampler = Sampler(Schedule(steps), self.guidance_weight)
+        if self.contact_guidance is not None:
+            ContactGuidance(self.feature_stats, config=self.contact_guidance).attach(self.sampler)
 
     @staticmethod
     def load(model_dir, **options) -> "Pipeline":
@@ -44,7 +54,7 @@ class Pipeline:
 
     @torch.no_grad()
     def future_trajectory(self, skill: torch.Tensor, waypoints: torch.Tensor, past_trajectory: torch.Tensor,
-                          generator: torch.Generator | None = None) -> torch.Tensor:
+                          generator: Generators = None) -> torch.Tensor:
         """[B] skills, [B, K, 4] waypoints, [B, 10, 4] past -> [B, 45, 4] future trajectory."""
         stats = self.trajectory_stats
         condition = TrajectoryCondition.of(skill.to(self.device), stats.normalise(waypoints.to(self.device)),
@@ -55,13 +65,13 @@ class Pipeline:
         return future
 
     def future_motion(self, skill: torch.Tensor, past_features: torch.Tensor, future_trajectory: torch.Tensor,
-                      generator: torch.Generator | None = None) -> torch.Tensor:
+                      generator: Generators = None) -> torch.Tensor:
         """[B] skills, [B, 10, 160] past frames, [B, 45, 4] trajectory -> [B, 45, 160] frames."""
         condition = MotionCondition.of(skill.to(self.device), self.feature_stats.normalise(past_features.to(self.device)),
                                        self.motion_trajectory_stats.normalise(future_trajectory.to(self.device)))
         with torch.no_grad():
             encoded = self.denoiser.encode(condition)
-            unconditioned = self.denoiser.encode(condition.drop_past()) if self.sampler.guidance_weight != 1.0 else None
+            unconditioned = self.denoiser.encode(condition.drop_past()) if self.guidance_weight != 1.0 else None
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
         x0 = self.sampler.sample(self.denoiser, shape, encoded, unconditioned, generator, device=self.device)
         return self.feature_stats.denormalise(x0)

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from ..motion.trajectory import WAYPOINT_FRAMES
+from .diffusion import Generators, standard_normal
 from .transformer import Block, TransformerConfig
 
 
@@ -73,7 +74,7 @@ class TrajectoryModel(nn.Module):
             h = block(h)
         return self.head(self.norm(h[:, -self.config.future_frames:]))
 
-    def sample(self, condition: TrajectoryCondition, generator: torch.Generator | None = None) -> torch.Tensor:
+    def sample(self, condition: TrajectoryCondition, generator: Generators = None) -> torch.Tensor:
         shape = (condition.skill.shape[0], self.config.future_frames, self.config.trajectory_dim)
-        noise = torch.randn(shape, generator=generator, device=condition.skill.device)
+        noise = standard_normal(shape, generator, condition.skill.device)
         return self(noise, condition)

@@ -1,4 +1,4 @@
-"""Ball physics: rolling on grass, flight under gravity and drag, bounces, and foot touches.
+"""The ball of a clip: rolling on grass between foot touches, free physics after a shot.
 
 The ball's velocity changes sharply only at touches. Between two ground touches the ball rolls in
 a straight line with a steady deceleration, and the touch velocity is solved so that it arrives
@@ -11,14 +11,8 @@ import numpy as np
 import torch
 
 from ...motion.clip import BALL_RADIUS, FPS
+from ...physics import free_flight
 from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
-
-GRAVITY = 9.81
-AIR_DRAG = 0.013         # quadratic drag 0.5 * rho * Cd * A / m for a size-5 ball, 1/m
-BOUNCE_NORMAL = 0.55     # vertical speed kept at a bounce
-BOUNCE_TANGENT = 0.8     # horizontal speed kept at a bounce
-SETTLE_SPEED = 1.0       # below this vertical speed a bounce ends in rolling, m/s
-SUBSTEPS = 10
 
 
 @dataclass
@@ -62,33 +56,6 @@ def roll_velocity(start: np.ndarray, end: np.ndarray, seconds: float, decelerati
     return offset / distance * speed
 
 
-def _free_flight(start: np.ndarray, velocity: np.ndarray, frames: int, deceleration: float):
-    """Free physics from a state for `frames` frames: positions [frames, 3]."""
-    dt = 1.0 / (FPS * SUBSTEPS)
-    p, v = start.astype(np.float64).copy(), velocity.astype(np.float64).copy()
-    positions = np.empty((frames, 3))
-    for frame in range(frames):
-        for _ in range(SUBSTEPS):
-            if p[1] > BALL_RADIUS + 1e-6 or v[1] > 1e-6:
-                v = v - dt * (AIR_DRAG * np.linalg.norm(v) * v + np.array([0.0, GRAVITY, 0.0]))
-                p = p + dt * v
-                if p[1] < BALL_RADIUS:
-                    p[1] = BALL_RADIUS
-                    if -v[1] > SETTLE_SPEED:
-                        v = np.array([v[0] * BOUNCE_TANGENT, -v[1] * BOUNCE_NORMAL, v[2] * BOUNCE_TANGENT])
-                    else:
-                        v[1] = 0.0
-            else:
-                speed = np.hypot(v[0], v[2])
-                if speed > 0:
-                    v = v * max(speed - deceleration * dt, 0.0) / speed
-                v[1] = 0.0
-                p = p + dt * v
-                p[1] = BALL_RADIUS
-        positions[frame] = p
-    return positions
-
-
 def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
                   rest_position: np.ndarray | None = None, incoming_velocity: np.ndarray | None = None) -> BallTrack:
     """The ball over a clip.
@@ -114,7 +81,7 @@ def simulate_ball(frames: int, touches: list[Touch], deceleration: float,
     for index, touch in enumerate(touches):
         start, stop = touch.frame, frames if index + 1 == len(touches) else min(touches[index + 1].frame, frames - 1)
         if touch.velocity is not None:
-            position[start + 1:] = _free_flight(touch.position, touch.velocity, frames - 1 - start, deceleration)
+            position[start + 1:] = free_flight(touch.position, touch.velocity, frames - 1 - start, deceleration)
             break
         if index + 1 == len(touches):
             raise ValueError("the last touch needs an explicit velocity")

@@ -1,0 +1,329 @@
+"""One player driven by input: the server's per-session state and the batched model calls.
+
+A `Controller` holds one player's state in the world frame: the last ten frames played (the
+model's past), the 45 frames of the newest generation and how many of them have been played,
+the ball and its own random generator. The `Engine` owns the models and steps any number of
+controllers at once, putting every generation that falls due in the same call through the
+model as one batch.
+
+Per generation (all in the canonical frame of the last frame played):
+  input -> wished path -> waypoints -> TGM trajectory -> HFTE blend with what the body is doing
+  -> motion denoiser (+ contact guidance) -> 45 frames, back in the world.
+A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
+on a sharp input change (a new skill, a large turn, a jump in intensity).
+
+The ball: while a generation started with the ball within reach (w_b > 0 at its anchor frame),
+the model moves it, until the model lets it go (w_b falls to 0, a shot or a long touch); from
+then on, and in generations that started without it, free-ball physics moves it, so a shot flies
+on and a loose ball rolls to rest where the player can reach it again. The frames kept as the
+model's past always carry the ball where it really is.
+"""
+import hashlib
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..data.windows import ANCHOR_FRAME, FUTURE
+from ..models.guidance import GuidanceConfig
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from ..motion.canonical import Anchor, to_canonical, to_world
+from ..motion.clip import FPS
+from ..motion.features import ball_control_weight, decode_features
+from ..motion.layout import Slices
+from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
+from ..physics import advance_free_ball
+from ..rotations import matrix_to_quaternion, yaw_matrix
+from ..skeleton import NUM_JOINTS, Skeleton
+from ..skills import SKILLS
+from .feel import ControlFeel
+from .hfte import hfte_blend
+from .start import standing_start
+from .wish import waypoints, wished_trajectory
+
+_VELOCITY_FRAMES = 3     # the current velocity is the root's mean velocity over the last 3 frames
+_BALL_KNOWN = 1e-3       # w_b above this: the model places the ball
+
+
+@dataclass
+class Control:
+    """One control message's input."""
+
+    direction: tuple[float, float]   # (x, z) in the world frame; any length, zero = no direction
+    intensity: float                 # 0..1
+    skill: str
+
+    def heading(self) -> float | None:
+        """The direction's heading (atan2(x, z)), None for a zero direction."""
+        x, z = self.direction
+        return math.atan2(x, z) if math.hypot(x, z) > 1e-6 else None
+
+
+@dataclass
+class FrameChunk:
+    """Frames a step played, as the `frames` message carries them (numpy float32)."""
+
+    start_frame: int
+    skill: str
+    root: np.ndarray            # [n, 3]
+    rotations: np.ndarray       # [n, 24, 4] quaternions (w, x, y, z); joint 0 world, others local
+    joints: np.ndarray          # [n, 24, 3] world positions on the default skeleton
+    ball: np.ndarray            # [n, 3]
+    ball_control: np.ndarray    # [n] w_b where the model moves the ball, 0 where physics does
+    contacts: np.ndarray        # [n, 6] foot-ground (4) then foot-ball (2), 0..1
+    seams: list[int]            # indices of frames that begin a new generation
+    trajectory: dict | None     # {"frame", "wished", "predicted", "blended" ([45, 4] world)}
+    model_ms: float = 0.0       # time of the generations this step needed (their whole batch)
+    batch: int = 0              # sessions that shared the largest of those batches
+
+    @property
+    def count(self) -> int:
+        return len(self.root)
+
+
+@dataclass
+class _Generation:
+    """The newest 45 frames and what the client draws of them."""
+
+    features: torch.Tensor          # [45, 160] world, as the model made them
+    root: np.ndarray
+    rotations: np.ndarray
+    joints: np.ndarray
+    ball: np.ndarray                # [45, 3], NaN where the model gives no ball
+    ball_velocity: np.ndarray       # [45, 3]
+    ball_weight: np.ndarray         # [45]
+    contacts: np.ndarray
+    ball_in_reach: bool             # the ball was within reach when it was made
+    trajectory: dict
+    played: int = 0
+
+
+@dataclass
+class _Output:
+    frames: list = field(default_factory=list)   # (generation, index, ball, ball_control)
+    seams: list = field(default_factory=list)
+    model_ms: float = 0.0
+    batch: int = 0
+
+
+class Controller:
+    """One player. Create it with `Engine.new_controller`."""
+
+    def __init__(self, engine: "Engine", seed: int = 0, feel: ControlFeel | None = None):
+        self.engine = engine
+        self.feel = feel or ControlFeel()
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to standing at the origin with the ball, frame 0; `seed` replaces the session's."""
+        if seed is not None:
+            self.seed = int(seed)
+        self.generator = torch.Generator().manual_seed(self.seed)
+        self.history = self.engine.start.clone()           # [10, 160] world, the model's past
+        start = decode_features(self.history[-1:], self.engine.skeleton)
+        self.ball_position = start.ball[0].double().numpy()
+        self.ball_velocity = np.zeros(3)
+        self.frame = 0
+        self.generation: _Generation | None = None
+        self.control = Control((0.0, 0.0), 0.0, "stand")
+        self.playing_skill = "stand"       # the skill of the newest generation
+        self._generated_for: Control | None = None   # the input the newest generation answers
+
+    def configure(self, changes: dict) -> ControlFeel:
+        """Apply a live `config` change (raises UserError, leaving the feel as it was)."""
+        self.feel = self.feel.updated(changes)
+        return self.feel
+
+    def step(self, control: Control, frames: int = 1) -> FrameChunk:
+        """Take the input and play `frames` frames (this player alone in its batch)."""
+        return self.engine.step_many([(self, control, frames)])[0]
+
+    # -- what the engine asks ------------------------------------------------------------------
+
+    def needs_generation(self) -> bool:
+        generation = self.generation
+        if generation is None or generation.played >= min(self.feel.apply_frames, FUTURE):
+            return True
+        return generation.played > 0 and self._sharp_change()
+
+    def _sharp_change(self) -> bool:
+        before, now = self._generated_for, self.control
+        if now.skill != before.skill and self.feel.skill_switch == "immediate":
+            return True
+        if abs(now.intensity - before.intensity) > self.feel.regenerate_intensity:
+            return True
+        old, new = before.heading(), now.heading()
+        if (old is None) != (new is None):
+            return max(now.intensity, before.intensity) >= self.feel.intensity_deadzone
+        if old is None:
+            return False
+        turn = abs((new - old + math.pi) % (2 * math.pi) - math.pi)
+        return turn > self.feel.regenerate_angle
+
+    def ball_reach(self) -> float:
+        """w_b of the ball where it is now, from the last frame played."""
+        ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
+        return float(ball_control_weight(ball, self.history[-1:, Slices.ROOT_POS])[0])
+
+    def _skill_for_generation(self) -> str:
+        if self.generation is not None and self.feel.skill_switch == "next" and self.generation.played < self.feel.apply_frames:
+            return self.playing_skill
+        return self.control.skill
+
+    def _play_frame(self, output: _Output) -> None:
+        generation = self.generation
+        index = generation.played
+        features = generation.features[index].clone()
+        weight = float(generation.ball_weight[index])
+        if generation.ball_in_reach and weight > _BALL_KNOWN:
+            self.ball_position = generation.ball[index].astype(np.float64)
+            self.ball_velocity = generation.ball_velocity[index].astype(np.float64)
+            ball_control = weight
+        else:
+            # The model has let the ball go (or never had it in this generation): physics.
+            generation.ball_in_reach = False
+            self.ball_position, self.ball_velocity = advance_free_ball(self.ball_position, self.ball_velocity)
+            ball_control = 0.0
+        # The past the model sees next carries the ball where it really is.
+        ball = torch.from_numpy(self.ball_position).to(features.dtype)
+        reach = ball_control_weight(ball[None], features[None, Slices.ROOT_POS])[0]
+        features[Slices.BALL_WEIGHT] = reach
+        features[Slices.BALL_REL] = (ball - features[Slices.ROOT_POS]) * reach
+        features[Slices.BALL_VEL] = torch.from_numpy(self.ball_velocity).to(features.dtype)
+        self.history = torch.cat([self.history[1:], features[None]])
+        output.frames.append((generation, index, self.ball_position.astype(np.float32), ball_control))
+        generation.played += 1
+        self.frame += 1
+
+    def _chunk(self, start_frame: int, output: _Output) -> FrameChunk:
+        def stack(name, shape):
+            if not output.frames:
+                return np.zeros((0,) + shape, np.float32)
+            return np.stack([getattr(g, name)[i] for g, i, _, _ in output.frames]).astype(np.float32)
+        frames = output.frames
+        return FrameChunk(
+            start_frame=start_frame, skill=self.playing_skill,
+            root=stack("root", (3,)), rotations=stack("rotations", (NUM_JOINTS, 4)),
+            joints=stack("joints", (NUM_JOINTS, 3)),
+            ball=np.array([b for _, _, b, _ in frames], np.float32).reshape(-1, 3),
+            ball_control=np.array([c for _, _, _, c in frames], np.float32),
+            contacts=stack("contacts", (6,)), seams=output.seams,
+            trajectory=self.generation.trajectory if self.generation else None,
+            model_ms=output.model_ms, batch=output.batch)
+
+
+class Engine:
+    """The models and the batched stepping of any number of controllers."""
+
+    def __init__(self, pipeline: Pipeline, model_ids: dict | None = None):
+        self.pipeline = pipeline
+        self.model_ids = model_ids or {"trajectory": "unnamed", "motion": "unnamed"}
+        self.skeleton = Skeleton.default()
+        self.start = standing_start()
+
+    @staticmethod
+    def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig()) -> "Engine":
+        """The engine of a model directory (trajectory.pt + motion.pt); contact guidance on by default."""
+        pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance)
+        model_dir = Path(model_dir)
+        ids = {kind: _model_id(model_dir / file, pipeline.meta[kind])
+               for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}
+        return Engine(pipeline, ids)
+
+    def new_controller(self, seed: int = 0, feel: ControlFeel | None = None) -> Controller:
+        return Controller(self, seed, feel)
+
+    def step_many(self, requests: list[tuple[Controller, Control, int]]) -> list[FrameChunk]:
+        """Give each controller its input and play its frames; every generation that falls due at
+        the same point goes through the model in one batch."""
+        starts, outputs = [], []
+        for controller, control, frames in requests:
+            if control.skill not in SKILLS:
+                raise ValueError(f"unknown skill {control.skill!r}; skills are {list(SKILLS)}")
+            if frames < 0:
+                raise ValueError(f"frames must be >= 0, got {frames}")
+            controller.control = control
+            starts.append(controller.frame)
+            outputs.append(_Output())
+        remaining = [frames for _, _, frames in requests]
+        while any(remaining):
+            due = [i for i, (controller, _, _) in enumerate(requests)
+                   if remaining[i] and controller.needs_generation()]
+            if due:
+                began = time.perf_counter()
+                self.generate([requests[i][0] for i in due])
+                milliseconds = (time.perf_counter() - began) * 1000.0
+                for i in due:
+                    outputs[i].seams.append(len(outputs[i].frames))
+                    outputs[i].model_ms += milliseconds
+                    outputs[i].batch = max(outputs[i].batch, len(due))
+            for i, (controller, _, _) in enumerate(requests):
+                while remaining[i] and not controller.needs_generation():
+                    controller._play_frame(outputs[i])
+                    remaining[i] -= 1
+        return [controller._chunk(start, output)
+                for (controller, _, _), start, output in zip(requests, starts, outputs)]
+
+    @torch.no_grad()
+    def generate(self, controllers: list[Controller]) -> None:
+        """One batched generation for `controllers`; each gets its new 45 frames."""
+        past, anchor = to_canonical(torch.stack([c.history for c in controllers]), ANCHOR_FRAME)
+        skills = [c._skill_for_generation() for c in controllers]
+        skill = torch.tensor([SKILLS.index(s) for s in skills])
+        wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
+        past_trajectory = trajectory_from_features(past)
+        generators = [c.generator for c in controllers]
+        predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
+        blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
+        future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
+        decoded = decode_features(future, self.skeleton)
+        rotations = matrix_to_quaternion(decoded.rotations).numpy()
+        for i, controller in enumerate(controllers):
+            ball_weight = decoded.ball_weight[i].numpy()
+            trajectories = {name: to_world_trajectory(value[i:i + 1], _item(anchor, i))[0].numpy().astype(np.float32)
+                            for name, value in (("wished", wished), ("predicted", predicted), ("blended", blended))}
+            controller.generation = _Generation(
+                features=future[i], root=decoded.root[i].numpy(), rotations=rotations[i],
+                joints=decoded.joints[i].numpy(), ball=decoded.ball[i].numpy(),
+                ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
+                contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
+                ball_in_reach=controller.ball_reach() > 0,
+                trajectory={"frame": controller.frame, **trajectories})
+            controller.playing_skill = skills[i]
+            controller._generated_for = controller.control
+
+    def _wished(self, controller: Controller, past: torch.Tensor, anchor: Anchor) -> torch.Tensor:
+        """[1, 45, 4] wished path in the canonical frame of `anchor`."""
+        control, feel = controller.control, controller.feel
+        speed = feel.speed(control.skill, control.intensity) if control.heading() is not None else 0.0
+        world = torch.tensor([control.direction[0], 0.0, control.direction[1]], dtype=past.dtype)
+        direction = (yaw_matrix(-anchor.yaw) @ world)[:, [0, 2]]
+        root = past[0, :, Slices.ROOT_POS]
+        velocity = ((root[-1] - root[-1 - _VELOCITY_FRAMES]) * FPS / _VELOCITY_FRAMES)[[0, 2]][None]
+        return wished_trajectory(direction, torch.tensor([speed], dtype=past.dtype), velocity, feel)
+
+    def _blend(self, controller: Controller, predicted: torch.Tensor, anchor: Anchor) -> torch.Tensor:
+        """HFTE: near points follow where the body is already going (the rest of the previous
+        generation), far points the new trajectory."""
+        generation = controller.generation
+        if generation is None:
+            return predicted
+        ahead = generation.features[generation.played:]
+        if len(ahead) == 0:
+            return predicted
+        # Past the previous generation's end the body is taken to stay where it got to.
+        ahead = torch.cat([ahead, ahead[-1:].expand(FUTURE - len(ahead), -1)])[None]
+        old = to_canonical_trajectory(trajectory_from_features(ahead), anchor)
+        return hfte_blend(old, predicted, controller.feel.hfte_bias, controller.feel.hfte_heading_exponent)
+
+
+def _item(anchor: Anchor, index: int) -> Anchor:
+    return Anchor(anchor.origin[index:index + 1], anchor.yaw[index:index + 1])
+
+
+def _model_id(path: Path, meta: dict) -> str:
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+    return f"{meta.get('config_name', 'unknown')}-{digest}"

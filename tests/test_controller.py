@@ -1,0 +1,182 @@
+"""The per-player controller and the engine that batches it, on tiny random models; free-ball
+physics."""
+import numpy as np
+import pytest
+import torch
+
+from smgdiff.control.controller import Control, Engine
+from smgdiff.control.feel import ControlFeel
+from smgdiff.control.start import standing_start
+from smgdiff.errors import UserError
+from smgdiff.motion.clip import BALL_RADIUS, FPS
+from smgdiff.motion.features import ball_control_weight, decode_features
+from smgdiff.motion.layout import Slices
+from smgdiff.physics import GRAVITY, ROLLING_DECELERATION, advance_free_ball, free_flight
+from smgdiff.skeleton import Skeleton
+
+FORWARD = Control((0.0, 1.0), 0.8, "dribble")
+
+
+@pytest.fixture(scope="module")
+def engine(tiny_model_dir):
+    torch.set_num_threads(1)
+    return Engine.load(tiny_model_dir)
+
+
+def play(controller, controls, frames=1):
+    return [controller.step(control, frames) for control in controls]
+
+
+def stacked(chunks, name):
+    return np.concatenate([getattr(chunk, name) for chunk in chunks])
+
+
+def seam_frames(chunks):
+    return [chunk.start_frame + seam for chunk in chunks for seam in chunk.seams]
+
+
+def test_start_pose_stands_at_the_origin_facing_forward_with_the_ball_at_the_feet():
+    start = standing_start()
+    assert start.shape == (10, 160)
+    last = decode_features(start[-1:], Skeleton.default())
+    assert torch.allclose(last.root[0, [0, 2]], torch.zeros(2), atol=1e-5)
+    assert float(start[-1, Slices.BALL_WEIGHT]) > 0.5
+    assert float(last.joints[0, :, 1].min()) > -0.02
+
+
+def test_a_step_returns_the_frames_asked_for_numbered_on(engine):
+    controller = engine.new_controller(seed=3)
+    first, second = controller.step(FORWARD, 4), controller.step(FORWARD, 2)
+    assert (first.start_frame, first.count, second.start_frame, second.count) == (0, 4, 4, 2)
+    assert first.root.shape == (4, 3) and first.rotations.shape == (4, 24, 4) and first.joints.shape == (4, 24, 3)
+    assert first.ball.shape == (4, 3) and first.ball_control.shape == (4,) and first.contacts.shape == (4, 6)
+    assert np.allclose(np.linalg.norm(first.rotations, axis=-1), 1.0, atol=1e-4)
+    assert np.allclose(first.joints[:, 0], first.root, atol=1e-5)
+    assert first.trajectory["frame"] == 0 and first.trajectory["blended"].shape == (45, 4)
+    assert first.seams == [0] and first.batch == 1 and first.model_ms > 0
+    assert second.seams == [] and second.model_ms == 0
+    empty = controller.step(FORWARD, 0)
+    assert (empty.start_frame, empty.count, empty.seams) == (6, 0, [])
+
+
+def test_it_regenerates_every_apply_frames(engine):
+    controller = engine.new_controller(seed=0, feel=ControlFeel(apply_frames=5))
+    assert seam_frames(play(controller, [FORWARD] * 12)) == [0, 5, 10]
+
+
+def test_frames_asked_in_one_call_equal_frames_asked_one_by_one(engine):
+    one_by_one = play(engine.new_controller(seed=5), [FORWARD] * 20)
+    at_once = engine.new_controller(seed=5).step(FORWARD, 20)
+    assert seam_frames(one_by_one) == seam_frames([at_once]) == [0, 15]
+    assert np.array_equal(stacked(one_by_one, "joints"), at_once.joints)
+    assert np.array_equal(stacked(one_by_one, "ball"), at_once.ball)
+
+
+def test_the_same_seed_gives_the_same_frames_and_another_seed_others(engine):
+    runs = [stacked(play(engine.new_controller(seed=seed), [FORWARD] * 18), "joints") for seed in (7, 7, 8)]
+    assert np.array_equal(runs[0], runs[1])
+    assert not np.allclose(runs[0], runs[2])
+
+
+def test_reset_starts_over(engine):
+    controller = engine.new_controller(seed=2)
+    first = stacked(play(controller, [FORWARD] * 17), "joints")
+    controller.reset()
+    assert controller.frame == 0
+    assert np.array_equal(stacked(play(controller, [FORWARD] * 17), "joints"), first)
+
+
+def test_players_batched_together_get_the_frames_they_get_alone(engine):
+    controls = [FORWARD, Control((1.0, 0.0), 0.3, "move"), Control((0.0, 0.0), 0.0, "stand")]
+    alone = [engine.new_controller(seed=i).step(control, 20) for i, control in enumerate(controls)]
+    together = engine.step_many([(engine.new_controller(seed=i), control, 20) for i, control in enumerate(controls)])
+    for single, batched in zip(alone, together):
+        assert batched.batch == 3
+        assert np.allclose(single.joints, batched.joints, atol=1e-4)
+
+
+@pytest.mark.parametrize("change", [
+    Control((0.0, -1.0), 0.8, "dribble"),      # a turn of 180 degrees
+    Control((0.0, 1.0), 0.8, "shoot"),         # a new skill
+    Control((0.0, 1.0), 0.1, "dribble"),       # intensity falls by 0.7
+    Control((0.0, 0.0), 0.0, "dribble"),       # let go
+])
+def test_a_sharp_input_change_regenerates_at_once(engine, change):
+    controller = engine.new_controller(seed=0)
+    chunks = play(controller, [FORWARD] * 4 + [change])
+    assert seam_frames(chunks) == [0, 4]
+
+
+def test_small_input_changes_wait_for_the_next_generation(engine):
+    controller = engine.new_controller(seed=0)
+    chunks = play(controller, [FORWARD] * 4 + [Control((0.2, 1.0), 0.9, "dribble")] * 3)
+    assert seam_frames(chunks) == [0]
+
+
+def test_a_skill_switch_can_wait_for_the_next_generation(engine):
+    controller = engine.new_controller(seed=0, feel=ControlFeel(skill_switch="next"))
+    chunks = play(controller, [FORWARD] * 4 + [Control((0.0, 1.0), 0.8, "shoot")] * 12)
+    assert seam_frames(chunks) == [0, 15]
+    assert [chunk.skill for chunk in chunks[:15]] == ["dribble"] * 15
+    assert chunks[15].skill == "shoot"
+
+
+def test_a_loose_ball_moves_by_physics_and_the_past_carries_it(engine):
+    controller = engine.new_controller(seed=0)
+    controller.ball_position = np.array([6.0, BALL_RADIUS, 0.0])   # out of reach, rolling away
+    controller.ball_velocity = np.array([3.0, 0.0, 0.0])
+    chunk = controller.step(FORWARD, 10)
+    expected = free_flight(np.array([6.0, BALL_RADIUS, 0.0]), np.array([3.0, 0.0, 0.0]), 10)
+    assert np.all(chunk.ball_control == 0)
+    assert np.allclose(chunk.ball, expected, atol=1e-5)
+    past = controller.history
+    reach = ball_control_weight(torch.from_numpy(expected[-1]).float()[None], past[-1:, Slices.ROOT_POS])
+    assert torch.allclose(past[-1, Slices.BALL_WEIGHT], reach)
+
+
+def test_a_model_that_lets_the_ball_go_hands_it_to_physics(engine):
+    controller = engine.new_controller(seed=0)
+    controller.step(FORWARD, 1)
+    generation = controller.generation
+    generation.ball_in_reach = True
+    generation.ball_weight[3:] = 0.0                         # the model lets go after frame 2
+    chunk = controller.step(FORWARD, 6)
+    assert np.all(chunk.ball_control[:2] > 0) and np.all(chunk.ball_control[2:] == 0)
+    position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[2].astype(np.float64)
+    for index in range(2, 6):
+        position, velocity = advance_free_ball(position, velocity)
+        assert np.allclose(chunk.ball[index], position, atol=1e-5)
+
+
+def test_live_feel_changes_are_checked(engine):
+    controller = engine.new_controller()
+    assert controller.configure({"apply_frames": 8}).apply_frames == 8
+    with pytest.raises(UserError, match="apply_frames must be 4-30"):
+        controller.configure({"apply_frames": 100})
+    with pytest.raises(UserError, match="unknown ControlFeel fields"):
+        controller.configure({"speed": 3})
+    assert controller.feel.apply_frames == 8
+
+
+def test_unknown_skills_are_refused(engine):
+    with pytest.raises(ValueError, match="unknown skill"):
+        engine.new_controller().step(Control((0.0, 1.0), 1.0, "fly"))
+
+
+def test_a_rolling_ball_slows_at_the_grass_deceleration():
+    position, velocity = advance_free_ball(np.array([0.0, BALL_RADIUS, 0.0]), np.array([3.0, 0.0, 0.0]), frames=FPS)
+    assert velocity[0] == pytest.approx(3.0 - ROLLING_DECELERATION, abs=1e-6)
+    assert position[0] == pytest.approx(3.0 - ROLLING_DECELERATION / 2, abs=0.01)
+    assert position[1] == BALL_RADIUS
+
+
+def test_a_lofted_ball_rises_as_gravity_allows_bounces_lower_and_stays_above_the_ground():
+    heights = free_flight(np.array([0.0, BALL_RADIUS, 0.0]), np.array([0.0, 8.0, 5.0]), 4 * FPS)[:, 1]
+    peak = heights.max() - BALL_RADIUS
+    assert 0.9 * 8.0 ** 2 / (2 * GRAVITY) < peak < 8.0 ** 2 / (2 * GRAVITY)   # drag takes a little
+    assert heights.min() >= BALL_RADIUS - 1e-9
+    rising = np.diff(heights) > 0
+    bounce = int(np.argmax(~rising[:-1] & rising[1:])) + 1          # the first frame it rises again
+    second_peak = heights[bounce:].max() - BALL_RADIUS
+    assert 0.05 * peak < second_peak < 0.55 ** 2 * peak * 1.05      # the bounce keeps 0.55 of the speed
+    assert heights[-1] == BALL_RADIUS                                 # and it ends up rolling
