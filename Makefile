@@ -5,9 +5,9 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup test data check-data train clean clean-data
+.PHONY: setup mono test test-csharp demo serve bench data check-data train eval clean clean-data
 
-setup: $(STAMP)
+setup: $(STAMP) mono
 
 # Re-installs only when the package metadata changes; the editable install picks up code edits.
 $(STAMP): python_server/pyproject.toml
@@ -16,9 +16,42 @@ $(STAMP): python_server/pyproject.toml
 	$(PY) -m pip install --quiet -e 'python_server[test]'
 	@touch $(STAMP)
 
+# mono's C# compiler and NUnit 2.6 build and test the Unity client's engine-free Core
+# (unity_client/build.sh); Debian packages, installed once.
+SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
+mono:
+	@command -v mcs >/dev/null && command -v nunit-console >/dev/null || { \
+		$(SUDO) apt-get update -qq && \
+		$(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mono-devel nunit-console >/dev/null; }
+
+# The C# tests and the headless client run inside pytest (tests/test_csharp.py).
 test: setup
 	$(PY) -m pyflakes python_server/src tests
 	$(PY) -m pytest -q tests
+
+# The main command: the server on the shipped model, a shipped recording replayed through it,
+# out/demo.gif and out/demo-report.json. The server stops when the replay ends (or fails).
+DEMO_RECORDING ?= tests/recordings/trick-shoot-celebrate.jsonl
+DEMO_PORT ?= 5555
+demo: setup
+	@mkdir -p out
+	@OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff serve --model models/demo --port $(DEMO_PORT) --tcp-port 0 \
+		2> out/demo-server.log & server=$$!; trap "kill $$server 2>/dev/null; wait $$server" EXIT; \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff replay $(DEMO_RECORDING) --server zmq://127.0.0.1:$(DEMO_PORT) \
+		--wait 120 --gif out/demo.gif --report out/demo-report.json
+
+# Serve the shipped model for the Unity client (ZeroMQ 5555, plain TCP 5556; Ctrl-C stops it).
+serve: setup
+	$(VENV)/bin/smgdiff serve --model models/demo
+
+# Latency figures: one generation (eager and compiled) and the server under 1, 8 and 32 clients.
+bench: setup
+	$(VENV)/bin/smgdiff bench model --model models/demo --threads 1 --repeats 60 --warmup 10
+	$(VENV)/bin/smgdiff bench server --model models/demo --clients 1 8 32 --seconds 10
+
+# Only the C# EditMode tests, with NUnit's own output.
+test-csharp: setup
+	unity_client/build.sh test
 
 # The built-in dataset (about 100k frames); made once, kept until `make clean-data`.
 data: $(DATA)/manifest.json
@@ -41,6 +74,14 @@ train: data
 		--steps $(MOTION_STEPS) --batch-size 128 --save-every 250 --val-every 250 & motion=$$!; \
 	wait $$trajectory && wait $$motion
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo
+
+# The paper's tables for models/demo against its ablations and baselines, on the built-in test
+# players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes
+# on 2 cores, one torch thread). models/eval (the evaluator behind FID) is shipped;
+# `smgdiff train evaluator --data $(DATA) --out models/eval --force` remakes it.
+EVAL_OUT ?= reports
+eval: data
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff eval --model models/demo --data $(DATA) --out $(EVAL_OUT)
 
 clean:
 	rm -rf $(VENV) out reports

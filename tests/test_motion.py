@@ -141,7 +141,9 @@ def test_canonical_features_ignore_where_and_which_way_the_motion_happened(yaw, 
     clip = random_clip()
     canonical, _ = to_canonical(encode_clip(clip), anchor)
     turned, _ = to_canonical(encode_clip(turned_clip(clip, yaw, shift)), anchor)
-    torch.testing.assert_close(turned, canonical, atol=1e-4, rtol=1e-4)  # random ball jumps: tens of m/s
+    # float32 positions 50 m out round at ~4e-6 m; ball velocities difference them at 30 fps, so
+    # they carry ~1e-4 m/s of rounding (and the random ball jumps at tens of m/s).
+    torch.testing.assert_close(turned, canonical, atol=5e-4, rtol=1e-4)
 
 
 def test_canonical_puts_the_anchor_at_the_origin_facing_plus_z():

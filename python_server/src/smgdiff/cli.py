@@ -8,10 +8,13 @@ from .errors import UserError
 def build_parser() -> argparse.ArgumentParser:
     from .bench.cli import register as register_bench
     from .data.cli import register as register_data
+    from .eval.cli import register as register_eval
+    from .eval.cli import register_train_evaluator
     from .models.sample_cli import register as register_sample
     from .models.ship import register as register_models
     from .models.train_cli import register as register_train
     from .render.cli import register as register_render
+    from .server.cli import register as register_server
 
     parser = argparse.ArgumentParser(
         prog="smgdiff",
@@ -20,10 +23,12 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     register_data(commands)
     register_render(commands)
-    register_train(commands)
+    register_train_evaluator(register_train(commands))
     register_sample(commands)
     register_bench(commands)
     register_models(commands)
+    register_eval(commands)
+    register_server(commands)
     return parser
 
 

@@ -6,6 +6,7 @@ import torch
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from .model import run_model_bench
+from .server import run_server_bench
 
 
 def register(commands):
@@ -15,6 +16,7 @@ def register(commands):
                     "running beside them shows in the p99.")
     bench_commands = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", required=True)
     register_model(bench_commands)
+    register_server(bench_commands)
 
 
 def register_model(bench_commands):
@@ -53,4 +55,31 @@ def run_model(args) -> int:
         torch.set_num_threads(args.threads)
     paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
     run_model_bench(args.model, args.device, args.repeats, args.warmup, paths)
+    return 0
+
+
+def register_server(bench_commands):
+    server = bench_commands.add_parser(
+        "server", help="a real server under N concurrent clients: tick and generation latency",
+        description="Start `smgdiff serve` on free ports and drive it with N concurrent clients (threads, "
+                    "one session each) playing 30 controls per second for S seconds, turning and switching "
+                    "skills; print the round trip the clients saw, the server's tick time, the generation "
+                    "time and batch size, p50 and p99, for each N.")
+    server.add_argument("--model", metavar="DIR", type=Path, default=Path("models/demo"),
+                        help="folder with trajectory.pt and motion.pt (default models/demo)")
+    server.add_argument("--clients", metavar="N", type=int, nargs="+", default=[1, 8, 32],
+                        help="client counts, one row each (default 1 8 32)")
+    server.add_argument("--seconds", metavar="S", type=float, default=10.0, help="seconds per row (default 10)")
+    server.add_argument("--transport", choices=("zmq", "tcp"), default="zmq", help="how the clients connect (default zmq)")
+    server.add_argument("--threads", metavar="T", type=int, default=1, help="the server's torch threads (default 1)")
+    server.add_argument("--no-guidance", action="store_true", help="serve without contact guidance")
+    server.set_defaults(run=run_server)
+
+
+def run_server(args) -> int:
+    if min(args.clients) < 1 or args.seconds <= 0 or args.threads < 1:
+        raise UserError("--clients must be at least 1, --seconds positive and --threads at least 1")
+    if not (args.model / "motion.pt").is_file():
+        raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
+    run_server_bench(args.model, args.clients, args.seconds, args.transport, args.threads, not args.no_guidance)
     return 0

@@ -5,8 +5,6 @@ encoding + the denoising steps), timed end to end under torch.inference_mode wit
 repeated runs after warm-up. The `paper` model has random weights: its cost does not depend on
 them. It shares the fast model's TGM, so the ratio is the motion denoiser's.
 """
-import os
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +20,7 @@ from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..models.trajectory import TrajectoryConfig, TrajectoryModel
 from ..motion.layout import FEATURE_DIM
 from ..motion.trajectory import TRAJECTORY_DIM
+from .latency import load_average, machine, percentile
 
 DEFAULT_MODEL = Path("models/demo")
 BUDGET_MS = 12.0          # one generation for one player (DESIGN.md, performance stance)
@@ -55,11 +54,6 @@ class Latency:
     first: float      # s, the first call (includes compiling on the compiled path)
 
 
-def percentile(sorted_values: list[float], fraction: float) -> float:
-    """Nearest-rank percentile of sorted values."""
-    return sorted_values[min(len(sorted_values) - 1, max(0, round(fraction * len(sorted_values)) - 1))]
-
-
 def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
     """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means."""
     config = pipeline.denoiser.config
@@ -83,21 +77,6 @@ def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -
         generate()
     times = sorted(1000 * generate() for _ in range(repeats))
     return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
-
-
-def machine() -> str:
-    name = platform.processor() or platform.machine()
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
-                  if line.startswith("model name")]
-        name = models[0] if models else name
-    return f"{name} ({platform.machine()}), {os.cpu_count()} CPUs, {load_average()} at start"
-
-
-def load_average() -> str:
-    """Other work on the machine shows in the p99 (and with several threads, in the p50 too)."""
-    return f"load average {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "load average unknown"
 
 
 def describe(config: MotionConfig) -> str:

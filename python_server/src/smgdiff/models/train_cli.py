@@ -7,8 +7,9 @@ DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
 
 
 def register(commands):
+    """Add `smgdiff train`; returns its KIND subparsers, where other areas add their own kinds."""
     parser = commands.add_parser(
-        "train", help="train the trajectory model or the motion denoiser",
+        "train", help="train the trajectory model, the motion denoiser or the evaluator",
         description="Train one of the two stages on a Soccer-X folder and write OUT/trajectory.pt or "
                     "OUT/motion.pt: config, feature statistics, EMA weights (used for inference) and "
                     "the training state that --resume continues. Players named as test in the "
@@ -21,6 +22,7 @@ def register(commands):
     kinds = parser.add_subparsers(dest="kind", metavar="KIND", required=True)
     for kind, task in TASKS.items():
         register_kind(kinds, kind, task)
+    return kinds
 
 
 def register_kind(kinds, kind: str, task):

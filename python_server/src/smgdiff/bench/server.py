@@ -1,0 +1,144 @@
+"""`smgdiff bench server`: a real server process under N concurrent clients.
+
+Each client is a thread with its own session that plays at 30 controls per second (one frame
+each, as a client's playback clock asks), turning and switching skills, for the given seconds.
+Per client count the table gives the control round trip the clients saw, the server's own tick
+time (arrival to reply), the generation time of the ticks that ran one and the mean batch those
+generations shared, and how many round trips missed one frame (33.3 ms).
+"""
+import math
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import UserError
+from ..motion.clip import FPS
+from ..server.client import Client
+from ..skills import SKILLS
+from .latency import load_average, machine, summarise
+
+READY = re.compile(r"serving on zeromq port (\d+) and tcp port (\d+)")
+SKILL_SECONDS = 2.0          # each client holds a skill this long, then takes the next
+STARTUP_S = 180.0
+
+
+@dataclass
+class ClientLog:
+    round_trip_ms: list = field(default_factory=list)
+    tick_ms: list = field(default_factory=list)
+    model_ms: list = field(default_factory=list)
+    batches: list = field(default_factory=list)
+    failure: str | None = None
+
+
+def play_client(address: str, index: int, clients: int, seconds: float, start: threading.Barrier, log: ClientLog):
+    """One client: hello, then a control every 1/30 s for `seconds`, then bye."""
+    try:
+        with Client.connect(address, timeout_s=30.0) as client:
+            client.hello(seed=index)
+            start.wait()
+            began = due = time.perf_counter()
+            while due - began < seconds:
+                elapsed = due - began
+                angle = 2 * math.pi * (elapsed / 4.0 + index / clients)
+                skill = SKILLS[(int(elapsed / SKILL_SECONDS) + index) % len(SKILLS)]
+                sent = time.perf_counter()
+                frames = client.control((math.sin(angle), math.cos(angle)), 0.7, skill, time=elapsed)
+                log.round_trip_ms.append((time.perf_counter() - sent) * 1000.0)
+                log.tick_ms.append(frames.timings.tick_ms)
+                if frames.timings.model_ms > 0:
+                    log.model_ms.append(frames.timings.model_ms)
+                    log.batches.append(frames.timings.batch)
+                # A late client does not try to catch up: it asks for the next frame now.
+                due = max(due + 1.0 / FPS, time.perf_counter())
+                time.sleep(max(0.0, due - time.perf_counter()))
+            client.bye()
+    except Exception as error:   # reported in the table; the other clients go on
+        log.failure = f"{type(error).__name__}: {error}"
+
+
+class BenchServer:
+    """`smgdiff serve` on free ports for the benchmark's lifetime."""
+
+    def __init__(self, model: Path, threads: int, max_sessions: int, options: list[str]):
+        self.log_file = tempfile.NamedTemporaryFile("w+", suffix=".log", prefix="smgdiff-bench-server-")
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "smgdiff", "serve", "--model", str(model), "--port", "0", "--tcp-port", "0",
+             "--threads", str(threads), "--max-sessions", str(max_sessions), "--stats-every", "3600", *options],
+            stdout=self.log_file, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + STARTUP_S
+        while not (ready := READY.search(self.log())):
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                self.stop()
+                raise UserError(f"the server did not start:\n{self.log()}")
+            time.sleep(0.2)
+        self.ports = {"zmq": int(ready[1]), "tcp": int(ready[2])}
+
+    def log(self) -> str:
+        self.log_file.seek(0)
+        return self.log_file.read()
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+        self.log_file.close()
+
+
+ROW = "{:>7}  {:>8}  {:>15}  {:>15}  {:>15}  {:>10}  {:>12}"
+
+
+def _pair(figures: dict) -> str:
+    return "-" if figures["p50"] is None else f"{figures['p50']:.1f} / {figures['p99']:.1f}"
+
+
+def run_server_bench(model: Path, client_counts: list[int], seconds: float, transport: str, threads: int,
+                     guidance: bool = True, out=print) -> dict:
+    """Print one row per client count; returns {clients: figures}."""
+    out("smgdiff bench server: a real server process; each client plays 30 controls/s (one frame each), "
+        f"turning and switching skill every {SKILL_SECONDS:g} s")
+    out(f"machine  {machine()}")
+    out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
+        f"{transport} transport, {seconds:g} s per row")
+    server = BenchServer(model, threads, max(client_counts), [] if guidance else ["--no-guidance"])
+    results = {}
+    try:
+        address = f"{transport}://127.0.0.1:{server.ports[transport]}"
+        out("\n" + ROW.format("clients", "controls", "round trip ms", "server tick ms", "generation ms",
+                              "mean batch", "over 33.3 ms"))
+        out(ROW.format("", "", "p50 / p99", "p50 / p99", "p50 / p99", "", ""))
+        for clients in client_counts:
+            logs = [ClientLog() for _ in range(clients)]
+            start = threading.Barrier(clients)
+            workers = [threading.Thread(target=play_client, args=(address, i, clients, seconds, start, logs[i]))
+                       for i in range(clients)]
+            for worker in workers:
+                worker.start()
+            for worker in workers:
+                worker.join()
+            failures = [log.failure for log in logs if log.failure]
+            if failures:
+                raise UserError(f"{len(failures)} of {clients} clients failed, e.g. {failures[0]}")
+            gather = lambda name: [value for log in logs for value in getattr(log, name)]  # noqa: E731
+            round_trips, batches = gather("round_trip_ms"), gather("batches")
+            figures = {"controls": len(round_trips), "round_trip_ms": summarise(round_trips),
+                       "server_tick_ms": summarise(gather("tick_ms")), "generation_ms": summarise(gather("model_ms")),
+                       "mean_batch": sum(batches) / len(batches) if batches else 0.0,
+                       "over_budget": sum(ms > 1000.0 / FPS for ms in round_trips) / max(1, len(round_trips))}
+            results[clients] = figures
+            out(ROW.format(clients, figures["controls"], _pair(figures["round_trip_ms"]),
+                           _pair(figures["server_tick_ms"]), _pair(figures["generation_ms"]),
+                           f"{figures['mean_batch']:.1f}", f"{100 * figures['over_budget']:.1f}%"))
+    finally:
+        server.stop()
+    out(f"\n({load_average()} at end; a control's round trip includes the generations of every session "
+        "batched into its tick)")
+    return results

@@ -1,0 +1,150 @@
+"""`smgdiff eval [contacts]` and `smgdiff train evaluator`."""
+import time
+from pathlib import Path
+
+import torch
+
+from ..errors import UserError
+from .contacts import compare_contacts
+from .features import EVALUATOR_FILE
+from .harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
+from .recorded import RECORDINGS, evaluate_recorded_inputs, recording_files
+from .report import machine_info, write_json, write_report
+from .training import CARD, EvaluatorSettings, train_evaluator
+
+EVAL_DEFAULTS = EvalSettings(model=Path("models/demo"), data=Path("data/builtin"))
+TRAIN_DEFAULTS = EvaluatorSettings(data=Path(), out=Path())
+SEEDS = ("true trajectories: condition i, sample s draws from its own generator seeded with "
+         "numpy SeedSequence([seed, s, i]), the same for every method; recorded inputs: the controller "
+         "of sample s of a recording is seeded with SeedSequence([seed, s, recording seed]), and at a "
+         "reset with SeedSequence([seed, s, reset seed])")
+
+
+def add_condition_options(parser, subset: int | None):
+    """The options that choose the model, the data and the test conditions (both commands)."""
+    parser.add_argument("--model", metavar="DIR", type=Path, default=EVAL_DEFAULTS.model,
+                        help=f"model folder with trajectory.pt and motion.pt (default {EVAL_DEFAULTS.model})")
+    parser.add_argument("--data", metavar="DIR", type=Path, default=EVAL_DEFAULTS.data,
+                        help=f"Soccer-X folder (holds clip/Part*/); default {EVAL_DEFAULTS.data}, made by `make data`")
+    parser.add_argument("--split", choices=("test", "train"), default=EVAL_DEFAULTS.split,
+                        help="whose clips the conditions come from: the held-out test players (default) or "
+                             "the training players (to see how much is memorised)")
+    parser.add_argument("--subset", metavar="N", type=int, default=subset,
+                        help=f"use N segments, drawn evenly over the skills (default {subset or 'all'}; "
+                             "0 for every segment)")
+    parser.add_argument("--seed", metavar="S", type=int, default=EVAL_DEFAULTS.seed, help="random seed (default 0)")
+    parser.add_argument("--batch", metavar="B", type=int, default=EVAL_DEFAULTS.batch,
+                        help=f"conditions per model call (default {EVAL_DEFAULTS.batch})")
+    parser.add_argument("--threads", metavar="T", type=int, default=1,
+                        help="torch threads (default 1: timings are per thread, and on a busy 2-core "
+                             "machine a second thread slows torch down)")
+
+
+def register(commands):
+    evaluation = commands.add_parser(
+        "eval", help="the paper's metrics for SMGDiff, its ablations and baselines (eval.md, eval.json)",
+        description="Evaluate the model against its ablations (w/o TGM, w/o CGM), a CAMDM-style model "
+                    "(CM) and motion matching, all on the same test conditions, and time 2/4/8/16/32 "
+                    "denoising steps. Protocol 1 (the paper's): segments of the test players' clips; "
+                    "each method gets the first 10 frames, the skill and the waypoints of the true "
+                    "trajectory. Protocol 2: every method drives the per-player controller through "
+                    f"the recorded input streams in {RECORDINGS}. Writes OUT/eval.md (tables like the "
+                    "paper's) and OUT/eval.json (every figure, seeds, machine, commit).",
+        epilog="Example: smgdiff eval --model models/demo --data data/builtin --out reports. "
+               "`smgdiff eval contacts --help` for the contact guidance comparison.")
+    add_condition_options(evaluation, DEFAULT_SUBSET)
+    evaluation.add_argument("--evaluator", metavar="DIR", type=Path, default=EVAL_DEFAULTS.evaluator,
+                            help=f"folder with {EVALUATOR_FILE} (default {EVAL_DEFAULTS.evaluator}; "
+                                 "`smgdiff train evaluator` makes one)")
+    evaluation.add_argument("--out", metavar="DIR", type=Path, default=Path("reports"),
+                            help="folder for eval.md and eval.json (default reports)")
+    evaluation.add_argument("--protocol", choices=("true", "recorded", "both"), default="both",
+                            help="true trajectories, recorded input streams, or both (default)")
+    evaluation.add_argument("--recordings", metavar="DIR", type=Path, default=RECORDINGS,
+                            help=f"folder of *.jsonl recorded input streams (default {RECORDINGS})")
+    evaluation.set_defaults(run=run_eval)
+    subcommands = evaluation.add_subparsers(dest="eval_command", metavar="SUBCOMMAND")
+    contacts = subcommands.add_parser(
+        "contacts", help="foot-ball distance at contacts with and without contact guidance, and its cost",
+        description="Run the full pipeline on the test players' segments without contact guidance "
+                    "(CGM) and with each gradient (wrt the predicted x0, or through the denoiser wrt "
+                    "x_t) and step rule (dsg, polyak); print the mean foot-ball distance at contact "
+                    "events, their number, foot slide and ms per generation, so the defaults can be "
+                    "chosen from numbers. Options go after `contacts`.",
+        epilog="Example: smgdiff eval contacts --model models/demo --data data/builtin")
+    add_condition_options(contacts, DEFAULT_SUBSET)
+    contacts.add_argument("--json", metavar="OUT", type=Path, help="also write the figures to this JSON file")
+    contacts.set_defaults(run=run_contacts)
+
+
+def settings_of(args) -> EvalSettings:
+    for option in ("batch", "threads"):
+        if getattr(args, option) < 1:
+            raise UserError(f"--{option} must be at least 1, got {getattr(args, option)}")
+    if args.subset is not None and args.subset < 0:
+        raise UserError(f"--subset must be 0 (all) or more, got {args.subset}")
+    torch.set_num_threads(args.threads)
+    return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
+                        split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch)
+
+
+def run_eval(args) -> int:
+    started = time.monotonic()
+    settings = settings_of(args)
+    if args.protocol in ("recorded", "both"):
+        recording_files(args.recordings)   # missing recordings stop the run before it starts
+    setup = prepare(settings)
+    evaluator = setup.evaluator.meta
+    options = ("model", "data", "evaluator", "split", "subset", "seed", "batch", "threads", "protocol", "recordings", "out")
+    report = {"settings": {name: str(getattr(args, name)) for name in options},
+              "seeds": SEEDS, "machine": machine_info(),
+              "evaluator": {"test_accuracy": evaluator["test"]["accuracy"],
+                            "test_balanced_accuracy": evaluator["test"]["balanced_accuracy"],
+                            "trained_on": evaluator["data"]}}
+    if args.protocol in ("true", "both"):
+        report["true_trajectories"] = evaluate_true_trajectories(settings, setup)
+    if args.protocol in ("recorded", "both"):
+        report["recorded_inputs"] = evaluate_recorded_inputs(settings, setup, args.recordings)
+    report["wall_seconds"] = time.monotonic() - started
+    markdown_path, json_path = write_report(report, args.out)
+    print(f"wrote {markdown_path} and {json_path}")
+    return 0
+
+
+def run_contacts(args) -> int:
+    figures = compare_contacts(settings_of(args))
+    if args.json:
+        print(f"wrote {write_json({**figures, 'machine': machine_info()}, args.json)}")
+    return 0
+
+
+def register_train_evaluator(kinds):
+    """`smgdiff train evaluator`, beside the model kinds of `smgdiff train`."""
+    command = kinds.add_parser(
+        "evaluator", help=f"train the skill classifier behind FID (writes OUT/{EVALUATOR_FILE})",
+        description=f"Train the evaluation's skill classifier on the training players' 60-frame windows and "
+                    f"write OUT/{EVALUATOR_FILE} and OUT/{CARD} with its accuracy on the test players. "
+                    "A few minutes on one CPU thread.",
+        epilog="Example: OMP_NUM_THREADS=1 smgdiff train evaluator --data data/builtin --out models/eval --force")
+    command.add_argument("--data", metavar="DIR", type=Path, required=True,
+                         help="a Soccer-X folder (holds clip/Part*/); e.g. the built-in set from `make data`")
+    command.add_argument("--out", metavar="DIR", type=Path, required=True, help=f"folder to write {EVALUATOR_FILE} to")
+    command.add_argument("--epochs", metavar="N", type=int, default=TRAIN_DEFAULTS.epochs,
+                         help=f"passes over the training windows (default {TRAIN_DEFAULTS.epochs})")
+    command.add_argument("--batch-size", metavar="B", type=int, default=TRAIN_DEFAULTS.batch_size,
+                         help=f"windows per step (default {TRAIN_DEFAULTS.batch_size})")
+    command.add_argument("--stride", metavar="K", type=int, default=TRAIN_DEFAULTS.stride,
+                         help=f"frames between training windows (default {TRAIN_DEFAULTS.stride})")
+    command.add_argument("--lr", metavar="LR", type=float, default=TRAIN_DEFAULTS.lr,
+                         help=f"peak learning rate (default {TRAIN_DEFAULTS.lr:g})")
+    command.add_argument("--seed", metavar="S", type=int, default=TRAIN_DEFAULTS.seed, help="random seed (default 0)")
+    command.add_argument("--force", action="store_true", help=f"train even if OUT/{EVALUATOR_FILE} exists")
+    command.set_defaults(run=run_train_evaluator)
+
+
+def run_train_evaluator(args) -> int:
+    meta = train_evaluator(EvaluatorSettings(data=args.data, out=args.out, epochs=args.epochs, batch_size=args.batch_size,
+                                             stride=args.stride, lr=args.lr, seed=args.seed, force=args.force))
+    print(f"wrote {args.out / EVALUATOR_FILE} and {args.out / CARD}: test-player accuracy "
+          f"{100 * meta['test']['accuracy']:.1f}% ({meta['test']['windows']} windows), {meta['wall_seconds']:.0f} s")
+    return 0

@@ -1,0 +1,68 @@
+"""`smgdiff eval contacts`: what contact guidance (CGM) buys and costs, per way of taking its step.
+
+The full pipeline (TGM + motion denoiser) runs on the test players' segments of the true-trajectory
+protocol without CGM and with each combination of gradient (with respect to the predicted x0, or
+through the denoiser with respect to x_t) and step rule (DSG, Polyak); every variant draws the
+same noise. For each: the mean foot-ball distance at contact events, the number of events, the
+foot slide (guidance moves legs, which can make them slide) and the time of one generation for
+one player.
+"""
+import dataclasses
+import math
+import time
+
+import torch
+
+from ..data.windows import PAST
+from ..models.pipeline import Pipeline
+from ..motion.features import decode_features
+from ..progress import Progress
+from . import metrics
+from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
+from .methods import Method, sampling_view
+
+VARIANTS = (("no CGM", None), ("x0, polyak", ("x0", "polyak")), ("x0, dsg", ("x0", "dsg")),
+            ("x_t, polyak", ("x_t", "polyak")), ("x_t, dsg", ("x_t", "dsg")))
+ROW = "{:<14} {:>16} {:>8} {:>11} {:>10} {:>10}"
+
+
+def measure(motion: torch.Tensor, conditions: Conditions) -> dict:
+    """Contact error (m) and events, and foot slide, of the generated frames of `motion`."""
+    decoded = decode_features(motion[:, PAST:], conditions.skeleton)
+    error, events = metrics.contact_error(decoded.joints, decoded.ball, decoded.ball_known)
+    return {"contact_error": error, "contact_events": events, "foot_slide": metrics.foot_slide(decoded.joints)}
+
+
+def compare_contacts(settings: EvalSettings, out=print) -> dict:
+    """Print the table; returns {variant: figures} and the ground truth's figures."""
+    started = time.monotonic()
+    pipeline = Pipeline.load(settings.model)
+    conditions = load_conditions(settings)
+    steps = pipeline.denoiser.config.steps
+    default = settings.guidance
+    methods = [Method(name, sampling_view(pipeline, steps, None if choice is None else
+                                          dataclasses.replace(default, wrt=choice[0], step_rule=choice[1])), steps=steps)
+               for name, choice in VARIANTS]
+    chunks = math.ceil(len(conditions) / settings.batch)
+    bar = Progress(len(methods) * chunks * cost_of(methods[0]), "contacts") if settings.progress else None
+    figures = {method.name: measure(run_method(method, conditions, 1, settings.seed, settings.batch, bar).samples[0],
+                                    conditions) for method in methods}
+    if bar:
+        bar.close()
+    for name, latency in generation_latencies(methods, conditions, settings.seed, settings.timing_repeats).items():
+        figures[name].update(p50_ms=latency["p50"], p99_ms=latency["p99"])
+    truth = measure(conditions.features, conditions)
+    baseline = figures["no CGM"]["p50_ms"]
+    out(f"smgdiff eval contacts: {len(conditions)} segments of {conditions.frames} frames of the "
+        f"{settings.split} players, TGM + {steps} steps, CGM on the last {default.last_steps} steps "
+        f"(w_r {default.step_weight}); current default: {default.wrt}, {default.step_rule}")
+    out(ROW.format("variant", "contact err (cm)", "events", "foot slide", "ms p50", "+ms CGM"))
+    out(ROW.format("ground truth", f"{100 * truth['contact_error']:.2f}", truth["contact_events"],
+                   f"{truth['foot_slide']:.3f}", "", ""))
+    for name, row in figures.items():
+        out(ROW.format(name, f"{100 * row['contact_error']:.2f}", row["contact_events"], f"{row['foot_slide']:.3f}",
+                       f"{row['p50_ms']:.1f}", "" if name == "no CGM" else f"{row['p50_ms'] - baseline:+.1f}"))
+    out(f"({time.monotonic() - started:.0f} s; ms: one generation for one player, one thread, eager)")
+    return {"variants": figures, "ground_truth": truth, "guidance": default.to_dict(),
+            "conditions": len(conditions), "wall_seconds": time.monotonic() - started}
+

@@ -1,0 +1,149 @@
+"""The methods the evaluation compares, all behind the Pipeline interface (future_trajectory from
+waypoints, future_motion from a trajectory), so one rollout or one controller drives each of them
+with the same conditions.
+
+- SMGDiff: the shipped TGM + motion denoiser + contact guidance (CGM).
+- w/o TGM: straight lines through the waypoints instead of the TGM's trajectory.
+- w/o CGM: the TGM and the denoiser without contact guidance.
+- CM (CAMDM-style): the denoiser alone on a hand-made trajectory (the path the body is on, blended
+  by HFTE into a straight path to where the input points), no ball guidance. CAMDM is the same
+  kind of motion model without the trajectory stage: the paper's CM row is this comparison.
+- Motion matching: database search with inertialized transitions (smgdiff.eval.motion_matching),
+  on the same straight lines through the waypoints.
+- SMGDiff at 2/4/8/16/32 denoising steps (the runtime table).
+"""
+import copy
+from dataclasses import dataclass
+
+import torch
+
+from ..control.feel import ControlFeel
+from ..control.hfte import hfte_blend
+from ..data.windows import FUTURE
+from ..models.guidance import GuidanceConfig
+from ..models.pipeline import Pipeline
+from ..models.rollout import rollout
+from ..motion.trajectory import WAYPOINT_FRAMES, TrajectorySlices
+from .motion_matching import MotionDatabase, MotionMatching
+
+# Frames played from each generation before the next (the controller's default apply_frames).
+KEEP = ControlFeel().apply_frames
+# The current velocity is the root's mean velocity over this many past frames (as the controller's).
+VELOCITY_FRAMES = 3
+
+
+def _unit_headings(trajectory: torch.Tensor) -> torch.Tensor:
+    heading = trajectory[..., TrajectorySlices.HEADING]
+    trajectory[..., TrajectorySlices.HEADING] = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    return trajectory
+
+
+def polyline_trajectory(waypoints: torch.Tensor, past_trajectory: torch.Tensor) -> torch.Tensor:
+    """Straight lines from the current root through the waypoints (w/o TGM): [B, K, 4] waypoints
+    at WAYPOINT_FRAMES and [B, 10, 4] past -> [B, 45, 4]; headings interpolated the same way."""
+    knots = torch.cat([past_trajectory[:, -1:], waypoints], dim=1)
+    frames = torch.tensor((0,) + WAYPOINT_FRAMES, dtype=waypoints.dtype)
+    future = torch.arange(1, FUTURE + 1, dtype=waypoints.dtype)
+    segment = (torch.searchsorted(frames, future, right=False) - 1).clamp(0, len(frames) - 2)
+    fraction = ((future - frames[segment]) / (frames[segment + 1] - frames[segment]))[None, :, None]
+    return _unit_headings(torch.lerp(knots[:, segment], knots[:, segment + 1], fraction))
+
+
+def camdm_trajectory(waypoints: torch.Tensor, past_trajectory: torch.Tensor,
+                     feel: ControlFeel = ControlFeel()) -> torch.Tensor:
+    """CAMDM's hand-made trajectory: the user's wish is a straight path from the current root at
+    constant speed to where the input points (the last waypoint, facing its heading), and the
+    path fed to the model is HFTE's blend of the path the body is already on (the current velocity
+    and heading held) into that wish: near frames follow the body, far ones the wish."""
+    current = past_trajectory[:, -1:]
+    velocity = (current[..., TrajectorySlices.POS] - past_trajectory[:, -1 - VELOCITY_FRAMES:-VELOCITY_FRAMES,
+                                                                     TrajectorySlices.POS]) / VELOCITY_FRAMES
+    steps = torch.arange(1, FUTURE + 1, dtype=waypoints.dtype)[None, :, None]
+    held = current.repeat(1, FUTURE, 1)
+    held[..., TrajectorySlices.POS] = current[..., TrajectorySlices.POS] + velocity * steps
+    target = waypoints[:, -1:]
+    wish = target.repeat(1, FUTURE, 1)
+    wish[..., TrajectorySlices.POS] = torch.lerp(current[..., TrajectorySlices.POS], target[..., TrajectorySlices.POS],
+                                                 steps / FUTURE)
+    return hfte_blend(held, wish, feel.hfte_bias, feel.hfte_heading_exponent)
+
+
+class PlannedTrajectory:
+    """A pipeline (or motion matching) whose future trajectory is made from the waypoints by
+    `planner(waypoints, past_trajectory)` instead of by the TGM."""
+
+    def __init__(self, motion, planner):
+        self.motion, self.planner = motion, planner
+
+    def future_trajectory(self, skill, waypoints, past_trajectory, generator=None) -> torch.Tensor:
+        return self.planner(waypoints, past_trajectory)
+
+    def future_motion(self, skill, past, future_trajectory, generator=None) -> torch.Tensor:
+        return self.motion.future_motion(skill, past, future_trajectory, generator)
+
+
+class RescaledSteps:
+    """A denoiser trained with `trained_steps` steps, sampled with `steps`.
+
+    The denoiser knows noise levels by the step index it was trained with. Both schedules are the
+    same cosine curve sampled at (t + 1) / steps, so step t of the new schedule has the noise of
+    step (t + 1) * trained_steps / steps - 1 of the training one: an exact trained index for fewer
+    steps (2, 4 of 8), a fractional one between trained indices for more (the sinusoidal step
+    embedding takes it). Passing t unchanged would tell the denoiser the wrong noise level."""
+
+    def __init__(self, denoiser, trained_steps: int, steps: int):
+        self.denoiser, self.ratio = denoiser, trained_steps / steps
+
+    @property
+    def config(self):
+        return self.denoiser.config
+
+    def encode(self, condition):
+        return self.denoiser.encode(condition)
+
+    def __call__(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        return self.denoiser(x_t, (t + 1) * self.ratio - 1, condition)
+
+
+def sampling_view(pipeline: Pipeline, steps: int, guidance: GuidanceConfig | None) -> Pipeline:
+    """The pipeline's models with their own sampler: `steps` denoising steps and the given contact
+    guidance (None: none). The models are shared, not copied."""
+    view = copy.copy(pipeline)
+    view.contact_guidance = guidance
+    view.set_steps(steps)
+    trained = pipeline.denoiser.config.steps
+    if steps != trained:
+        view.denoiser = RescaledSteps(pipeline.denoiser, trained, steps)
+    return view
+
+
+@dataclass
+class Method:
+    name: str
+    model: object              # a Pipeline, or anything with its future_trajectory and future_motion
+    stochastic: bool = True    # False: the same condition always gives the same motion
+    steps: int | None = None   # denoising steps, for the runtime table
+
+    def generate(self, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
+                 generator=None) -> torch.Tensor:
+        """World features [B, frames, 160] from the first 10 frames [B, 10, 160], following the
+        world trajectory [B, T, 4]. Every method is given only the trajectory's waypoints: the
+        rollout's use_tgm path hands them to the model's future_trajectory (the TGM for SMGDiff,
+        a planner for the others)."""
+        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=True)
+
+
+def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
+                       guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
+    steps = pipeline.denoiser.config.steps
+    guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
+    return [Method("SMGDiff", guided, steps=steps),
+            Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
+            Method("w/o CGM", unguided, steps=steps),
+            Method("CM", PlannedTrajectory(unguided, camdm_trajectory), steps=steps),
+            Method("Motion matching", PlannedTrajectory(MotionMatching(database), polyline_trajectory), stochastic=False)]
+
+
+def step_methods(pipeline: Pipeline, steps: tuple[int, ...], guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
+    """SMGDiff at each number of denoising steps."""
+    return [Method(f"SMGDiff, {count} steps", sampling_view(pipeline, count, guidance), steps=count) for count in steps]

@@ -1,0 +1,195 @@
+"""The evaluation metrics: plain functions on tensors, each pooled over every leading dim.
+
+Motion comes as world-frame joint positions [..., T, 24, 3] (metres, Y up, ground y = 0, 30
+fps), trajectories as [..., T, 4] (x, z, sin heading, cos heading; smgdiff.motion.trajectory),
+evaluator features as [N, D] (smgdiff.eval.features). Each function says what it measures and
+in which units; "pooled" means one mean over all items and frames, not a mean of per-item means,
+so a short or still item does not weigh as much as a long one.
+"""
+import math
+
+import torch
+import torch.nn.functional as F
+
+from ..models.guidance import GuidanceConfig, contact_distance
+from ..motion.clip import BALL_RADIUS, FPS
+from ..motion.features import ContactParams
+from ..motion.trajectory import TrajectorySlices
+from ..rotations import wrap_angle
+from ..skeleton import FOOT_JOINTS, JOINT_INDEX
+
+TOE_JOINTS = (JOINT_INDEX["l_foot"], JOINT_INDEX["r_foot"])
+# A toe this low is on the ground (the contact labels' foot threshold; a planted foot joint of the
+# built-in skeleton sits at 0.025 m).
+TOE_CONTACT_HEIGHT = ContactParams().foot_height
+# Direction of travel is measured over this many frames: a single frame's root step sways with
+# the gait, a third of a second is where the player is going.
+DIRECTION_FRAMES = 10
+# Frames whose wished displacement over DIRECTION_FRAMES is shorter than this (0.3 m/s) have no
+# direction of travel to miss.
+MOVING_DISTANCE = 0.1
+CONTACT_ACCELERATION = GuidanceConfig().acceleration_threshold   # tau_a, m/s^2
+GRAVITY = 9.81                                                  # m/s^2
+# A ball whose centre is this high is off the ground (2 cm above resting on it).
+AIRBORNE_HEIGHT = BALL_RADIUS + 0.02
+
+
+def _covariance(x: torch.Tensor) -> torch.Tensor:
+    centred = x - x.mean(0)
+    return centred.T @ centred / (x.shape[0] - 1)
+
+
+def _symmetric_sqrt(matrix: torch.Tensor) -> torch.Tensor:
+    values, vectors = torch.linalg.eigh(matrix)
+    return (vectors * values.clamp_min(0).sqrt()) @ vectors.T
+
+
+def frechet_distance(generated: torch.Tensor, real: torch.Tensor) -> float:
+    """Frechet distance between Gaussians fitted to two feature sets [N, D] and [M, D]:
+    |mu_g - mu_r|^2 + Tr(S_g + S_r - 2 (S_r^1/2 S_g S_r^1/2)^1/2), in squared feature units.
+    Computed in float64 through symmetric eigendecompositions, so it is exact for rank-deficient
+    covariances (fewer samples than dimensions)."""
+    g, r = generated.double(), real.double()
+    cov_g, cov_r = _covariance(g), _covariance(r)
+    root_r = _symmetric_sqrt(cov_r)
+    cross = torch.linalg.eigvalsh(root_r @ cov_g @ root_r).clamp_min(0).sqrt().sum()
+    return float((g.mean(0) - r.mean(0)).square().sum() + cov_g.trace() + cov_r.trace() - 2 * cross)
+
+
+def fid(generated: torch.Tensor, real: torch.Tensor) -> float:
+    """FID as CAMDM reports it: the Frechet distance of evaluator features [N, D] vs [M, D]
+    divided by the feature dimension D (so it reads per feature, whatever the evaluator's size).
+    0 for identical sets; needs at least 2 rows in each."""
+    return frechet_distance(generated, real) / generated.shape[1]
+
+
+def fid_per_skill(generated: torch.Tensor, generated_skill: torch.Tensor, real: torch.Tensor,
+                  real_skill: torch.Tensor) -> dict[int, float]:
+    """{skill index: FID of that skill's generated windows against its real ones}, for every skill
+    with at least 2 windows on both sides. The overall FID of the tables is the mean of these
+    (CAMDM's per-class measure), so each skill counts once whatever its share of windows."""
+    scores = {}
+    for skill in sorted(set(generated_skill.tolist()) & set(real_skill.tolist())):
+        mine, theirs = generated[generated_skill == skill], real[real_skill == skill]
+        if len(mine) >= 2 and len(theirs) >= 2:
+            scores[skill] = fid(mine, theirs)
+    return scores
+
+
+def foot_slide(joints: torch.Tensor, contact_height: float = TOE_CONTACT_HEIGHT) -> float:
+    """Foot slide as CAMDM measures it, dimensionless: the mean horizontal displacement of a toe
+    (l_foot, r_foot joints) per frame step in which it stays below `contact_height` (metres) at
+    both ends, divided by the mean horizontal root displacement per frame step. 0 for feet that
+    never slide; a toe dragged on the ground at the root's speed gives 1. Normalising by the root
+    makes fast motion comparable with slow; NaN when the root never moves."""
+    toes = joints[..., TOE_JOINTS, :]
+    toe_step = (toes[..., 1:, :, :] - toes[..., :-1, :, :])[..., [0, 2]].norm(dim=-1)
+    low = toes[..., 1] < contact_height
+    on_ground = low[..., 1:, :] & low[..., :-1, :]
+    root_step = (joints[..., 1:, 0, :] - joints[..., :-1, 0, :])[..., [0, 2]].norm(dim=-1).mean()
+    if float(root_step) == 0.0:
+        return math.nan
+    slide = toe_step[on_ground].mean() if bool(on_ground.any()) else toe_step.new_zeros(())
+    return float(slide / root_step)
+
+
+def acceleration(joints: torch.Tensor, fps: int = FPS) -> float:
+    """Mean joint acceleration, m/s^2: |p[t+1] - 2 p[t] + p[t-1]| * fps^2 over all joints and
+    inner frames. Jitter raises it; compare with the ground truth's (natural motion is not 0)."""
+    second = joints[..., 2:, :, :] - 2 * joints[..., 1:-1, :, :] + joints[..., :-2, :, :]
+    return float(second.norm(dim=-1).mean() * fps * fps)
+
+
+def diversity(features: torch.Tensor, other_features: torch.Tensor) -> float:
+    """Mean Euclidean distance, in evaluator feature units, between row i of two feature sets
+    [N, D]: two samples generated under the same condition (the same window of the same test
+    case). 0 for a method that gives the same motion every time."""
+    return float((features - other_features).norm(dim=-1).mean())
+
+
+def _headings(trajectory: torch.Tensor) -> torch.Tensor:
+    heading = trajectory[..., TrajectorySlices.HEADING]
+    return torch.atan2(heading[..., 0], heading[..., 1])
+
+
+def orientation_error(trajectory: torch.Tensor, wished: torch.Tensor) -> float:
+    """Mean absolute wrapped difference between the root heading and the wished heading, degrees,
+    over all frames of [..., T, 4] trajectories. Absolute: signed errors would cancel."""
+    return float(wrap_angle(_headings(trajectory) - _headings(wished)).abs().mean() * 180 / math.pi)
+
+
+def trajectory_error(trajectory: torch.Tensor, wished: torch.Tensor, frames: int = DIRECTION_FRAMES,
+                     moving_distance: float = MOVING_DISTANCE) -> float:
+    """Mean absolute wrapped angle between the direction the root travels and the wished
+    direction of travel, degrees. Directions are root displacements over `frames` frames; only
+    steps where the wished root travels at least `moving_distance` metres count (standing still
+    has no direction). NaN when no step does."""
+    def displacement(path):
+        position = path[..., TrajectorySlices.POS]
+        return position[..., frames:, :] - position[..., :-frames, :]
+
+    actual, target = displacement(trajectory), displacement(wished)
+    moving = target.norm(dim=-1) >= moving_distance
+    if not bool(moving.any()):
+        return math.nan
+    angle = torch.atan2(actual[..., 0], actual[..., 1]) - torch.atan2(target[..., 0], target[..., 1])
+    return float(wrap_angle(angle)[moving].abs().mean() * 180 / math.pi)
+
+
+def root_position_error(trajectory: torch.Tensor, wished: torch.Tensor) -> float:
+    """Mean ground-plane distance between the root and the wished root, metres."""
+    return float((trajectory[..., TrajectorySlices.POS] - wished[..., TrajectorySlices.POS]).norm(dim=-1).mean())
+
+
+def skill_accuracy(logits: torch.Tensor, skill: torch.Tensor) -> float:
+    """Share (0..1) of windows whose evaluator prediction (argmax of logits [N, S]) is the skill
+    the motion was generated for ([N] indices)."""
+    return float((logits.argmax(-1) == skill).float().mean())
+
+
+def contact_events(ball: torch.Tensor, ball_known: torch.Tensor, threshold: float = CONTACT_ACCELERATION,
+                   fps: int = FPS) -> torch.Tensor:
+    """[..., T] bool: frames where something other than gravity accelerates the ball by more than
+    `threshold` (tau_a, m/s^2): a touch, as the contact guidance detects it, where rolling on grass
+    decelerates the ball far more gently. Two refinements over the guidance's own test, so that the
+    ground truth's events are its touches: gravity is taken off while the ball is in the air (free
+    flight is not a touch), and the ball must be known (w_b > 0) on the frame and both neighbours
+    (a ball coming into reach is not a jump in its path). First and last frames: no event."""
+    second = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]) * fps * fps
+    airborne = ball[..., 1:-1, 1] > AIRBORNE_HEIGHT
+    second[..., 1] = second[..., 1] + GRAVITY * airborne.to(second.dtype)
+    known = ball_known[..., :-2] & ball_known[..., 1:-1] & ball_known[..., 2:]
+    inner = (second.norm(dim=-1) > threshold) & known
+    return F.pad(inner, (1, 1), value=False)
+
+
+def contact_error(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor,
+                  threshold: float = CONTACT_ACCELERATION) -> tuple[float, int]:
+    """(mean foot-ball distance at contact events in metres, number of events).
+
+    Events are `contact_events`; the distance is from the nearest foot joint (ankles and toes) to
+    the ball's surface, unweighted: 0 when a foot is at the ball. NaN with no events.
+    joints [..., T, 24, 3], ball [..., T, 3] (anything where unknown), ball_known [..., T] bool."""
+    ball = torch.where(ball_known[..., None], ball, torch.zeros_like(ball))   # decoded: NaN where unknown
+    events = contact_events(ball, ball_known, threshold)
+    count = int(events.sum())
+    if count == 0:
+        return math.nan, 0
+    planted = torch.zeros(joints.shape[:-2] + (len(FOOT_JOINTS),), dtype=joints.dtype)
+    distance = contact_distance(joints, ball, planted, planted_weight=1.0)
+    return float(distance[events].mean()), count
+
+
+def foot_penetration(joints: torch.Tensor) -> float:
+    """Mean depth of the lowest foot joint (ankles, toes) below the ground, metres, over all
+    frames (a frame above ground counts 0): how often and how deep the feet sink."""
+    lowest = joints[..., FOOT_JOINTS, 1].amin(dim=-1)
+    return float((-lowest).clamp_min(0).mean())
+
+
+def ball_penetration(ball: torch.Tensor, ball_known: torch.Tensor, radius: float = BALL_RADIUS) -> float:
+    """Mean depth of the ball's bottom below the ground, metres, over the frames where the ball
+    is known (w_b > 0); 0 with none."""
+    if not bool(ball_known.any()):
+        return 0.0
+    return float((radius - ball[..., 1][ball_known]).clamp_min(0).mean())

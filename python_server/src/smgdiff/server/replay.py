@@ -1,0 +1,195 @@
+"""Replay a recorded input stream against a server and check what comes back.
+
+The report: control round trips (p50, p99, max) and the server's own tick and model times,
+budget misses, non-finite values, the lowest joint and ball, foot slide and foot-ball distance
+at contact events (the evaluation's own metrics), the skills played, how far the player went,
+and each of the recording's assertions with what was measured. `passed` is false when an
+assertion fails.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from .. import __version__
+from ..bench.latency import summarise
+from ..errors import UserError
+from ..eval.metrics import contact_error, foot_slide
+from ..motion.clip import BALL_RADIUS
+from ..render.figure import Track
+from ..render.output import render_frames
+from .protocol import Config, Control, Frames, Ping, Reset
+from .recording import Recording, unmet_expectations
+
+
+@dataclass
+class Played:
+    """Everything the replay received, frame by frame."""
+
+    joints: list = field(default_factory=list)        # [n, 24, 3] per reply
+    ball: list = field(default_factory=list)
+    ball_control: list = field(default_factory=list)
+    contacts: list = field(default_factory=list)
+    skills: list = field(default_factory=list)        # one per frame
+    round_trip_ms: list = field(default_factory=list)  # one per control
+    server_tick_ms: list = field(default_factory=list)
+    model_ms: list = field(default_factory=list)      # controls whose tick ran a generation
+    seams: int = 0
+    resets: list = field(default_factory=list)        # frame counts at which the player was reset
+
+    def add(self, frames: Frames, round_trip_ms: float) -> None:
+        self.joints.append(frames.joints)
+        self.ball.append(frames.ball)
+        self.ball_control.append(frames.ball_control)
+        self.contacts.append(frames.contacts)
+        self.skills += [frames.skill] * frames.count
+        self.round_trip_ms.append(round_trip_ms)
+        self.server_tick_ms.append(frames.timings.tick_ms)
+        if frames.timings.model_ms > 0:
+            self.model_ms.append(frames.timings.model_ms)
+        self.seams += len(frames.seams)
+
+    def array(self, name: str) -> np.ndarray:
+        parts = getattr(self, name)
+        return np.concatenate(parts) if parts else np.zeros((0,))
+
+    @property
+    def frames(self) -> int:
+        return len(self.skills)
+
+    def segments(self) -> list[slice]:
+        """Frame ranges between resets (a reset teleports the player home: no slide across it)."""
+        bounds = [0] + self.resets + [self.frames]
+        return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a > 1]
+
+
+def play(recording: Recording, client, realtime: bool = False, progress=None) -> Played:
+    """Send every event of `recording` over `client` (an open session) and gather the replies."""
+    played = Played()
+    began = time.perf_counter()
+    for seq, event in enumerate(recording.events):
+        if realtime:
+            time.sleep(max(0.0, began + event.t - time.perf_counter()))
+        message = event.message
+        if isinstance(message, Control):
+            sent = time.perf_counter()
+            frames = client.control(message.direction, message.intensity, message.skill, frames=message.frames,
+                                    time=event.t, seq=seq)
+            played.add(frames, (time.perf_counter() - sent) * 1000.0)
+        elif isinstance(message, Config):
+            client.config(message.feel, seq=seq)
+        elif isinstance(message, Reset):
+            client.reset(message.seed, seq=seq)
+            played.resets.append(played.frames)
+        elif isinstance(message, Ping):
+            client.ping(seq=seq)
+        if progress:
+            progress.update(note=f"{played.frames} frames")
+    return played
+
+
+def measure(played: Played, budget_ms: float) -> dict:
+    """The report's figures from what was played."""
+    joints, ball = played.array("joints"), played.array("ball")
+    arrays = [played.array(name) for name in ("joints", "ball", "ball_control", "contacts")]
+    finite = all(bool(np.isfinite(a).all()) for a in arrays)
+    slides, contact_sum, contact_events = [], 0.0, 0
+    for segment in played.segments():
+        segment_joints = torch.from_numpy(joints[segment]).double()
+        slide = foot_slide(segment_joints)
+        if np.isfinite(slide):
+            slides.append((slide, segment.stop - segment.start))
+        known = torch.from_numpy(played.array("ball_control")[segment] > 0)
+        distance, events = contact_error(segment_joints, torch.from_numpy(ball[segment]).double(), known)
+        if events:
+            contact_sum, contact_events = contact_sum + distance * events, contact_events + events
+    travel = 0.0
+    for segment in played.segments():
+        root = joints[segment, 0, :]
+        travel = max(travel, float(np.linalg.norm((root - root[0])[:, [0, 2]], axis=-1).max()))
+    return {
+        "frames": played.frames, "controls": len(played.round_trip_ms), "generations": played.seams,
+        "round_trip_ms": summarise(played.round_trip_ms),
+        "server_tick_ms": summarise(played.server_tick_ms),
+        "model_ms": summarise(played.model_ms),
+        "budget_ms": budget_ms,
+        "budget_misses": int(sum(ms > budget_ms for ms in played.round_trip_ms)),
+        "finite": finite,
+        "lowest_joint_m": round(float(joints[..., 1].min()), 4) if len(joints) else None,
+        "lowest_ball_bottom_m": round(float(ball[:, 1].min() - BALL_RADIUS), 4) if len(ball) else None,
+        "foot_slide": round(sum(s * n for s, n in slides) / sum(n for _, n in slides), 4) if slides else None,
+        "contact_distance_m": round(contact_sum / contact_events, 4) if contact_events else None,
+        "contact_events": contact_events,
+        "skills_played": sorted(set(played.skills)),
+        "travel_m": round(travel, 3),
+    }
+
+
+def check_assertions(assertions, figures: dict) -> list[dict]:
+    """Each given assertion with its measured value and whether it holds."""
+    if assertions is None:
+        return []
+    lowest = min(v for v in (figures["lowest_joint_m"], figures["lowest_ball_bottom_m"]) if v is not None)
+    checks = {
+        "finite": (figures["finite"], lambda want, got: got or not want),
+        "min_height_m": (lowest, lambda want, got: got >= want),
+        "max_tick_p99_ms": (figures["round_trip_ms"]["p99"], lambda want, got: got is not None and got <= want),
+        "max_foot_slide": (figures["foot_slide"], lambda want, got: got is None or got <= want),
+        "max_contact_distance_m": (figures["contact_distance_m"], lambda want, got: got is None or got <= want),
+        "skills_played": (figures["skills_played"], lambda want, got: set(want) <= set(got)),
+        "min_travel_m": (figures["travel_m"], lambda want, got: got >= want),
+    }
+    results = []
+    for name, (measured, holds) in checks.items():
+        wanted = getattr(assertions, name)
+        if wanted is not None:
+            wanted = list(wanted) if isinstance(wanted, tuple) else wanted
+            results.append({"assertion": name, "expected": wanted, "measured": measured,
+                            "passed": bool(holds(wanted, measured))})
+    return results
+
+
+def replay_recording(recording: Recording, client, realtime: bool = False, budget_ms: float = 1000.0 / 30,
+                     progress=None) -> tuple[dict, Played]:
+    """Open a session with the recording's seed and feel, play it, close it: (report, played)."""
+    welcome = client.hello(seed=recording.header.seed, feel=recording.header.feel,
+                           client=f"smgdiff-replay {__version__}")
+    unmet = unmet_expectations(recording.header.expect, welcome)
+    if unmet:
+        raise UserError("the server does not offer what the recording expects: " + "; ".join(unmet))
+    played = play(recording, client, realtime, progress)
+    client.bye()
+    figures = measure(played, budget_ms)
+    assertions = check_assertions(recording.header.assertions, figures)
+    report = {"recording": recording.header.name, "seed": recording.header.seed, "server": welcome.server,
+              "model": {"trajectory": welcome.model.trajectory, "motion": welcome.model.motion},
+              "realtime": realtime, **figures, "assertions": assertions,
+              "passed": all(check["passed"] for check in assertions)}
+    return report, played
+
+
+def summary_lines(report: dict) -> list[str]:
+    """The report in a few lines for a terminal."""
+    trip, model = report["round_trip_ms"], report["model_ms"]
+    lines = [f"{report['recording']}: {report['frames']} frames, {report['generations']} generations, "
+             f"server {report['server']}, model {report['model']['motion']}",
+             f"  round trip ms p50 {trip['p50']} p99 {trip['p99']} max {trip['max']}; model ms p50 {model['p50']} "
+             f"p99 {model['p99']}; {report['budget_misses']} over the {report['budget_ms']:.1f} ms budget",
+             f"  finite {report['finite']}, lowest joint {report['lowest_joint_m']} m, lowest ball bottom "
+             f"{report['lowest_ball_bottom_m']} m, foot slide {report['foot_slide']}, contact distance "
+             f"{report['contact_distance_m']} m over {report['contact_events']} events, travelled {report['travel_m']} m, "
+             f"skills {', '.join(report['skills_played'])}"]
+    for check in report["assertions"]:
+        verdict = "ok  " if check["passed"] else "FAIL"
+        lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")
+    lines.append("  passed" if report["passed"] else "  FAILED")
+    return lines
+
+
+def write_gif(played: Played, out_path, title: str):
+    """Draw the replayed frames (ball, contacts and skill per frame) as a GIF."""
+    contacts = played.array("contacts")
+    track = Track(played.array("joints"), played.array("ball"), "server", played.skills,
+                  foot_ground=contacts[:, :4], foot_ball=contacts[:, 4:])
+    return render_frames(track, out_path, title=title, stride=2)

@@ -1,0 +1,441 @@
+"""`smgdiff serve`: one pyzmq poll loop for both transports, a session per client, and every
+control that is due in a tick played through the model as one batch.
+
+A tick: wait for input, read everything that arrived, then answer each connection's requests
+in the order they came. Requests other than `control` are answered as they come up; controls
+are gathered one per session per round, and each round is one `Engine.step_many` call, so a
+session that sent several controls gets them played in order, one per round.
+Nothing a client sends can stop the loop: each request is answered (or refused) on its own.
+"""
+import hmac
+import logging
+import secrets
+import signal
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import zmq
+
+from .. import __version__
+from ..control.controller import Control as Input
+from ..control.controller import Controller, Engine, FrameChunk
+from ..control.feel import ControlFeel
+from ..errors import UserError
+from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_MESSAGE_BYTES, MAX_SESSIONS,
+                       VERSION, Bye, Config, Configured, Control, Error, Frames, FramingError, Hello, Limits,
+                       Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
+                       build_welcome, encode_message, major, parse_client)
+from .transport import Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
+
+log = logging.getLogger("smgdiff.server")
+
+SERVER_NAME = f"smgdiff-rt {__version__}"
+READ_BUDGET = 4096       # reads per socket per tick, so a flood cannot hold back the replies
+MAX_WAIT_S = 0.25        # the loop wakes at least this often (stop signals, idle timeouts)
+
+
+@dataclass
+class ServerSettings:
+    host: str = "127.0.0.1"
+    port: int = 5555                 # ZeroMQ; 0 picks a free port
+    tcp_port: int = 5556             # plain TCP; 0 picks a free port
+    token: str | None = None
+    max_sessions: int = MAX_SESSIONS
+    idle_timeout_s: float = IDLE_TIMEOUT_S
+    max_message_bytes: int = MAX_MESSAGE_BYTES
+    stats_every_s: float = 10.0
+
+    def validate(self):
+        if not is_loopback(self.host) and not self.token:
+            raise UserError(f"--host {self.host} listens beyond this machine: give --token SECRET (or set "
+                            "SMGDIFF_TOKEN) so only clients that send it in hello get a session")
+        for name in ("max_sessions", "max_message_bytes"):
+            if getattr(self, name) < 1:
+                raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
+        if not self.idle_timeout_s > 0:
+            raise UserError(f"--idle-timeout must be positive, got {self.idle_timeout_s}")
+
+
+@dataclass
+class Session:
+    id: str
+    client: str
+    controller: Controller
+    opened: float
+    connection: "Connection | None" = None
+    controls: int = 0
+
+
+@dataclass
+class Connection:
+    """A ZeroMQ identity or a TCP connection, with its requests not yet answered."""
+    peer: Peer
+    address: str
+    last_seen: float
+    session: Session | None = None
+    queue: deque = field(default_factory=deque)     # (arrival time, Message or ProtocolError)
+    open: bool = True
+
+    @property
+    def name(self) -> str:
+        session = f" session {self.session.id[:8]}" if self.session else ""
+        return f"{self.peer.transport} {self.address} [{self.peer.identity.hex()}]{session}"
+
+
+def percentiles(values: list[float]) -> str:
+    if not values:
+        return "-"
+    p50, p99 = np.percentile(values, [50, 99])
+    return f"p50 {p50:.1f} ms p99 {p99:.1f} ms"
+
+
+@dataclass
+class Stats:
+    started: float = field(default_factory=time.monotonic)
+    sessions: int = 0
+    controls: int = 0
+    frames: int = 0
+    errors: Counter = field(default_factory=Counter)
+    # Since the last periodic log line:
+    batches: list = field(default_factory=list)      # sessions per step_many call
+    reply_ms: list = field(default_factory=list)     # control arrival -> its frames sent
+    step_ms: list = field(default_factory=list)      # one step_many call
+    last_log: float = field(default_factory=time.monotonic)
+
+    def log_period(self, now: float, sessions: int, connections: int) -> None:
+        if self.batches:
+            log.info("last %.0f s: %d controls in %d batches (mean %.1f sessions), reply %s, batch step %s; "
+                     "%d sessions, %d connections", now - self.last_log, sum(self.batches), len(self.batches),
+                     np.mean(self.batches), percentiles(self.reply_ms), percentiles(self.step_ms),
+                     sessions, connections)
+        self.batches, self.reply_ms, self.step_ms, self.last_log = [], [], [], now
+
+    def summary(self) -> str:
+        errors = ", ".join(f"{code} {count}" for code, count in sorted(self.errors.items())) or "none"
+        return (f"served {time.monotonic() - self.started:.0f} s: {self.sessions} sessions, {self.controls} "
+                f"controls, {self.frames} frames; errors: {errors}")
+
+
+def frames_message(control: Control, chunk: FrameChunk, arrival: float) -> Frames:
+    return Frames(
+        seq=control.seq, time=control.time, start_frame=chunk.start_frame, count=len(chunk.root),
+        skill=chunk.skill, root=chunk.root, rotations=chunk.rotations, joints=chunk.joints, ball=chunk.ball,
+        ball_control=chunk.ball_control, contacts=chunk.contacts, seams=tuple(chunk.seams),
+        trajectory=Trajectory(**chunk.trajectory) if chunk.trajectory is not None else None,
+        timings=Timings(tick_ms=(time.monotonic() - arrival) * 1000.0, model_ms=chunk.model_ms, batch=chunk.batch))
+
+
+def feel_change(change, seq: int | None = None):
+    """Runs a ControlFeel change; its refusal becomes `bad_config` answering `seq`."""
+    try:
+        return change()
+    except UserError as error:
+        raise ProtocolError("bad_config", str(error), seq) from None
+
+
+class Server:
+    def __init__(self, engine: Engine, settings: ServerSettings):
+        settings.validate()
+        self.engine, self.settings = engine, settings
+        self.context = zmq.Context()
+        self.endpoints = {}
+        try:
+            for endpoint, port in ((ZmqEndpoint, settings.port), (TcpEndpoint, settings.tcp_port)):
+                self.endpoints[endpoint.transport] = endpoint(self.context, settings.host, port,
+                                                              settings.max_message_bytes)
+        except zmq.ZMQError as error:
+            self.close()
+            raise UserError(f"cannot listen on {settings.host} port {port}: {error}; is another server "
+                            "running there? Pick another --port / --tcp-port") from None
+        self.poller = zmq.Poller()
+        for endpoint in self.endpoints.values():
+            self.poller.register(endpoint.socket, zmq.POLLIN)
+        self.limits = Limits(max_message_bytes=settings.max_message_bytes, max_sessions=settings.max_sessions,
+                             idle_timeout_s=settings.idle_timeout_s, max_frames_per_control=MAX_FRAMES_PER_CONTROL)
+        self.connections: dict[Peer, Connection] = {}
+        self.sessions: dict[str, Session] = {}
+        self.stats = Stats()
+        self.stopping = False
+        self.handlers = {Hello: self.on_hello, Control: self.on_control, Config: self.on_config,
+                         Reset: self.on_reset, Ping: self.on_ping, Bye: self.on_bye}
+
+    @property
+    def ports(self) -> dict[str, int]:
+        return {transport: endpoint.port for transport, endpoint in self.endpoints.items()}
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Serves until SIGINT or SIGTERM, then closes the sockets."""
+        previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                previous[number] = signal.signal(number, self._on_signal)
+        log.info("serving on zeromq port %d and tcp port %d (host %s, protocol %s, model %s, %s)",
+                 self.ports["zmq"], self.ports["tcp"], self.settings.host, VERSION,
+                 ", ".join(self.engine.model_ids.values()), "token required" if self.settings.token else "no token")
+        try:
+            while not self.stopping:
+                self.tick()
+        finally:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
+            self.close()
+            log.info("stopped; %s", self.stats.summary())
+
+    def _on_signal(self, number, _frame):
+        log.info("%s received: stopping", signal.Signals(number).name)
+        self.stopping = True
+
+    def close(self) -> None:
+        for endpoint in self.endpoints.values():
+            endpoint.close()
+        self.context.term()
+
+    def tick(self) -> None:
+        self.poller.poll(MAX_WAIT_S * 1000)
+        now = time.monotonic()
+        for endpoint in self.endpoints.values():
+            for event in endpoint.receive(READ_BUDGET):
+                self.on_event(event, now)
+        self.answer_all()
+        now = time.monotonic()
+        self.expire_idle(now)
+        if now - self.stats.last_log >= self.settings.stats_every_s:
+            self.stats.log_period(now, len(self.sessions), len(self.connections))
+
+    # -- input ----------------------------------------------------------------------------------
+
+    def on_event(self, event: Event, now: float) -> None:
+        connection = self.connections.get(event.peer)
+        if event.kind == "closed":
+            if connection:
+                self.drop(connection, "the client closed the connection")
+            return
+        if connection is None:
+            connection = self.connections[event.peer] = Connection(event.peer, event.address, now)
+        if event.kind == "opened":   # a ZeroMQ peer shows itself in its hello's log line instead
+            log.info("%s connected", connection.name)
+        connection.last_seen = now
+        if event.kind == "message":
+            connection.queue.append((now, self.parse(event.payload)))
+        elif event.kind == "refused":
+            connection.queue.append((now, event.error))
+
+    @staticmethod
+    def parse(payload: bytes) -> Message | ProtocolError:
+        try:
+            return parse_client(payload)
+        except ProtocolError as error:
+            return error
+
+    # -- answering, in arrival order --------------------------------------------------------------
+
+    def answer_all(self) -> None:
+        while True:
+            batch = []
+            for connection in list(self.connections.values()):
+                due = self.answer_until_control(connection)
+                if due:
+                    batch.append((connection, *due))
+            if not batch:
+                return
+            self.play(batch)
+
+    def answer_until_control(self, connection: Connection):
+        """Answers queued requests up to the next control of a session; returns that control."""
+        while connection.open and connection.queue:
+            arrival, request = connection.queue.popleft()
+            if isinstance(request, Control) and connection.session is not None:
+                return arrival, request
+            self.answer(connection, request)
+        if connection.open and connection.session is None and connection.peer.transport == "zmq":
+            # A ZeroMQ peer without a session holds nothing; it comes back with its next message.
+            del self.connections[connection.peer]
+        return None
+
+    def answer(self, connection: Connection, request) -> None:
+        def reply():
+            if isinstance(request, ProtocolError):
+                raise request
+            self.handlers[type(request)](connection, request)
+        self.guarded(connection, request, reply)
+
+    def guarded(self, connection: Connection, request: Message | ProtocolError, action) -> None:
+        """Runs `action` answering `request`; whatever goes wrong is answered with an error."""
+        try:
+            action()
+        except ProtocolError as error:
+            self.refuse(connection, error)
+        except Exception:
+            log.exception("%s: failed answering %s", connection.name, request.TYPE)
+            self.refuse(connection, ProtocolError(
+                "internal", f"the server failed on this {request.TYPE} (a bug; it is logged); the session goes on",
+                getattr(request, "seq", None)))
+
+    def refuse(self, connection: Connection, error: ProtocolError) -> None:
+        fatal = ERROR_CODES[error.code] or isinstance(error, FramingError)
+        log.warning("%s: %s%s: %s", connection.name, error.code, " (fatal)" if fatal else "", error.message)
+        self.stats.errors[error.code] += 1
+        self.send(connection, Error.of(error, fatal))
+        if fatal:
+            self.finish(connection, f"fatal {error.code}")
+
+    def send(self, connection: Connection, message: Message) -> None:
+        if not connection.open:
+            return
+        failure = self.endpoints[connection.peer.transport].send(connection.peer, encode_message(message))
+        if failure:
+            self.drop(connection, f"a reply could not be sent: {failure}")
+
+    def session_of(self, connection: Connection, request) -> Session:
+        if connection.session is None:
+            raise ProtocolError("no_session", f"{request.TYPE} needs a session: send hello first", request.seq)
+        return connection.session
+
+    def on_hello(self, connection: Connection, hello: Hello) -> None:
+        if major(hello.version) != major(VERSION):
+            raise ProtocolError("version_mismatch", f"the client speaks protocol {hello.version}, this server "
+                                f"{VERSION}; use a client for protocol {major(VERSION)}.x")
+        token = self.settings.token
+        if token and not hmac.compare_digest((hello.token or "").encode(), token.encode()):
+            raise ProtocolError("unauthorized", "hello.token is missing or wrong; ask whoever runs the server "
+                                "for its token")
+        if connection.session is not None:
+            raise ProtocolError("already_open", "this connection has a session already; send bye first")
+        session = self.take_over(hello.resume, connection) if hello.resume else None
+        resumed = session is not None
+        if session is None:
+            if len(self.sessions) >= self.settings.max_sessions:
+                raise ProtocolError("server_full", f"all {self.settings.max_sessions} sessions are in use; "
+                                    "try again later")
+            feel = feel_change(lambda: ControlFeel().updated(hello.feel)) if hello.feel else None
+            session = Session(secrets.token_hex(16), hello.client, self.engine.new_controller(hello.seed, feel),
+                              time.monotonic())
+            self.sessions[session.id] = session
+            self.stats.sessions += 1
+        session.connection, connection.session = connection, session
+        controller = session.controller
+        self.send(connection, build_welcome(
+            server=SERVER_NAME, model=ModelIds(**self.engine.model_ids), session=session.id, resumed=resumed,
+            seed=controller.seed, feel=controller.feel.to_dict(), limits=self.limits))
+        log.info("%s: %s for %r (seed %d)", connection.name, "resumed" if resumed else "opened", hello.client,
+                 controller.seed)
+
+    def take_over(self, session_id: str, connection: Connection) -> Session | None:
+        """The session `session_id` for a reconnected client, unless it is gone or a live TCP
+        connection holds it. A ZeroMQ peer cannot be seen to go, so its session moves over."""
+        session = self.sessions.get(session_id)
+        if session is None:
+            return None
+        holder = session.connection
+        if holder is not None and holder.open:
+            if holder.peer.transport == "tcp":
+                return None
+            holder.session = None
+        return session
+
+    def on_control(self, connection: Connection, control: Control) -> None:
+        self.session_of(connection, control)   # controls of sessions go to play(); this refuses
+
+    def on_config(self, connection: Connection, config: Config) -> None:
+        controller = self.session_of(connection, config).controller
+        feel = feel_change(lambda: controller.configure(config.feel), config.seq)
+        self.send(connection, Configured(seq=config.seq, feel=feel.to_dict()))
+
+    def on_reset(self, connection: Connection, reset: Reset) -> None:
+        controller = self.session_of(connection, reset).controller
+        controller.reset(reset.seed)
+        self.send(connection, Ready(seq=reset.seq, seed=controller.seed))
+
+    def on_ping(self, connection: Connection, ping: Ping) -> None:
+        self.send(connection, Pong(seq=ping.seq, time=ping.time, server_time=time.monotonic()))
+
+    def on_bye(self, connection: Connection, bye: Bye) -> None:
+        self.send(connection, Bye())
+        self.finish(connection, "bye")
+
+    # -- playing controls -----------------------------------------------------------------------
+
+    def play(self, batch: list) -> None:
+        """One round: one control for each session in `batch`, through the engine at once."""
+        requests = [(connection.session.controller, Input(tuple(control.direction), control.intensity, control.skill),
+                     control.frames) for connection, _, control in batch]
+        began = time.perf_counter()
+        chunks = self.step(requests)
+        self.stats.step_ms.append((time.perf_counter() - began) * 1000.0)
+        self.stats.batches.append(len(batch))
+        for (connection, arrival, control), chunk in zip(batch, chunks):
+            self.guarded(connection, control, lambda: self.send_frames(connection, arrival, control, chunk))
+
+    def send_frames(self, connection: Connection, arrival: float, control: Control, chunk) -> None:
+        if isinstance(chunk, Exception):
+            raise chunk
+        message = frames_message(control, chunk, arrival)
+        self.send(connection, message)
+        self.stats.reply_ms.append(message.timings.tick_ms)
+        self.stats.controls += 1
+        self.stats.frames += message.count
+        if connection.session:
+            connection.session.controls += 1
+
+    def step(self, requests: list) -> list:
+        """step_many for all; if that fails, each session alone, so a bad session fails alone
+        (its exception takes the place of its chunk)."""
+        try:
+            return self.engine.step_many(requests)
+        except Exception as error:
+            if len(requests) == 1:
+                return [error]
+            log.exception("a batch of %d sessions failed; stepping each alone", len(requests))
+        results = []
+        for request in requests:
+            try:
+                results.append(self.engine.step_many([request])[0])
+            except Exception as error:
+                results.append(error)
+        return results
+
+    # -- ending sessions and connections ----------------------------------------------------------
+
+    def end_session(self, connection: Connection, reason: str) -> None:
+        session = connection.session
+        if session is None:
+            return
+        del self.sessions[session.id]
+        session.connection = connection.session = None
+        log.info("%s: session %s ended (%s) after %d controls, %.0f s", connection.name, session.id[:8], reason,
+                 session.controls, time.monotonic() - session.opened)
+
+    def disconnect(self, connection: Connection) -> None:
+        """Forgets the connection and drops what it sent but was not answered (on TCP also its
+        partial bytes, with the connection)."""
+        if not connection.open:
+            return
+        connection.open = False
+        connection.queue.clear()
+        self.connections.pop(connection.peer, None)
+        self.endpoints[connection.peer.transport].close_peer(connection.peer)
+
+    def finish(self, connection: Connection, reason: str) -> None:
+        """The session ends; a TCP connection closes with it (a ZeroMQ peer may say hello again)."""
+        self.end_session(connection, reason)
+        if connection.peer.transport == "tcp":
+            self.disconnect(connection)
+            log.info("%s closed (%s)", connection.name, reason)
+
+    def drop(self, connection: Connection, reason: str) -> None:
+        """The peer is gone, or must be treated as gone."""
+        self.end_session(connection, reason)
+        self.disconnect(connection)
+        log.info("%s dropped (%s)", connection.name, reason)
+
+    def expire_idle(self, now: float) -> None:
+        limit = self.settings.idle_timeout_s
+        for connection in list(self.connections.values()):
+            if now - connection.last_seen > limit and (connection.session or connection.peer.transport == "tcp"):
+                self.refuse(connection, ProtocolError("idle_timeout", f"no message for {limit:g} s; send ping "
+                                                      "when there is no input to send"))

@@ -1,0 +1,74 @@
+"""Write the shipped recordings: scripted play sessions in the recording format (PROTOCOL.md
+section 8), one control per frame at 30 fps, as the Unity client's recorder writes them.
+
+    .venv/bin/python tests/recordings/make_recordings.py
+
+Each script is a list of (seconds, direction, intensity, skill) held in turn, plus timed
+config, reset and ping events. The assertions are what `make test` checks on every replay; the
+thresholds leave room above what the shipped model gives (see the replay reports), so a model
+or server change that breaks the motion fails them.
+"""
+import math
+from pathlib import Path
+
+from smgdiff.server.protocol import Config, Control, Ping, Reset
+from smgdiff.server.recording import RECORDING_VERSION, Assertions, Event, Expect, Header, Recording, write_recording
+
+FPS = 30
+HERE = Path(__file__).parent
+LEFT, RIGHT, FORWARD, BACK = (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)
+NONE = (0.0, 0.0)
+
+
+def diagonal(degrees: float) -> tuple[float, float]:
+    return (round(math.sin(math.radians(degrees)), 6), round(math.cos(math.radians(degrees)), 6))
+
+
+SCRIPTS = {
+    "dribble-and-turns": {
+        "seed": 11,
+        "holds": [(1.5, FORWARD, 0.5, "dribble"), (1.5, diagonal(-90), 0.6, "dribble"), (1.5, RIGHT, 1.0, "dribble"),
+                  (1.5, diagonal(90), 0.9, "dribble"), (1.0, FORWARD, 0.3, "dribble"), (1.0, NONE, 0.0, "dribble")],
+        "extra": [],
+        "skills": ["dribble"], "travel": 3.0,
+    },
+    "trick-shoot-celebrate": {
+        "seed": 5,
+        "holds": [(2.0, FORWARD, 0.6, "dribble"), (2.0, FORWARD, 0.4, "trick"), (1.5, diagonal(30), 0.6, "dribble"),
+                  (1.5, diagonal(30), 0.8, "shoot"), (2.0, LEFT, 0.5, "celebrate"), (1.0, NONE, 0.0, "stand")],
+        "extra": [],
+        "skills": ["dribble", "trick", "shoot", "celebrate", "stand"], "travel": 3.0,
+    },
+    "runs-and-stand": {
+        "seed": 3,
+        "holds": [(1.5, FORWARD, 0.4, "move"), (1.5, LEFT, 1.0, "move"), (1.0, BACK, 0.7, "move"),
+                  (1.5, NONE, 0.0, "stand"), (1.5, diagonal(135), 0.8, "move"), (1.0, NONE, 0.0, "stand")],
+        "extra": [(3.0, Config(seq=0, feel={"apply_frames": 8, "hfte_bias": 0.6})), (5.2, Ping(seq=0, time=5.2)),
+                  (5.5, Reset(seq=0, seed=4))],
+        "skills": ["move", "stand"], "travel": 2.0,
+    },
+}
+
+
+def recording(name: str, script: dict) -> Recording:
+    events, frame = [], 0
+    for seconds, direction, intensity, skill in script["holds"]:
+        for _ in range(int(round(seconds * FPS))):
+            frame += 1
+            t = round(frame / FPS, 6)
+            events.append(Event(t, Control(seq=0, time=t, direction=direction, intensity=intensity, skill=skill)))
+    for at, message in script["extra"]:
+        events.append(Event(at, message))
+    events.sort(key=lambda event: event.t)
+    header = Header(
+        format="smgdiff-recording", version=RECORDING_VERSION, name=name, client="tests/recordings/make_recordings.py",
+        seed=script["seed"], expect=Expect(protocol="1.0", fps=FPS, skills=tuple(script["skills"])),
+        assertions=Assertions(finite=True, min_height_m=-0.1, max_foot_slide=3.0, max_contact_distance_m=0.5,
+                              skills_played=tuple(script["skills"]), min_travel_m=script["travel"]))
+    return Recording(header, events)
+
+
+if __name__ == "__main__":
+    for name, script in SCRIPTS.items():
+        write_recording(HERE / f"{name}.jsonl", recording(name, script))
+        print(f"wrote {HERE / name}.jsonl")

@@ -1,0 +1,282 @@
+"""Evaluation: each metric on constructed motion with a known answer, the evaluator, the planners,
+motion matching, and `smgdiff eval` end to end on the tiny dataset with tiny random models."""
+import json
+import math
+
+import pytest
+import torch
+
+from smgdiff.cli import main
+from smgdiff.data.windows import PAST, WindowDataset
+from smgdiff.eval import metrics
+from smgdiff.eval.features import EVALUATOR_FILE, Evaluator, evaluator_input
+from smgdiff.eval.harness import run_method, segment_conditions
+from smgdiff.eval.methods import KEEP, RescaledSteps, camdm_trajectory, comparison_methods, polyline_trajectory
+from smgdiff.eval.motion_matching import MotionDatabase, MotionMatching, inertialize
+from smgdiff.models.diffusion import Schedule
+from smgdiff.models.pipeline import Pipeline
+from smgdiff.motion.canonical import Anchor, to_world
+from smgdiff.motion.clip import BALL_RADIUS, FPS
+from smgdiff.motion.features import decode_features, encode_clip
+from smgdiff.motion.trajectory import trajectory_from_features, waypoints_from_trajectory
+from smgdiff.server.protocol import Control
+from smgdiff.server.recording import Event, Header, Recording, write_recording
+from smgdiff.skeleton import FOOT_JOINTS, NUM_JOINTS, Skeleton
+
+TRAIN_PLAYERS = ("p00", "p01")   # the tiny set's split (conftest.tiny_data): p02 is its test player
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def still_body(frames: int) -> torch.Tensor:
+    """[1, frames, 24, 3] joints standing at the origin, every joint 1 m up."""
+    return torch.zeros(1, frames, NUM_JOINTS, 3) + torch.tensor([0.0, 1.0, 0.0])
+
+
+def test_a_toe_dragged_at_half_the_root_speed_slides_one_half():
+    joints = still_body(31)
+    frame = torch.arange(31.0)
+    joints[0, :, :, 0] = 0.05 * frame[:, None]                    # everything travels 5 cm a frame
+    toes = list(metrics.TOE_JOINTS)
+    joints[0, :, toes[0], 0] = 0.025 * frame                     # the left toe drags on the ground
+    joints[0, :, toes[0], 1] = 0.02
+    assert metrics.foot_slide(joints) == pytest.approx(0.5, rel=1e-5)
+    joints[0, :, toes[0], 1] = 0.2                                # lifted: swinging is not sliding
+    assert metrics.foot_slide(joints) == 0.0
+    assert math.isnan(metrics.foot_slide(still_body(5)))          # no root motion to compare with
+
+
+def test_identical_feature_sets_have_no_fid_and_a_shift_costs_its_square():
+    generator = torch.Generator().manual_seed(0)
+    features = torch.randn(400, 8, generator=generator)
+    assert abs(metrics.fid(features, features)) < 1e-9
+    shift = torch.tensor([2.0, 0, 0, 0, 0, 0, 0, 0])
+    assert metrics.fid(features + shift, features) == pytest.approx(4.0 / 8, rel=1e-6)
+    # fewer samples than dimensions: still defined, still 0 for the same set
+    assert abs(metrics.fid(features[:5], features[:5])) < 1e-6
+    skills = torch.arange(400) % 2
+    per_skill = metrics.fid_per_skill(features + shift, skills, features, skills)
+    assert set(per_skill) == {0, 1} and all(value == pytest.approx(0.5, rel=1e-6) for value in per_skill.values())
+
+
+def test_constant_acceleration_is_measured_in_metres_per_second_squared():
+    joints = still_body(20)
+    seconds = torch.arange(20.0) / FPS
+    joints[0, :, :, 2] = 0.5 * 3.0 * seconds[:, None] ** 2
+    assert metrics.acceleration(joints) == pytest.approx(3.0, rel=1e-4)
+
+
+def heading_path(heading_degrees, frames: int = 30, speed: float = 0.05) -> torch.Tensor:
+    """[1, frames, 4] walking straight along `heading_degrees`, facing that way."""
+    heading = torch.full((frames,), math.radians(heading_degrees))
+    distance = speed * torch.arange(frames)
+    return torch.stack([distance * heading.sin(), distance * heading.cos(), heading.sin(), heading.cos()], -1)[None]
+
+
+def test_a_rotated_copy_has_the_rotation_as_its_errors_and_angles_wrap():
+    wished, turned = heading_path(10.0), heading_path(40.0)
+    assert metrics.orientation_error(turned, wished) == pytest.approx(30.0, abs=1e-3)
+    assert metrics.trajectory_error(turned, wished) == pytest.approx(30.0, abs=1e-3)
+    # 179 and -179 degrees are 2 degrees apart, not 358; errors are absolute, so +-30 do not cancel
+    assert metrics.orientation_error(heading_path(179.0), heading_path(-179.0)) == pytest.approx(2.0, abs=1e-3)
+    both_ways = torch.cat([heading_path(40.0), heading_path(-20.0)])
+    assert metrics.orientation_error(both_ways, torch.cat([wished, wished])) == pytest.approx(30.0, abs=1e-3)
+    assert metrics.root_position_error(wished, wished) == 0.0
+    assert math.isnan(metrics.trajectory_error(wished, heading_path(0.0, speed=0.0)))  # no wished travel
+
+
+def test_diversity_and_skill_accuracy():
+    features = torch.randn(10, 4)
+    assert metrics.diversity(features, features) == 0.0
+    assert metrics.diversity(features, features + torch.tensor([0.0, 3.0, 0.0, 0.0])) == pytest.approx(3.0)
+    logits = torch.eye(6)[[0, 1, 2, 2]]
+    assert metrics.skill_accuracy(logits, torch.tensor([0, 1, 2, 3])) == 0.75
+
+
+def test_contact_error_is_the_foot_to_ball_gap_at_the_kick_and_penetration_the_depth():
+    frames = 20
+    joints = still_body(frames)
+    ball = torch.zeros(1, frames, 3) + torch.tensor([0.3, BALL_RADIUS, 0.0])
+    ball[0, 10:, 2] = 0.2 * torch.arange(0.0, frames - 10)   # kicked at frame 10: 6 m/s from rest
+    joints[0, :, FOOT_JOINTS[1]] = ball[0, 10] + torch.tensor([BALL_RADIUS + 0.04, 0.0, 0.0])
+    known = torch.ones(1, frames, dtype=torch.bool)
+    distance, events = metrics.contact_error(joints, ball, known)
+    assert events == 1 and distance == pytest.approx(0.04, abs=1e-5)
+    assert metrics.contact_error(joints, ball, torch.zeros_like(known))[1] == 0   # ball out of reach
+    coming_into_reach = known.clone()
+    coming_into_reach[0, :5] = False
+    assert metrics.contact_error(joints, ball, coming_into_reach)[1] == 1
+    flight = torch.zeros(1, frames, 3)
+    seconds = torch.arange(frames) / FPS
+    flight[0, :, 1] = 1.0 + 4.0 * seconds - 0.5 * metrics.GRAVITY * seconds**2   # thrown up, falling freely
+    assert not metrics.contact_events(flight, known).any()
+    assert metrics.foot_penetration(joints) == 0.0
+    joints[0, ::2, FOOT_JOINTS[0], 1] = -0.02                 # sunk 2 cm on every other frame
+    assert metrics.foot_penetration(joints) == pytest.approx(0.01, rel=1e-5)
+    ball[..., 1] = BALL_RADIUS - 0.03
+    assert metrics.ball_penetration(ball, known) == pytest.approx(0.03, rel=1e-5)
+
+
+def test_evaluator_input_does_not_depend_on_where_or_facing_which_way(tiny_clips):
+    clip = tiny_clips["synth_000001_trick"]
+    window = encode_clip(clip)[None, :60]
+    moved = to_world(window, Anchor(torch.tensor([[3.0, 0.0, -7.0]]), torch.tensor([2.0])))
+    torch.testing.assert_close(evaluator_input(moved, clip.skeleton), evaluator_input(window, clip.skeleton),
+                               atol=1e-4, rtol=0)
+
+
+@pytest.fixture(scope="module")
+def evaluator_dir(tiny_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluator")
+    assert main(["train", "evaluator", "--data", str(tiny_data), "--out", str(out), "--epochs", "2",
+                 "--stride", "20"]) == 0
+    return out
+
+
+def test_trained_evaluator_ships_small_with_a_card_and_loads_back(evaluator_dir, tiny_clips):
+    assert (evaluator_dir / EVALUATOR_FILE).stat().st_size < 2e6
+    card = (evaluator_dir / "MODEL_CARD.md").read_text()
+    assert "Accuracy on the held-out test players" in card and "Training time" in card
+    evaluator = Evaluator.load(evaluator_dir)
+    clip = tiny_clips["synth_000004_celebrate"]
+    inputs = evaluator_input(encode_clip(clip)[None, :60], clip.skeleton)
+    features, logits = evaluator.embed(inputs)
+    assert features.shape == (1, evaluator.model.config.feature_dim) and logits.shape == (1, 6)
+    assert 0 <= evaluator.meta["test"]["accuracy"] <= 1
+
+
+def test_polyline_passes_through_the_waypoints_and_camdm_hands_over_from_the_body():
+    waypoints = torch.tensor([[[0.0, 1.0, 0.0, 1.0], [1.0, 2.0, 1.0, 0.0], [1.0, 4.0, 0.0, 1.0]]])
+    past = torch.zeros(1, PAST, 4)
+    past[..., 3] = 1.0
+    past[0, :, 1] = 0.05 * torch.arange(-PAST + 1.0, 1.0)     # walking +z at 5 cm a frame, now at 0
+    line = polyline_trajectory(waypoints, past)
+    torch.testing.assert_close(waypoints_from_trajectory(line), waypoints)
+    torch.testing.assert_close(line[0, 5, :2], torch.tensor([0.0, 0.4]))   # frame 6 of 15 to the first
+    camdm = camdm_trajectory(waypoints, past)
+    torch.testing.assert_close(camdm[0, 0, :2], torch.tensor([0.0, 0.05]), atol=2e-3, rtol=0)  # keeps going
+    torch.testing.assert_close(camdm[0, -1], waypoints[0, -1])                  # ends where the input points
+    assert torch.allclose(camdm[..., 2:].norm(dim=-1), torch.ones(1, 45))
+
+
+def test_fewer_steps_tell_the_denoiser_the_noise_level_it_was_trained_on():
+    seen = []
+    rescaled = RescaledSteps(lambda x_t, t, condition: seen.append(t.tolist()) or x_t, trained_steps=8, steps=4)
+    for step in range(4):
+        rescaled(torch.zeros(1), torch.tensor([step]), None)
+    assert seen == [[1.0], [3.0], [5.0], [7.0]]
+    trained, fewer = Schedule(8).alpha_bar, Schedule(4).alpha_bar
+    torch.testing.assert_close(fewer[:3], trained[[1, 3, 5]])   # the same noise (the last is clamped)
+
+
+@pytest.fixture(scope="module")
+def database(tiny_clips):
+    return MotionDatabase([clip for clip in tiny_clips.values() if clip.player in TRAIN_PLAYERS])
+
+
+def query(clip, start: int = 20):
+    """(skill, canonical past, future trajectory) of a window of `clip`."""
+    item = WindowDataset([clip], stride=1)[start]
+    return item["skill"][None], item["features"][None, :PAST], item["future_trajectory"][None]
+
+
+def test_motion_matching_finds_the_database_frame_it_is_shown_and_plays_on_from_it(database):
+    entry = database.windows.windows.index((0, 40))
+    window = database.window(torch.tensor([entry]))
+    skill, past, future = database.skill[entry:entry + 1], window[:, :PAST], trajectory_from_features(window[:, PAST:])
+    matcher = MotionMatching(database)
+    assert matcher.search(skill, past, future).tolist() == [entry]
+    # nothing to blend away: exactly the database's next 45 frames
+    torch.testing.assert_close(matcher.future_motion(skill, past, future), window[:, PAST:], atol=1e-4, rtol=0)
+
+
+def seam_and_rest(past: torch.Tensor, future: torch.Tensor) -> tuple[float, float]:
+    """Largest joint acceleration (m/frame^2) across the seam between two pieces of motion, and
+    the largest within either piece: a jump in pose shows as a spike at the seam."""
+    def second_difference(features):
+        joints = decode_features(features, Skeleton.default()).joints
+        return (joints[2:] - 2 * joints[1:-1] + joints[:-2]).norm(dim=-1).amax(dim=-1)
+    across = second_difference(torch.cat([past, future]))
+    return float(across[PAST - 2:PAST].max()), max(float(second_difference(past).max()), float(second_difference(future).max()))
+
+
+def test_motion_matching_transitions_without_jumps(database, tiny_clips):
+    skill, past, future = query(tiny_clips["synth_000004_celebrate"])   # a test player's: not in the database
+    matcher = MotionMatching(database)
+    found = database.window(matcher.search(skill, past, future))
+    # what it plays is the database's motion once the transition has decayed
+    torch.testing.assert_close(matcher.future_motion(skill, past, future)[0, -1], found[0, -1], atol=1e-3, rtol=0)
+    # a switch from a celebration to a shot's run-up
+    shot = database.window(torch.tensor([database.windows.windows.index((1, 55))]))
+    raw_seam, raw_rest = seam_and_rest(past[0], shot[0, PAST:])
+    seam, rest = seam_and_rest(past[0], inertialize(past, shot[:, PAST - 2:])[0])
+    assert raw_seam > 1.2 * raw_rest        # switching pose outright jumps
+    assert seam < min(rest, 0.25 * raw_seam)  # inertialized, the seam is smoother than the motion itself
+    no_blend = inertialize(past, shot[:, PAST - 2:], halflife=1e-4)
+    torch.testing.assert_close(no_blend, shot[:, PAST:], atol=1e-4, rtol=0)
+
+
+def test_a_condition_gets_the_same_motion_in_any_batch(tiny_model_dir, tiny_clips, database):
+    test_clips = [clip for clip in tiny_clips.values() if clip.player not in TRAIN_PLAYERS]
+    conditions = segment_conditions(test_clips, frames=PAST + 2 * KEEP)
+    smgdiff = comparison_methods(Pipeline.load(tiny_model_dir), database)[0]
+    together = run_method(smgdiff, conditions, 1, seed=5, batch=len(conditions)).samples[0]
+    alone = run_method(smgdiff, conditions, 1, seed=5, batch=1).samples[0]
+    # the same up to float rounding (a batch's matrix products round differently), which the
+    # rollout carries along; another seed differs by far more
+    torch.testing.assert_close(alone, together, atol=1e-2, rtol=1e-3)
+    other_seed = run_method(smgdiff, conditions, 1, seed=6, batch=1).samples[0]
+    assert (other_seed - alone).abs().amax() > 100 * (together - alone).abs().amax()
+
+
+def tiny_recording(path, frames: int = 75):
+    controls = [Event((i + 1) / FPS, Control(seq=0, time=(i + 1) / FPS, direction=(0.0, 1.0), intensity=0.6,
+                                             skill="dribble" if i < 40 else "trick")) for i in range(frames)]
+    write_recording(path, Recording(Header(format="smgdiff-recording", version="1.0", name="tiny", seed=3), controls))
+
+
+def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
+    recordings = tmp_path / "recordings"
+    tiny_recording(recordings / "tiny.jsonl")
+    out = tmp_path / "reports"
+    assert main(["eval", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator", str(evaluator_dir),
+                 "--subset", "2", "--out", str(out), "--recordings", str(recordings)]) == 0
+    report = json.loads((out / "eval.json").read_text())
+    true = report["true_trajectories"]
+    assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
+    methods = ["SMGDiff", "w/o TGM", "w/o CGM", "CM", "Motion matching"]
+    assert list(true["methods"]) == methods and list(report["recorded_inputs"]["methods"]) == methods
+    assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
+    for name, result in true["methods"].items():
+        assert result["fid"] >= 0 and 0 <= result["skill_accuracy"] <= 1 and result["latency_p50_ms"] > 0
+        assert (result["diversity"] > 0) == (name != "Motion matching")
+    assert report["machine"]["torch"] and report["machine"]["commit"] and report["seeds"]
+    markdown = (out / "eval.md").read_text()
+    assert "| Method | FID | Foot slide |" in markdown and "| Motion matching |" in markdown
+    assert "| Steps | FID | ms p50 | ms p99 |" in markdown and "Protocol 2: recorded input streams" in markdown
+
+
+def test_eval_says_when_the_recordings_are_missing(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
+    assert main(["eval", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator", str(evaluator_dir),
+                 "--protocol", "recorded", "--recordings", str(tmp_path), "--out", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert "recordings are missing" in error and "Traceback" not in error
+    assert main(["eval", "--model", str(tiny_model_dir), "--data", str(tiny_data),
+                 "--evaluator", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
+    assert "smgdiff train evaluator" in capsys.readouterr().err
+
+
+def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path, capsys):
+    assert main(["eval", "contacts", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--subset", "2",
+                 "--json", str(tmp_path / "contacts.json")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    for variant in ("ground truth", "no CGM", "x0, polyak", "x0, dsg", "x_t, polyak", "x_t, dsg"):
+        assert any(line.startswith(variant) for line in lines), variant
+    figures = json.loads((tmp_path / "contacts.json").read_text())
+    assert set(figures["variants"]) == {"no CGM", "x0, polyak", "x0, dsg", "x_t, polyak", "x_t, dsg"}

@@ -1,0 +1,114 @@
+"""`smgdiff replay` of the shipped recordings against a real server on the shipped model, the
+report's figures on constructed frames, and `smgdiff bench server`."""
+import json
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from server_process import ServerProcess
+from smgdiff.cli import main
+from smgdiff.server.recording import Assertions, read_recording
+from smgdiff.server.replay import Played, check_assertions, measure
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDINGS = sorted((ROOT / "tests" / "recordings").glob("*.jsonl"))
+DEMO_MODEL = ROOT / "models" / "demo"
+
+
+@pytest.fixture(scope="module")
+def demo_server(tmp_path_factory):
+    process = ServerProcess(DEMO_MODEL, tmp_path_factory.mktemp("demo") / "serve.log")
+    yield process
+    process.stop(signal.SIGTERM)
+
+
+def test_the_shipped_recordings_cover_every_skill_and_switch_skills():
+    skills, switches = set(), 0
+    for path in RECORDINGS:
+        played = [event.message.skill for event in read_recording(path).events if event.message.TYPE == "control"]
+        skills |= set(played)
+        switches += sum(a != b for a, b in zip(played, played[1:]))
+    assert skills == {"dribble", "trick", "shoot", "stand", "celebrate", "move"}
+    assert switches >= 5
+
+
+@pytest.mark.parametrize("transport", ["zmq", "tcp"])
+def test_every_shipped_recording_replays_and_its_assertions_hold(demo_server, transport, tmp_path):
+    report_path = tmp_path / "report.json"
+    code = main(["replay", *map(str, RECORDINGS), "--server", f"{transport}://127.0.0.1:{demo_server.ports[transport]}",
+                 "--report", str(report_path)])
+    reports = json.loads(report_path.read_text())
+    assert code == 0, [check for report in reports for check in report["assertions"] if not check["passed"]]
+    assert [report["file"] for report in reports] == [str(path) for path in RECORDINGS]
+    for report, path in zip(reports, RECORDINGS):
+        controls = [e for e in read_recording(path).events if e.message.TYPE == "control"]
+        assert report["frames"] == sum(e.message.frames for e in controls) and report["controls"] == len(controls)
+        assert report["passed"] and report["finite"] and report["round_trip_ms"]["p99"] > 0
+
+
+def test_the_same_recording_and_seed_give_the_same_frames(demo_server, tmp_path):
+    address = f"zmq://127.0.0.1:{demo_server.ports['zmq']}"
+    reports = []
+    for run in range(2):
+        out = tmp_path / f"run{run}.json"
+        assert main(["replay", str(RECORDINGS[0]), "--server", address, "--report", str(out)]) == 0
+        reports.append(json.loads(out.read_text()))
+    for key in ("foot_slide", "contact_distance_m", "lowest_joint_m", "travel_m", "generations"):
+        assert reports[0][key] == reports[1][key]
+
+
+def test_replay_draws_a_gif(demo_server, tmp_path):
+    out = tmp_path / "replay.gif"
+    assert main(["replay", str(RECORDINGS[0]), "--server", f"tcp://127.0.0.1:{demo_server.ports['tcp']}",
+                 "--gif", str(out)]) == 0
+    assert out.read_bytes()[:6] == b"GIF89a"
+
+
+def test_a_failed_assertion_fails_the_replay(demo_server, tmp_path):
+    strict = tmp_path / "strict.jsonl"
+    lines = RECORDINGS[0].read_text().splitlines()
+    header = json.loads(lines[0])
+    header["assertions"]["min_travel_m"] = 1000.0
+    strict.write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    assert main(["replay", str(strict), "--server", f"zmq://127.0.0.1:{demo_server.ports['zmq']}"]) == 1
+
+
+def test_no_server_is_an_error_that_says_what_to_do(tmp_path, capsys):
+    assert main(["replay", str(RECORDINGS[0]), "--server", "tcp://127.0.0.1:9", "--timeout", "0.5"]) == 2
+    assert "start one with `make serve`" in capsys.readouterr().err
+
+
+def frames_of(joints, ball, skills):
+    played = Played()
+    played.joints, played.ball = [joints], [ball]
+    played.ball_control, played.contacts = [np.ones(len(joints))], [np.zeros((len(joints), 6))]
+    played.skills = skills
+    return played
+
+
+def test_the_report_measures_travel_height_and_slide_of_constructed_frames():
+    frames = 31
+    joints = np.zeros((frames, 24, 3))
+    joints[:, :, 1] = 0.5
+    joints[:, [10, 11], 1] = 0.01                     # toes on the ground...
+    joints[:, :, 2] = np.arange(frames)[:, None] * 0.1  # ...dragged along with the root at 3 m/s
+    ball = np.zeros((frames, 3))
+    ball[:, 1] = 0.11 - 0.02                          # 2 cm into the ground
+    figures = measure(frames_of(joints, ball, ["dribble"] * frames), budget_ms=33.3)
+    assert figures["travel_m"] == pytest.approx(3.0)
+    assert figures["foot_slide"] == pytest.approx(1.0)
+    assert figures["lowest_ball_bottom_m"] == pytest.approx(-0.02)
+    assert figures["lowest_joint_m"] == pytest.approx(0.01)
+    checks = {c["assertion"]: c["passed"] for c in check_assertions(
+        Assertions(min_height_m=-0.01, min_travel_m=2.0, max_foot_slide=0.5, skills_played=("dribble",)), figures)}
+    assert checks == {"min_height_m": False, "min_travel_m": True, "max_foot_slide": False, "skills_played": True}
+
+
+def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
+    assert main(["bench", "server", "--model", str(tiny_model_dir), "--clients", "1", "3", "--seconds", "1"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.strip()[:1].isdigit()]
+    assert [row[0] for row in rows] == ["1", "3"]
+    assert all(int(row[1]) > 0 for row in rows)          # controls answered
+    assert float(rows[1][-2]) > 1.0                      # three clients share generation batches

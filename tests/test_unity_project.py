@@ -1,0 +1,66 @@
+"""The hand-written Unity project files: the C# ControlFeel mirror matches the server's dataclass,
+every asset has a .meta with a unique GUID, and every GUID the scene and presets refer to exists."""
+import dataclasses
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from smgdiff.control.feel import ControlFeel
+
+ROOT = Path(__file__).resolve().parents[1]
+UNITY = ROOT / "unity_client"
+ASSETS = UNITY / "Assets" / "SMGDiff"
+FEEL_CS = ASSETS / "Runtime" / "Core" / "Control" / "ControlFeel.cs"
+
+# GUIDs that live in the editor or in packages, not in Assets/: built-in resources and the Input
+# System's importer script.
+EXTERNAL_GUIDS = {"0000000000000000e000000000000000", "0000000000000000f000000000000000",
+                  "8404be70184654265930450def6a9037"}
+
+
+def csharp_feel():
+    """ControlFeel.cs's fields as {wire name: default} and its default speeds as {skill: (a, b)}."""
+    text = FEEL_CS.read_text(encoding="utf-8")
+    fields = {}
+    for wire, value in re.findall(r'\[FeelField\("(\w+)".*?\]\s*public \w+ \w+ = ([^;]+);', text, re.DOTALL):
+        fields[wire] = value.strip('"')
+    speeds = {skill.lower(): (float(a), float(b))
+              for skill, a, b in re.findall(r"new SkillSpeeds\(Skills\.(\w+), ([\d.]+), ([\d.]+)\)", text)}
+    return fields, speeds
+
+
+def test_the_csharp_control_feel_mirrors_the_servers():
+    fields, speeds = csharp_feel()
+    server = ControlFeel()
+    names = [field.name for field in dataclasses.fields(ControlFeel) if field.name != "speeds"]
+    assert list(fields) == names, "same fields in the same order as feel.py"
+    for name in names:
+        value = getattr(server, name)
+        assert (fields[name] == value) if isinstance(value, str) else float(fields[name]) == value, name
+    assert speeds == {skill: tuple(map(float, pair)) for skill, pair in server.speeds.items()}
+
+
+def test_every_asset_has_a_meta_with_a_unique_guid():
+    result = subprocess.run([sys.executable, str(UNITY / "tools" / "unity_meta.py"), "--check"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_scene_and_preset_references_resolve():
+    known = {re.search(r"^guid: (\w+)$", meta.read_text(encoding="utf-8"), re.MULTILINE).group(1)
+             for meta in (UNITY / "Assets").rglob("*.meta")}
+    for asset in [ASSETS / "Scenes" / "Demo.unity", *(ASSETS / "Presets").glob("*.asset")]:
+        for guid in re.findall(r"guid: (\w{32})", asset.read_text(encoding="utf-8")):
+            assert guid in known | EXTERNAL_GUIDS, f"{asset.name} refers to {guid}, which no asset has"
+
+
+def test_input_actions_bind_every_action_in_both_schemes():
+    actions = json.loads((ASSETS / "Input" / "SMGDiffControls.inputactions").read_text(encoding="utf-8"))
+    assert {scheme["name"] for scheme in actions["controlSchemes"]} == {"Keyboard&Mouse", "Gamepad"}
+    (player,) = actions["maps"]
+    bound = {binding["action"] for binding in player["bindings"]}
+    assert bound == {action["name"] for action in player["actions"]}
+    ids = [item["id"] for item in player["actions"] + player["bindings"]] + [player["id"]]
+    assert len(ids) == len(set(ids))

@@ -1,0 +1,157 @@
+using System;
+using System.Collections.Generic;
+using System.Linq;
+using System.Reflection;
+using SMGDiff.Core.Protocol;
+
+namespace SMGDiff.Core.Control
+{
+    /// <summary>
+    /// The client's mirror of the server's ControlFeel (python_server/src/smgdiff/control/feel.py):
+    /// the same fields with the same defaults. Unity serializes it inside a ScriptableObject; the
+    /// client reads it from `welcome.feel` / `configured.feel` and sends ChangesFrom as `config.feel`.
+    /// Each field's wire name sits in its FeelField attribute, so reading, writing and diffing walk
+    /// one list and a new field is one declaration.
+    /// </summary>
+    [Serializable]
+    public class ControlFeel
+    {
+        public const string SpeedsWireName = "speeds";
+        public const double MaxSpeed = 12.0;
+
+        /// <summary>Per skill, (slowest, fastest) speed in m/s for the lightest and the fullest press.</summary>
+        public List<SkillSpeeds> Speeds = DefaultSpeeds();
+
+        [FeelField("intensity_curve", "Speed follows intensity^curve between the two speeds: above 1, light presses stay gentle.", Min = 0.2, Max = 4)]
+        public double IntensityCurve = 1.5;
+
+        [FeelField("intensity_deadzone", "Intensities below this mean no movement (stick noise, a key just released).", Min = 0, Max = 0.5)]
+        public double IntensityDeadzone = 0.05;
+
+        [FeelField("acceleration", "m/s^2 the wished path speeds up with: higher feels snappier, lower heavier.", Min = 0.5, Max = 20)]
+        public double Acceleration = 4.5;
+
+        [FeelField("deceleration", "m/s^2 the wished path brakes with when the input lets go or reverses.", Min = 0.5, Max = 30)]
+        public double Deceleration = 6.5;
+
+        [FeelField("turn_rate", "rad/s the wished direction may turn: how quickly the player answers a new direction.", Min = 0.5, Max = 20)]
+        public double TurnRate = 4.0;
+
+        [FeelField("waypoint_horizon", "Seconds ahead the wished path is followed; beyond it the path holds its last point.", Min = 0.2, Max = 1.5)]
+        public double WaypointHorizon = 1.5;
+
+        [FeelField("hfte_bias", "HFTE position blend: smaller hands over to the new trajectory later (smoother), larger sooner.", Min = 0.05, Max = 2)]
+        public double HfteBias = 0.4;
+
+        [FeelField("hfte_heading_exponent", "The same blend for facing; larger hands facing over sooner than position.", Min = 0.2, Max = 5)]
+        public double HfteHeadingExponent = 2.2;
+
+        [FeelField("apply_frames", "Frames played from each generation before the next (4-30). Fewer: more responsive, more generations per second.", Min = 4, Max = 30)]
+        public int ApplyFrames = 15;
+
+        [FeelField("regenerate_angle", "A direction change of more than this many radians regenerates at once.", Min = 0.1, Max = 3.2)]
+        public double RegenerateAngle = 0.8;
+
+        [FeelField("regenerate_intensity", "An intensity jump of more than this regenerates at once.", Min = 0.05, Max = 1)]
+        public double RegenerateIntensity = 0.4;
+
+        [FeelField("skill_switch", "immediate: a new skill regenerates at once; next: it waits for the next generation.", Options = new[] { "immediate", "next" })]
+        public string SkillSwitch = "immediate";
+
+        /// <summary>The server's defaults, the same numbers as feel.py's _default_speeds.</summary>
+        public static List<SkillSpeeds> DefaultSpeeds() => new List<SkillSpeeds>
+        {
+            new SkillSpeeds(Skills.Dribble, 1.0, 5.5),
+            new SkillSpeeds(Skills.Trick, 0.8, 3.0),
+            new SkillSpeeds(Skills.Shoot, 1.5, 4.0),
+            new SkillSpeeds(Skills.Stand, 0.0, 0.0),
+            new SkillSpeeds(Skills.Celebrate, 1.5, 5.0),
+            new SkillSpeeds(Skills.Move, 1.2, 7.0),
+        };
+
+        /// <summary>The scalar fields with their attributes, in declaration order.</summary>
+        public static readonly IReadOnlyList<KeyValuePair<FieldInfo, FeelFieldAttribute>> Fields =
+            typeof(ControlFeel).GetFields(BindingFlags.Public | BindingFlags.Instance)
+                .Select(field => new KeyValuePair<FieldInfo, FeelFieldAttribute>(field, field.GetCustomAttribute<FeelFieldAttribute>()))
+                .Where(pair => pair.Value != null)
+                .OrderBy(pair => pair.Key.MetadataToken)
+                .ToList();
+
+        public ControlFeel Clone()
+        {
+            var copy = (ControlFeel)MemberwiseClone();
+            copy.Speeds = Speeds.Select(s => new SkillSpeeds(s.Skill, s.Slowest, s.Fastest)).ToList();
+            return copy;
+        }
+
+        /// <summary>Every field, as `hello.feel` carries it.</summary>
+        public MsgValue ToValue() => ChangesFrom(null);
+
+        /// <summary>
+        /// The fields that differ from `before` (all of them when it is null) as `config.feel`
+        /// wants them: `speeds` names only the skills whose range changed. Empty when nothing did.
+        /// </summary>
+        public MsgValue ChangesFrom(ControlFeel before)
+        {
+            var changes = MsgValue.Map();
+            var speeds = MsgValue.Map();
+            bool speedsChanged = false;
+            foreach (SkillSpeeds entry in Speeds)
+            {
+                SkillSpeeds old = before?.SpeedsOf(entry.Skill);
+                if (old != null && old.Slowest == entry.Slowest && old.Fastest == entry.Fastest) continue;
+                speeds.Add(entry.Skill, MsgValue.Array(MsgValue.From(entry.Slowest), MsgValue.From(entry.Fastest)));
+                speedsChanged = true;
+            }
+            if (speedsChanged) changes.Add(SpeedsWireName, speeds.Build());
+            foreach (var pair in Fields)
+            {
+                object value = pair.Key.GetValue(this);
+                if (before == null || !value.Equals(pair.Key.GetValue(before)))
+                    changes.Add(pair.Value.WireName, WireValue(value));
+            }
+            return changes.Build();
+        }
+
+        /// <summary>
+        /// Takes the values of a feel map from the server (`welcome.feel`, `configured.feel`).
+        /// Keys this client does not know are skipped: a newer server may add fields.
+        /// </summary>
+        public void ReadFrom(MsgValue map)
+        {
+            if (map.TryGet(SpeedsWireName, out MsgValue speeds))
+                foreach (var entry in speeds.Entries)
+                    SetSpeeds(entry.Key.AsString(), entry.Value.Items[0].AsDouble(), entry.Value.Items[1].AsDouble());
+            foreach (var pair in Fields)
+            {
+                if (!map.TryGet(pair.Value.WireName, out MsgValue value) || value.IsNil) continue;
+                Type type = pair.Key.FieldType;
+                object read = type == typeof(string) ? value.AsString()
+                    : type == typeof(int) ? (int)Math.Round(value.AsDouble())
+                    : (object)value.AsDouble();
+                pair.Key.SetValue(this, read);
+            }
+        }
+
+        public SkillSpeeds SpeedsOf(string skill) => Speeds.FirstOrDefault(s => s.Skill == skill);
+
+        void SetSpeeds(string skill, double slowest, double fastest)
+        {
+            SkillSpeeds entry = SpeedsOf(skill);
+            if (entry == null) Speeds.Add(new SkillSpeeds(skill, slowest, fastest));
+            else
+            {
+                entry.Slowest = slowest;
+                entry.Fastest = fastest;
+            }
+        }
+
+        // Integers travel as msgpack integers (apply_frames), every other number as a float.
+        static MsgValue WireValue(object value)
+        {
+            if (value is int integer) return MsgValue.From((long)integer);
+            if (value is string text) return MsgValue.From(text);
+            return MsgValue.From((double)value);
+        }
+    }
+}

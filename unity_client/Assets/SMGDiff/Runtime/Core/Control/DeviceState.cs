@@ -1,0 +1,34 @@
+using SMGDiff.Core.Geometry;
+
+namespace SMGDiff.Core.Control
+{
+    /// <summary>
+    /// What the input devices show this frame, as levels (held or not, stick position), read by
+    /// the Unity input component. The mapper finds presses itself by comparing with the last frame,
+    /// so a reader never has to track edges.
+    /// </summary>
+    public struct DeviceState
+    {
+        /// <summary>WASD / arrow keys as a vector (x right, y forward); any length, zero when none is held.</summary>
+        public Vec2 Keys;
+
+        /// <summary>Shift: full intensity with the keyboard.</summary>
+        public bool SprintKey;
+
+        /// <summary>Gamepad left stick, raw (-1 .. 1 per axis, x right, y forward).</summary>
+        public Vec2 Stick;
+
+        /// <summary>Gamepad sprint trigger 0 .. 1: pushes a stick's intensity towards 1.</summary>
+        public float SprintTrigger;
+
+        public bool Shoot;
+        public bool Trick;
+        public bool Celebrate;
+
+        /// <summary>Held: each press switches between running with the ball and running off it.</summary>
+        public bool OffBallToggle;
+
+        /// <summary>Yaw of the camera in Unity's frame, degrees (0 looking along +Z, 90 along +X).</summary>
+        public float CameraYawDegrees;
+    }
+}

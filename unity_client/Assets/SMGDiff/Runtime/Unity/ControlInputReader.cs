@@ -1,0 +1,113 @@
+using SMGDiff.Core.Control;
+using SMGDiff.Core.Geometry;
+using UnityEngine;
+#if ENABLE_INPUT_SYSTEM
+using UnityEngine.InputSystem;
+#endif
+
+namespace SMGDiff.Unity
+{
+    /// <summary>
+    /// Reads the devices into a DeviceState each frame; what the state means (intensity, skill)
+    /// is ControlMapper's business. Reads the Input System actions of SMGDiffControls.inputactions
+    /// (Keyboard&amp;Mouse and Gamepad schemes). A project still on the old Input Manager (the
+    /// Input System's backends switched off) falls back to keyboard and mouse through
+    /// UnityEngine.Input, so the demo plays either way.
+    /// </summary>
+    public sealed class ControlInputReader : MonoBehaviour
+    {
+#if ENABLE_INPUT_SYSTEM
+        [Tooltip("The actions asset with the Player map (Assets/SMGDiff/Input/SMGDiffControls.inputactions).")]
+        public InputActionAsset Actions;
+
+        InputAction moveKeys, moveStick, sprint, shoot, trick, celebrate, offBall, lookStick, lookMouse, resetButton, toggleDebug, record;
+
+        void OnEnable()
+        {
+            if (Actions == null)
+            {
+                Debug.LogError("ControlInputReader needs the SMGDiffControls input actions asset: no input is read.", this);
+                return;
+            }
+            InputActionMap map = Actions.FindActionMap("Player", true);
+            moveKeys = map.FindAction("MoveKeys", true);
+            moveStick = map.FindAction("MoveStick", true);
+            sprint = map.FindAction("Sprint", true);
+            shoot = map.FindAction("Shoot", true);
+            trick = map.FindAction("Trick", true);
+            celebrate = map.FindAction("Celebrate", true);
+            offBall = map.FindAction("OffBall", true);
+            lookStick = map.FindAction("LookStick", true);
+            lookMouse = map.FindAction("LookMouse", true);
+            resetButton = map.FindAction("Reset", true);
+            toggleDebug = map.FindAction("ToggleDebug", true);
+            record = map.FindAction("Record", true);
+            map.Enable();
+        }
+
+        void OnDisable()
+        {
+            if (Actions != null) Actions.FindActionMap("Player", true).Disable();
+        }
+
+        bool Ready => moveKeys != null;
+
+        public DeviceState Read(float cameraYawDegrees)
+        {
+            if (!Ready) return new DeviceState { CameraYawDegrees = cameraYawDegrees };
+            float sprintValue = sprint.ReadValue<float>();
+            return new DeviceState
+            {
+                Keys = ToVec2(moveKeys.ReadValue<Vector2>()),
+                SprintKey = sprintValue >= 0.5f,
+                Stick = ToVec2(moveStick.ReadValue<Vector2>()),
+                SprintTrigger = sprintValue,
+                Shoot = shoot.IsPressed(),
+                Trick = trick.IsPressed(),
+                Celebrate = celebrate.IsPressed(),
+                OffBallToggle = offBall.IsPressed(),
+                CameraYawDegrees = cameraYawDegrees,
+            };
+        }
+
+        /// <summary>Right stick, -1 .. 1: a turning rate.</summary>
+        public Vector2 OrbitStick => Ready ? lookStick.ReadValue<Vector2>() : Vector2.zero;
+
+        /// <summary>Mouse movement this frame in pixels while the right button is held.</summary>
+        public Vector2 OrbitMouse => Ready ? lookMouse.ReadValue<Vector2>() : Vector2.zero;
+
+        public bool ResetPressed => Ready && resetButton.WasPressedThisFrame();
+        public bool ToggleDebugPressed => Ready && toggleDebug.WasPressedThisFrame();
+        public bool RecordPressed => Ready && record.WasPressedThisFrame();
+
+        static Vec2 ToVec2(Vector2 v) => new Vec2(v.x, v.y);
+#else
+        public DeviceState Read(float cameraYawDegrees)
+        {
+            float x = Axis(KeyCode.D, KeyCode.RightArrow) - Axis(KeyCode.A, KeyCode.LeftArrow);
+            float y = Axis(KeyCode.W, KeyCode.UpArrow) - Axis(KeyCode.S, KeyCode.DownArrow);
+            return new DeviceState
+            {
+                Keys = new Vec2(x, y),
+                SprintKey = Input.GetKey(KeyCode.LeftShift) || Input.GetKey(KeyCode.RightShift),
+                Shoot = Input.GetKey(KeyCode.Space),
+                Trick = Input.GetKey(KeyCode.E),
+                Celebrate = Input.GetKey(KeyCode.C),
+                OffBallToggle = Input.GetKey(KeyCode.Q),
+                CameraYawDegrees = cameraYawDegrees,
+            };
+        }
+
+        public Vector2 OrbitStick => Vector2.zero;
+
+        // The Input Manager's default "Mouse X"/"Mouse Y" axes are scaled deltas; x10 brings them near pixels.
+        public Vector2 OrbitMouse => Input.GetMouseButton(1) ? new Vector2(Input.GetAxis("Mouse X"), Input.GetAxis("Mouse Y")) * 10f : Vector2.zero;
+
+        public bool ResetPressed => Input.GetKeyDown(KeyCode.Backspace);
+        public bool ToggleDebugPressed => Input.GetKeyDown(KeyCode.F1);
+        public bool RecordPressed => Input.GetKeyDown(KeyCode.F9);
+
+        static float Axis(KeyCode key, KeyCode alternative) => Input.GetKey(key) || Input.GetKey(alternative) ? 1f : 0f;
+#endif
+    }
+}

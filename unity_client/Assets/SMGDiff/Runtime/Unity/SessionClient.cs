@@ -1,0 +1,174 @@
+using System;
+using System.IO;
+using System.Text;
+using SMGDiff.Core.Control;
+using SMGDiff.Core.Net;
+using SMGDiff.Core.Protocol;
+using SMGDiff.Core.Session;
+using UnityEngine;
+
+namespace SMGDiff.Unity
+{
+    /// <summary>
+    /// The connection component: owns a ServerConnection (whose threads do all network work),
+    /// moves its messages into a ClientSession on the main thread, sends each frame's control,
+    /// sends ControlFeel edits live as `config`, and records sessions for `smgdiff replay`.
+    /// </summary>
+    [RequireComponent(typeof(ControlInputReader))]
+    public sealed class SessionClient : MonoBehaviour
+    {
+        [Header("Server (smgdiff serve)")]
+        public string Host = "127.0.0.1";
+        [Tooltip("The server's plain TCP port.")]
+        public int Port = 5556;
+        [Tooltip("Only for a server bound off loopback.")]
+        public string Token = "";
+        [Tooltip("Seed of the session's random generator: the same seed and input give the same motion.")]
+        public long Seed;
+
+        [Header("Feel")]
+        [Tooltip("The ControlFeel preset; edit it in Play mode and the server follows.")]
+        public ControlFeelAsset Feel;
+        [Tooltip("What a key press or stick push means (the client's half of control feel).")]
+        public ControlMappingSettings Mapping = new ControlMappingSettings();
+
+        [Header("Playback")]
+        [Tooltip("Frames queued beyond the one on screen: each is 1/30 s of latency and of cover against a late reply.")]
+        [Range(1, 10)] public int LeadFrames = 2;
+        [Tooltip("Seconds until the jump at a generation seam has halved; 0 shows seams as they are.")]
+        [Range(0f, 0.5f)] public float InertializationHalflife = 0.12f;
+        [Tooltip("Server messages handled per frame at most, so a burst after a stall cannot hold up a frame.")]
+        public int MaxMessagesPerFrame = 64;
+
+        [Tooltip("The camera whose yaw makes directions camera-relative; the main camera when empty.")]
+        public Transform CameraTransform;
+
+        public ServerConnection Connection { get; private set; }
+        public ControlInputReader Controls { get; private set; }
+        public ClientSession Session { get; private set; }
+
+        /// <summary>The file being recorded, or null.</summary>
+        public string RecordingPath { get; private set; }
+
+        /// <summary>Where the latest recording went, for the HUD; null before one.</summary>
+        public string LastRecording { get; private set; }
+
+        bool feelEdited;
+
+        void Awake()
+        {
+            Controls = GetComponent<ControlInputReader>();
+            Session = new ClientSession(Mapping);
+            Session.SessionStarted += _ => feelEdited = true;
+        }
+
+        // Start, not Awake or OnEnable: a SessionClient added from code gets its fields set first.
+        void Start()
+        {
+            if (Feel != null) Feel.Edited += OnFeelEdited;
+            Connection = new ServerConnection(new ConnectionSettings
+            {
+                Host = Host,
+                Port = Port,
+                Token = string.IsNullOrEmpty(Token) ? null : Token,
+                Seed = Seed,
+                Client = "smgdiff-unity " + Application.version + " (Unity " + Application.unityVersion + ")",
+                Feel = Feel != null ? Feel.Feel.ToValue() : null,
+            });
+            Connection.Start();
+        }
+
+        void OnDestroy()
+        {
+            if (Feel != null) Feel.Edited -= OnFeelEdited;
+            if (Connection == null) return;
+            // Bye lets the server free the session now rather than at its idle timeout; the
+            // short wait (only when leaving Play mode) lets it go out before the socket closes.
+            Connection.Close();
+            Connection.WaitForExit(TimeSpan.FromMilliseconds(500));
+            Connection.Dispose();
+        }
+
+        void OnFeelEdited(ControlFeelAsset asset) => feelEdited = true;
+
+        /// <summary>Switches to another preset while playing; the server is brought to it at once.</summary>
+        public void UseFeel(ControlFeelAsset preset)
+        {
+            if (Feel != null) Feel.Edited -= OnFeelEdited;
+            Feel = preset;
+            if (Feel != null) Feel.Edited += OnFeelEdited;
+            feelEdited = true;
+        }
+
+        void Update()
+        {
+            if (Connection == null) return;
+            for (int handled = 0; handled < MaxMessagesPerFrame && Connection.TryReceive(out Message message); handled++)
+                Session.Receive(message);
+            if (Session.Welcome == null) return;
+
+            if (feelEdited && Feel != null && Connection.InSession)
+            {
+                MsgValue changes = Session.Feel.ChangesFor(Feel.Feel);
+                if (changes == null || Connection.SendConfig(changes) >= 0) feelEdited = false;
+            }
+            if (Controls.ResetPressed) Connection.SendReset();
+            if (Controls.RecordPressed) ToggleRecording();
+
+            Session.Mapping = Mapping;
+            Session.LeadFrames = LeadFrames;
+            Session.InertializationHalflife = InertializationHalflife;
+            ControlMessage control = Session.Tick(Controls.Read(CameraYaw()), Time.deltaTime);
+            if (control != null && Connection.SendControl(control) >= 0) Session.Sent(control);
+        }
+
+        float CameraYaw()
+        {
+            Transform view = CameraTransform != null ? CameraTransform : Camera.main != null ? Camera.main.transform : null;
+            return view != null ? view.eulerAngles.y : 0f;
+        }
+
+        public bool IsRecording => RecordingPath != null;
+
+        /// <summary>Starts or stops writing this session's input as a recording (PROTOCOL.md section 8).</summary>
+        public void ToggleRecording()
+        {
+            if (IsRecording)
+            {
+                Connection.StopRecording();
+                LastRecording = RecordingPath;
+                RecordingPath = null;
+                Debug.Log("Recording saved to " + LastRecording + ". Check it with: smgdiff replay " + LastRecording, this);
+                return;
+            }
+            string folder = RecordingFolder();
+            Directory.CreateDirectory(folder);
+            string name = "unity-" + DateTime.Now.ToString("yyyyMMdd-HHmmss");
+            string path = Path.Combine(folder, name + ".jsonl");
+            // The checks every recording can promise; add skills_played, min_travel_m and the rest
+            // by hand in the header once you know what the recording shows.
+            MsgValue assertions = MsgValue.Map().Add("finite", true).Add("min_height_m", -0.05).Build();
+            var writer = new StreamWriter(path, false, new UTF8Encoding(false));
+            if (!Connection.StartRecording(writer, name, assertions))
+            {
+                writer.Dispose();
+                File.Delete(path);
+                Debug.LogWarning("Not recording: there is no session yet (is `make serve` running?).", this);
+                return;
+            }
+            RecordingPath = path;
+        }
+
+        /// <summary>
+        /// In the editor, the repository's tests/recordings/ (where a recording becomes a CI test
+        /// once committed); in a player build, the player's data folder.
+        /// </summary>
+        public static string RecordingFolder()
+        {
+            string repository = Path.GetFullPath(Path.Combine(Application.dataPath, "..", ".."));
+            if (Application.isEditor && Directory.Exists(Path.Combine(repository, "tests")))
+                return Path.Combine(repository, "tests", "recordings");
+            return Path.Combine(Application.persistentDataPath, "recordings");
+        }
+    }
+}

@@ -1,0 +1,227 @@
+using System;
+using System.IO;
+using System.Linq;
+using System.Threading;
+using NUnit.Framework;
+using SMGDiff.Core.Net;
+using SMGDiff.Core.Protocol;
+
+namespace SMGDiff.Tests
+{
+    /// <summary>The connection against a scripted server: handshake, session facts re-sent on reconnect, keepalive, errors.</summary>
+    [TestFixture]
+    public class ServerConnectionTests
+    {
+        FakeServer server;
+        ServerConnection connection;
+
+        [SetUp]
+        public void StartServer() { server = new FakeServer(); }
+
+        [TearDown]
+        public void StopAll()
+        {
+            connection?.Dispose();
+            connection?.WaitForExit(TimeSpan.FromSeconds(5));
+            server.Dispose();
+        }
+
+        ServerConnection Connect(Action<ConnectionSettings> configure = null)
+        {
+            var settings = new ConnectionSettings
+            {
+                Port = server.Port, Client = "tests", Seed = 7, Feel = Json.Parse("{\"apply_frames\": 12}"),
+                KeepaliveSeconds = 30, RetryInitialSeconds = 0.05, RetryMaxSeconds = 0.2,
+            };
+            configure?.Invoke(settings);
+            connection = new ServerConnection(settings);
+            connection.Start();
+            return connection;
+        }
+
+        FakePeer Open(string session = "s-1", long seed = 7)
+        {
+            var peer = server.Accept();
+            peer.Receive<Hello>();
+            peer.Send(FakeServer.Welcome(session, seed));
+            FakeServer.Eventually(() => connection.InSession, "the session is open");
+            return peer;
+        }
+
+        [Test]
+        public void NothingIsSentWithoutASession()
+        {
+            connection = new ServerConnection(new ConnectionSettings { Port = server.Port });
+            Assert.AreEqual(-1, connection.SendControl(new ControlMessage { Skill = "stand" }));
+            Assert.AreEqual(ConnectionState.NotStarted, connection.State);
+        }
+
+        [Test]
+        public void HelloCarriesTheSettingsAndWelcomeOpensTheSession()
+        {
+            Connect();
+            using (var peer = server.Accept())
+            {
+                var hello = peer.Receive<Hello>();
+                Assert.AreEqual(ProtocolVersion.Current, hello.Version);
+                Assert.AreEqual("tests", hello.Client);
+                Assert.AreEqual(7, hello.Seed);
+                Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(hello.Feel));
+                Assert.IsNull(hello.Resume);
+                Assert.AreEqual(ConnectionState.Handshaking, connection.State);
+                peer.Send(FakeServer.Welcome("s-1", 7));
+                FakeServer.Eventually(() => connection.InSession, "the session is open");
+                Assert.IsTrue(connection.TryReceive(out var message));
+                Assert.AreEqual("s-1", ((Welcome)message).Session);
+                Assert.AreEqual(1, connection.Welcome.JointCount);
+            }
+        }
+
+        [Test]
+        public void ControlsAreNumberedAndTimedAndTheirRoundTripMeasured()
+        {
+            Connect();
+            using (var peer = Open())
+            {
+                var input = new ControlMessage { DirectionX = 1, DirectionZ = 0, Intensity = 0.5, Skill = "dribble", Frames = 0 };
+                long first = connection.SendControl(input);
+                long second = connection.SendControl(input);
+                Assert.AreEqual(first + 1, second);
+                var sent = peer.Receive<ControlMessage>();
+                Assert.AreEqual(first, sent.Seq);
+                Assert.That(sent.Time, Is.InRange(0.0, connection.Now));
+                Assert.AreEqual(0, input.Seq, "the caller's message is left as it was");
+                peer.Send(EmptyFrames(sent.Seq, sent.Time));
+                FakeServer.Eventually(() => connection.Latency.RoundTrip.Count == 1, "the reply is timed");
+                connection.TryReceive(out _);
+                Assert.IsTrue(connection.TryReceive(out var reply));
+                Assert.AreEqual(first, ((Frames)reply).Seq);
+            }
+        }
+
+        [Test]
+        public void AReconnectResendsSessionSeedAndAcceptedFeel()
+        {
+            Connect();
+            var peer = Open("s-1", 7);
+            long accepted = connection.SendConfig(Json.Parse("{\"speeds\": {\"move\": [1.5, 7.5]}}"));
+            long refused = connection.SendConfig(Json.Parse("{\"no_such_field\": 1}"));
+            long reset = connection.SendReset(9);
+            Assert.AreEqual(accepted, peer.Receive<Config>().Seq);
+            peer.Send(new Configured { Seq = accepted, Feel = Json.Parse("{\"apply_frames\": 12, \"speeds\": {\"move\": [1.5, 7.5]}}") });
+            Assert.AreEqual(refused, peer.Receive<Config>().Seq);
+            peer.Send(new ServerError { Code = ErrorCodes.BadConfig, Text = "no such field", Seq = refused, Fatal = false });
+            Assert.AreEqual(9, peer.Receive<Reset>().Seed);
+            peer.Send(new Ready { Seq = reset, Seed = 9 });
+            FakeServer.Eventually(() => connection.Seed == 9, "the reset's seed is kept");
+            peer.Dispose();
+
+            using (var again = server.Accept())
+            {
+                var hello = again.Receive<Hello>();
+                Assert.AreEqual("s-1", hello.Resume);
+                Assert.AreEqual(9, hello.Seed);
+                Assert.AreEqual("{\"apply_frames\": 12, \"speeds\": {\"move\": [1.5, 7.5]}}", Json.Write(hello.Feel));
+                again.Send(FakeServer.Welcome("s-1", 9, resumed: true));
+                FakeServer.Eventually(() => connection.InSession, "the session is open again");
+                Assert.AreEqual(1, connection.Reconnects);
+                Assert.IsTrue(connection.Welcome.Resumed);
+            }
+        }
+
+        [Test]
+        public void ASilentServerIsLeftAndTriedAgain()
+        {
+            Connect(settings =>
+            {
+                settings.KeepaliveSeconds = 0.05;
+                settings.SilenceTimeoutSeconds = 0.5;
+            });
+            using (var peer = Open())
+            {
+                peer.Receive<Ping>();
+                using (var again = server.Accept())
+                {
+                    Assert.AreEqual("s-1", again.Receive<Hello>().Resume);
+                    StringAssert.Contains("nothing from", connection.LastProblem);
+                }
+            }
+        }
+
+        [Test]
+        public void AnotherProtocolMajorIsFinal()
+        {
+            Connect();
+            using (var peer = server.Accept())
+            {
+                peer.Receive<Hello>();
+                peer.Send(new ServerError { Code = ErrorCodes.VersionMismatch, Text = "client speaks 1.0, this server 2.0", Fatal = true });
+                FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the connection gives up");
+                StringAssert.Contains("version_mismatch", connection.LastProblem);
+                Thread.Sleep(200);
+                Assert.IsFalse(server.HasPendingConnection, "no second try");
+            }
+        }
+
+        [Test]
+        public void AnUnreachableServerIsRetriedWithoutBlockingTheCaller()
+        {
+            int port = server.Port;
+            server.Dispose();
+            Connect(settings => settings.Port = port);
+            FakeServer.Eventually(() => connection.LastProblem != null, "the failure is reported");
+            StringAssert.Contains("cannot connect", connection.LastProblem);
+            Assert.IsFalse(connection.InSession);
+            Assert.AreEqual(-1, connection.SendReset());
+            server = new FakeServer();
+        }
+
+        [Test]
+        public void CloseSaysByeAndEnds()
+        {
+            Connect();
+            using (var peer = Open())
+            {
+                connection.Close();
+                peer.Receive<Bye>();
+                peer.Send(new Bye());
+                Assert.IsTrue(connection.WaitForExit(TimeSpan.FromSeconds(10)));
+                Assert.AreEqual(ConnectionState.Closed, connection.State);
+            }
+        }
+
+        [Test]
+        public void ARecordingStartsWithAResetAndHoldsWhatWasSent()
+        {
+            Connect();
+            using (var peer = Open("s-1", 7))
+            {
+                var text = new StringWriter();
+                Assert.IsTrue(connection.StartRecording(text, "unit", Json.Parse("{\"finite\": true}")));
+                peer.Receive<Reset>();
+                connection.SendControl(new ControlMessage { DirectionZ = 1, Intensity = 0.8, Skill = "dribble", Frames = 1 });
+                peer.Receive<ControlMessage>();
+                connection.StopRecording();
+                var lines = text.ToString().Split(new[] { '\n' }, StringSplitOptions.RemoveEmptyEntries).Select(Json.Parse).ToArray();
+                Assert.AreEqual(3, lines.Length);
+                Assert.AreEqual(7, lines[0]["seed"].AsLong());
+                Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(lines[0]["feel"]));
+                Assert.AreEqual("{\"protocol\": \"1.0\", \"fps\": 30, \"skills\": [\"dribble\", \"stand\"]}", Json.Write(lines[0]["expect"]));
+                Assert.AreEqual("{}", Json.Write(lines[1]["reset"]));
+                Assert.AreEqual("dribble", lines[2]["control"]["skill"].AsString());
+                Assert.That(lines[2]["t"].AsDouble(), Is.GreaterThanOrEqualTo(lines[1]["t"].AsDouble()));
+            }
+        }
+
+        static Frames EmptyFrames(long seq, double time)
+        {
+            return new Frames
+            {
+                Seq = seq, Time = time, StartFrame = 0, Count = 0, Skill = "dribble",
+                Root = FloatArray.Zeros(0, 3), Rotations = FloatArray.Zeros(0, 1, 4), Joints = FloatArray.Zeros(0, 1, 3),
+                Ball = FloatArray.Zeros(0, 3), BallControl = FloatArray.Zeros(0), Contacts = FloatArray.Zeros(0, Frames.ContactChannels),
+                Seams = new int[0], Timings = new Timings { TickMs = 1, ModelMs = 0, Batch = 0 },
+            };
+        }
+    }
+}
