@@ -143,6 +143,7 @@ def test_a_model_that_lets_the_ball_go_hands_it_to_physics(engine):
     chunk = controller.step(FORWARD, 6)
     assert np.all(chunk.ball_control[:2] > 0) and np.all(chunk.ball_control[2:] == 0)
     position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[2].astype(np.float64)
+    position[1] = max(position[1], BALL_RADIUS)
     for index in range(2, 6):
         position, velocity = advance_free_ball(position, velocity)
         assert np.allclose(chunk.ball[index], position, atol=1e-5)
@@ -180,3 +181,12 @@ def test_a_lofted_ball_rises_as_gravity_allows_bounces_lower_and_stays_above_the
     second_peak = heights[bounce:].max() - BALL_RADIUS
     assert 0.05 * peak < second_peak < 0.55 ** 2 * peak * 1.05      # the bounce keeps 0.55 of the speed
     assert heights[-1] == BALL_RADIUS                                 # and it ends up rolling
+
+
+def test_the_ball_the_model_moves_never_sinks_into_the_pitch(engine):
+    controller = engine.new_controller(seed=0)
+    controller.step(FORWARD, 1)
+    controller.generation.ball_in_reach = True
+    controller.generation.ball[:, 1] = -0.3
+    chunk = controller.step(FORWARD, 5)
+    assert np.all(chunk.ball_control > 0) and np.allclose(chunk.ball[:, 1], BALL_RADIUS)

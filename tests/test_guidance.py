@@ -113,3 +113,14 @@ def test_contact_distance_prefers_a_lifted_foot():
     planted = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
     # Weighted, the planted foot counts 0.4 m away, so the lifted one (0.3 m) is the contact foot.
     assert torch.allclose(contact_distance(joints, ball, planted, 2.0), torch.tensor([0.3]), atol=1e-5)
+
+
+def test_events_need_the_predicted_foot_ball_contact_unless_the_paper_rule_is_asked(missed_touch):
+    stats, truth, _ = missed_touch
+    no_label = stats.denormalise(truth).clone()
+    no_label[..., Slices.FOOT_BALL] = 0.0
+    no_label = stats.normalise(no_label)
+    gated = ContactGuidance(stats)
+    paper = ContactGuidance(stats, config=GuidanceConfig(require_contact_label=False))
+    assert gated.events_and_distance(no_label)[0].sum() == 0
+    assert paper.events_and_distance(no_label)[0].sum() == paper.events_and_distance(truth)[0].sum() > 0

@@ -31,7 +31,7 @@ from ..data.windows import ANCHOR_FRAME, FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
-from ..motion.clip import FPS
+from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import ball_control_weight, decode_features
 from ..motion.layout import Slices
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
@@ -179,7 +179,9 @@ class Controller:
         features = generation.features[index].clone()
         weight = float(generation.ball_weight[index])
         if generation.ball_in_reach and weight > _BALL_KNOWN:
+            # The model's ball may dip into the pitch; the ball shown (and remembered) never does.
             self.ball_position = generation.ball[index].astype(np.float64)
+            self.ball_position[1] = max(self.ball_position[1], BALL_RADIUS)
             self.ball_velocity = generation.ball_velocity[index].astype(np.float64)
             ball_control = weight
         else:

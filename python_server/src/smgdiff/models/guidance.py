@@ -2,7 +2,8 @@
 
 - Contact events: frames where the generated ball accelerates faster than tau_a = 2 m/s^2 (a
   ball rolling on grass decelerates gently and steadily, so only a touch exceeds it) while it is
-  under control (w_b > 0).
+  under control (w_b > 0), and, by default, where the model itself predicts a foot-ball contact
+  (see GuidanceConfig.require_contact_label for why).
 - Contact distance: d = min over the 4 foot joints of dist(f_j, ball) * (1 + (w_d - 1) c_g_j),
   w_d = 2, so a foot in the air is preferred over a planted one. The distance is to the ball's
   surface: a foot joint sits a few centimetres outside the ball at a real touch, so a distance to
@@ -51,6 +52,12 @@ class GuidanceConfig:
     # at w_r = 0.5 overshot to 0.48 m (its step keeps the full noise length, sigma * sqrt(7200),
     # and puts half of it into the few rotations of one leg at one frame).
     step_rule: str = "polyak"
+    # Events also need the model's own foot-ball contact prediction (> 0.5 on either foot). The
+    # paper takes acceleration alone, which assumes a ball as smooth as motion capture's: the
+    # shipped models' generated ball exceeds tau_a on every frame (median 26-33 m/s^2 against
+    # 3% of the dataset's frames), so acceleration alone guides every frame and glues a foot to
+    # the ball. False gives the paper's rule.
+    require_contact_label: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,6 +92,8 @@ class ContactGuidance:
         motion = decode_features(self.stats.denormalise(x0_normalised), self.skeleton)
         ball = torch.where(motion.ball_known[..., None], motion.ball, motion.root)
         events = (ball_acceleration(ball) > self.config.acceleration_threshold) & motion.ball_known
+        if self.config.require_contact_label:
+            events = events & (motion.foot_ball.max(dim=-1).values > 0.5)
         distance = contact_distance(motion.joints, ball, motion.foot_ground, self.config.planted_weight)
         return events.to(distance.dtype), distance
 

@@ -21,7 +21,7 @@ namespace SMGDiff.Tests
         public void StartServer()
         {
             RepositoryPaths.RequireServer();
-            server = new ServerProcess(ServerProcess.FreePort(), ServerProcess.FreePort());
+            server = new ServerProcess();
         }
 
         [TearDown]

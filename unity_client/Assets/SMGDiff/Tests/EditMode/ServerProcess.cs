@@ -1,31 +1,29 @@
 using System;
 using System.Diagnostics;
-using System.Net;
-using System.Net.Sockets;
 using System.Text;
+using System.Text.RegularExpressions;
 using System.Threading;
 using NUnit.Framework;
 
 namespace SMGDiff.Tests
 {
     /// <summary>
-    /// A real `smgdiff serve` in its own process, on ports of the test's choosing, so a test can
-    /// stop it (as a crash: killed) and start it again on the same ports.
+    /// A real `smgdiff serve` in its own process. Ports 0 let the server pick free ones (read
+    /// from its log); a test can stop it (killed, as in a crash) and start it again on the same ports.
     /// </summary>
     sealed class ServerProcess : IDisposable
     {
         const int StartupSeconds = 180;   // importing torch and loading the model, on a busy 2-core machine
+        static readonly Regex Ready = new Regex(@"serving on zeromq port (\d+) and tcp port (\d+)");
 
         readonly Process process;
         readonly StringBuilder output = new StringBuilder();
 
-        public int TcpPort { get; }
-        public int ZmqPort { get; }
+        public int TcpPort { get; private set; }
+        public int ZmqPort { get; private set; }
 
-        public ServerProcess(int zmqPort, int tcpPort)
+        public ServerProcess(int zmqPort = 0, int tcpPort = 0)
         {
-            ZmqPort = zmqPort;
-            TcpPort = tcpPort;
             var start = new ProcessStartInfo(RepositoryPaths.ServerCommand,
                 "serve --model \"" + RepositoryPaths.Model + "\" --port " + zmqPort + " --tcp-port " + tcpPort)
             {
@@ -39,16 +37,7 @@ namespace SMGDiff.Tests
             process.Start();
             process.BeginOutputReadLine();
             process.BeginErrorReadLine();
-            WaitUntilListening();
-        }
-
-        public static int FreePort()
-        {
-            var probe = new TcpListener(IPAddress.Loopback, 0);
-            probe.Start();
-            int port = ((IPEndPoint)probe.LocalEndpoint).Port;
-            probe.Stop();
-            return port;
+            WaitUntilServing();
         }
 
         public string Output { get { lock (output) return output.ToString(); } }
@@ -59,26 +48,22 @@ namespace SMGDiff.Tests
             lock (output) output.AppendLine(line);
         }
 
-        void WaitUntilListening()
+        void WaitUntilServing()
         {
             var clock = Stopwatch.StartNew();
             while (clock.Elapsed.TotalSeconds < StartupSeconds)
             {
+                var serving = Ready.Match(Output);
+                if (serving.Success)
+                {
+                    ZmqPort = int.Parse(serving.Groups[1].Value);
+                    TcpPort = int.Parse(serving.Groups[2].Value);
+                    return;
+                }
                 if (process.HasExited) Assert.Fail("smgdiff serve exited with " + process.ExitCode + ":\n" + Output);
-                try
-                {
-                    using (var probe = new TcpClient())
-                    {
-                        probe.Connect(IPAddress.Loopback, TcpPort);
-                        return;
-                    }
-                }
-                catch (SocketException)
-                {
-                    Thread.Sleep(100);
-                }
+                Thread.Sleep(100);
             }
-            Assert.Fail("smgdiff serve did not listen on TCP port " + TcpPort + " within " + StartupSeconds + " s:\n" + Output);
+            Assert.Fail("smgdiff serve did not start within " + StartupSeconds + " s:\n" + Output);
         }
 
         /// <summary>Kills the server (no goodbye to its clients, as in a crash) and waits until it is gone.</summary>
