@@ -70,8 +70,9 @@ namespace SMGDiff.Tests
                 Assert.IsNull(hello.Resume);
                 Assert.AreEqual(ConnectionState.Handshaking, connection.State);
                 peer.Send(FakeServer.Welcome("s-1", 7));
-                FakeServer.Eventually(() => connection.InSession, "the session is open");
-                Assert.IsTrue(connection.TryReceive(out var message));
+                Message message = null;
+                FakeServer.Eventually(() => connection.TryReceive(out message), "the welcome is delivered");
+                Assert.IsTrue(connection.InSession, "the session is open before its welcome is delivered");
                 Assert.AreEqual("s-1", ((Welcome)message).Session);
                 Assert.AreEqual(1, connection.Welcome.JointCount);
             }

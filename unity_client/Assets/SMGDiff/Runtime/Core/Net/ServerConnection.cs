@@ -296,6 +296,8 @@ namespace SMGDiff.Core.Net
             everConnected = true;
             retry.Reset();
             state = (int)ConnectionState.Connected;
+            // Delivered only now, so a caller that answers the welcome at once finds the session open.
+            inbound.Enqueue(current.Welcome);
 
             double lastSent = Now;
             while (true)
@@ -424,7 +426,6 @@ namespace SMGDiff.Core.Net
                 seed = opened.Seed;
             }
             welcome = opened;
-            inbound.Enqueue(opened);
             current.Welcome = opened;
         }
 
