@@ -4,8 +4,9 @@ import math
 import pytest
 import torch
 
-from smgdiff.models.diffusion import ALLOWED_STEPS, Sampler, Schedule
+from smgdiff.models.diffusion import ALLOWED_STEPS, RescaledSteps, Sampler, Schedule
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
+from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
 
 
@@ -168,3 +169,20 @@ def test_trajectory_model_gives_different_trajectories_for_different_noise():
     assert a.shape == (2, 45, 4)
     assert not torch.allclose(a, b)
     assert torch.equal(a, model.sample(condition, torch.Generator().manual_seed(0)))
+
+
+def test_fewer_steps_tell_the_denoiser_the_noise_level_it_was_trained_on():
+    seen = []
+    rescaled = RescaledSteps(lambda x_t, t, condition: seen.append(t.tolist()) or x_t, trained_steps=8, steps=4)
+    for step in range(4):
+        rescaled(torch.zeros(1), torch.tensor([step]), None)
+    assert seen == [[1.0], [3.0], [5.0], [7.0]]
+    trained, fewer = Schedule(8).alpha_bar, Schedule(4).alpha_bar
+    torch.testing.assert_close(fewer[:3], trained[[1, 3, 5]])   # the same noise (the last is clamped)
+
+
+def test_a_pipeline_sampled_with_other_steps_rescales_them(tiny_payloads):
+    pipeline = Pipeline(*tiny_payloads)
+    assert pipeline.step_denoiser is pipeline.denoiser
+    pipeline.set_steps(4)
+    assert isinstance(pipeline.step_denoiser, RescaledSteps) and pipeline.sampler.schedule.steps == 4

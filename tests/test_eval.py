@@ -11,9 +11,9 @@ from smgdiff.data.windows import PAST, WindowDataset
 from smgdiff.eval import metrics
 from smgdiff.eval.features import EVALUATOR_FILE, Evaluator, evaluator_input
 from smgdiff.eval.harness import run_method, segment_conditions
-from smgdiff.eval.methods import KEEP, RescaledSteps, camdm_trajectory, comparison_methods, polyline_trajectory
+from smgdiff.eval.methods import KEEP, camdm_trajectory, comparison_methods, polyline_trajectory
+from smgdiff.physics import GRAVITY
 from smgdiff.eval.motion_matching import MotionDatabase, MotionMatching, inertialize
-from smgdiff.models.diffusion import Schedule
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.motion.canonical import Anchor, to_world
 from smgdiff.motion.clip import BALL_RADIUS, FPS
@@ -114,7 +114,7 @@ def test_contact_error_is_the_foot_to_ball_gap_at_the_kick_and_penetration_the_d
     assert metrics.contact_error(joints, ball, coming_into_reach)[1] == 1
     flight = torch.zeros(1, frames, 3)
     seconds = torch.arange(frames) / FPS
-    flight[0, :, 1] = 1.0 + 4.0 * seconds - 0.5 * metrics.GRAVITY * seconds**2   # thrown up, falling freely
+    flight[0, :, 1] = 1.0 + 4.0 * seconds - 0.5 * GRAVITY * seconds**2   # thrown up, falling freely
     assert not metrics.contact_events(flight, known).any()
     assert metrics.foot_penetration(joints) == 0.0
     joints[0, ::2, FOOT_JOINTS[0], 1] = -0.02                 # sunk 2 cm on every other frame
@@ -163,16 +163,6 @@ def test_polyline_passes_through_the_waypoints_and_camdm_hands_over_from_the_bod
     torch.testing.assert_close(camdm[0, 0, :2], torch.tensor([0.0, 0.05]), atol=2e-3, rtol=0)  # keeps going
     torch.testing.assert_close(camdm[0, -1], waypoints[0, -1])                  # ends where the input points
     assert torch.allclose(camdm[..., 2:].norm(dim=-1), torch.ones(1, 45))
-
-
-def test_fewer_steps_tell_the_denoiser_the_noise_level_it_was_trained_on():
-    seen = []
-    rescaled = RescaledSteps(lambda x_t, t, condition: seen.append(t.tolist()) or x_t, trained_steps=8, steps=4)
-    for step in range(4):
-        rescaled(torch.zeros(1), torch.tensor([step]), None)
-    assert seen == [[1.0], [3.0], [5.0], [7.0]]
-    trained, fewer = Schedule(8).alpha_bar, Schedule(4).alpha_bar
-    torch.testing.assert_close(fewer[:3], trained[[1, 3, 5]])   # the same noise (the last is clamped)
 
 
 @pytest.fixture(scope="module")
@@ -276,7 +266,8 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
     assert main(["eval", "contacts", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--subset", "2",
                  "--json", str(tmp_path / "contacts.json")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    for variant in ("ground truth", "no CGM", "x0, polyak", "x0, dsg", "x_t, polyak", "x_t, dsg"):
-        assert any(line.startswith(variant) for line in lines), variant
+    variants = {f"{wrt} {rule} {events}" for wrt in ("x0", "x_t") for rule in ("polyak", "dsg") for events in ("label", "accel")}
+    for variant in variants | {"ground truth", "no CGM"}:
+        assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())
-    assert set(figures["variants"]) == {"no CGM", "x0, polyak", "x0, dsg", "x_t, polyak", "x_t, dsg"}
+    assert set(figures["variants"]) == variants | {"no CGM"}

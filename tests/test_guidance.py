@@ -7,7 +7,7 @@ from smgdiff.data.synth.generate import build_clip
 from smgdiff.data.synth.players import sample_players
 from smgdiff.data.windows import PAST, WindowDataset, compute_stats
 from smgdiff.models.diffusion import GuidanceContext, Sampler, Schedule
-from smgdiff.models.guidance import ContactGuidance, GuidanceConfig, ball_acceleration, contact_distance
+from smgdiff.models.guidance import ContactGuidance, GuidanceConfig, contact_distance, contact_events
 from smgdiff.motion.layout import Slices
 from smgdiff.skeleton import FOOT_JOINTS
 
@@ -97,10 +97,14 @@ def test_disabled_guidance_attaches_nothing(missed_touch):
     assert sorted(sampler.hooks) == [0, 1]
 
 
-def test_ball_acceleration_of_a_rolling_ball_is_its_deceleration():
+def test_a_rolling_ball_has_no_contact_events_and_a_kick_has_one():
     t = torch.arange(30, dtype=torch.float32) / 30
     ball = torch.stack([3.0 * t - 0.5 * 0.8 * t**2, torch.full_like(t, 0.11), torch.zeros_like(t)], -1)
-    assert torch.allclose(ball_acceleration(ball), torch.full((30,), 0.8), atol=1e-3)
+    known = torch.ones(30, dtype=torch.bool)
+    assert not contact_events(ball, known).any()      # rolling decelerates at 0.8 m/s^2 < tau_a
+    kicked = ball.clone()
+    kicked[15:, 2] += (t[15:] - t[14]) * 2.0           # a touch sends it sideways at 2 m/s
+    assert contact_events(kicked, known).nonzero().flatten().tolist() == [14]
 
 
 def test_contact_distance_prefers_a_lifted_foot():
@@ -120,7 +124,7 @@ def test_events_need_the_predicted_foot_ball_contact_unless_the_paper_rule_is_as
     no_label = stats.denormalise(truth).clone()
     no_label[..., Slices.FOOT_BALL] = 0.0
     no_label = stats.normalise(no_label)
-    gated = ContactGuidance(stats)
-    paper = ContactGuidance(stats, config=GuidanceConfig(require_contact_label=False))
+    gated = ContactGuidance(stats, config=GuidanceConfig(require_contact_label=True))
+    paper = ContactGuidance(stats)
     assert gated.events_and_distance(no_label)[0].sum() == 0
     assert paper.events_and_distance(no_label)[0].sum() == paper.events_and_distance(truth)[0].sum() > 0

@@ -68,7 +68,8 @@ def register(commands):
         "contacts", help="foot-ball distance at contacts with and without contact guidance, and its cost",
         description="Run the full pipeline on the test players' segments without contact guidance "
                     "(CGM) and with each gradient (wrt the predicted x0, or through the denoiser wrt "
-                    "x_t) and step rule (dsg, polyak); print the mean foot-ball distance at contact "
+                    "x_t), step rule (dsg, polyak) and event rule (ball acceleration alone, as the paper, "
+                    "or also the model's foot-ball contact label); print the mean foot-ball distance at contact "
                     "events, their number, foot slide and ms per generation, so the defaults can be "
                     "chosen from numbers. Options go after `contacts`.",
         epilog="Example: smgdiff eval contacts --model models/demo --data data/builtin")

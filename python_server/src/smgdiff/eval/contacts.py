@@ -2,8 +2,9 @@
 
 The full pipeline (TGM + motion denoiser) runs on the test players' segments of the true-trajectory
 protocol without CGM and with each combination of gradient (with respect to the predicted x0, or
-through the denoiser with respect to x_t) and step rule (DSG, Polyak); every variant draws the
-same noise. For each: the mean foot-ball distance at contact events, the number of events, the
+through the denoiser with respect to x_t), step rule (DSG, Polyak) and event rule (the paper's
+ball acceleration alone, or also the model's own foot-ball contact label); every variant draws
+the same noise. For each: the mean foot-ball distance at contact events, the number of events, the
 foot slide (guidance moves legs, which can make them slide) and the time of one generation for
 one player.
 """
@@ -21,9 +22,18 @@ from . import metrics
 from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
 from .methods import Method, sampling_view
 
-VARIANTS = (("no CGM", None), ("x0, polyak", ("x0", "polyak")), ("x0, dsg", ("x0", "dsg")),
-            ("x_t, polyak", ("x_t", "polyak")), ("x_t, dsg", ("x_t", "dsg")))
-ROW = "{:<14} {:>16} {:>8} {:>11} {:>10} {:>10}"
+# (name, changes to the default GuidanceConfig; None: no guidance). "label" events also need the
+# model's own foot-ball contact prediction; "accel" events are the paper's, ball acceleration alone.
+VARIANTS = (("no CGM", None),
+            ("x0 polyak label", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": True}),
+            ("x0 dsg label", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": True}),
+            ("x_t polyak label", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": True}),
+            ("x_t dsg label", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": True}),
+            ("x0 polyak accel", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": False}),
+            ("x0 dsg accel", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": False}),
+            ("x_t polyak accel", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False}),
+            ("x_t dsg accel", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": False}))
+ROW = "{:<18} {:>16} {:>8} {:>11} {:>10} {:>10}"
 
 
 def measure(motion: torch.Tensor, conditions: Conditions) -> dict:
@@ -40,9 +50,9 @@ def compare_contacts(settings: EvalSettings, out=print) -> dict:
     conditions = load_conditions(settings)
     steps = pipeline.denoiser.config.steps
     default = settings.guidance
-    methods = [Method(name, sampling_view(pipeline, steps, None if choice is None else
-                                          dataclasses.replace(default, wrt=choice[0], step_rule=choice[1])), steps=steps)
-               for name, choice in VARIANTS]
+    methods = [Method(name, sampling_view(pipeline, steps, None if changes is None else
+                                          dataclasses.replace(default, **changes)), steps=steps)
+               for name, changes in VARIANTS]
     chunks = math.ceil(len(conditions) / settings.batch)
     bar = Progress(len(methods) * chunks * cost_of(methods[0]), "contacts") if settings.progress else None
     figures = {method.name: measure(run_method(method, conditions, 1, settings.seed, settings.batch, bar).samples[0],
@@ -55,7 +65,9 @@ def compare_contacts(settings: EvalSettings, out=print) -> dict:
     baseline = figures["no CGM"]["p50_ms"]
     out(f"smgdiff eval contacts: {len(conditions)} segments of {conditions.frames} frames of the "
         f"{settings.split} players, TGM + {steps} steps, CGM on the last {default.last_steps} steps "
-        f"(w_r {default.step_weight}); current default: {default.wrt}, {default.step_rule}")
+        f"(w_r {default.step_weight}); current default: {default.wrt} {default.step_rule} "
+        f"{'label' if default.require_contact_label else 'accel'}. Events: 'accel' = ball acceleration above "
+        f"{default.acceleration_threshold:g} m/s^2 (the paper's), 'label' = that and the model's own foot-ball contact")
     out(ROW.format("variant", "contact err (cm)", "events", "foot slide", "ms p50", "+ms CGM"))
     out(ROW.format("ground truth", f"{100 * truth['contact_error']:.2f}", truth["contact_events"],
                    f"{truth['foot_slide']:.3f}", "", ""))

@@ -82,38 +82,12 @@ class PlannedTrajectory:
         return self.motion.future_motion(skill, past, future_trajectory, generator)
 
 
-class RescaledSteps:
-    """A denoiser trained with `trained_steps` steps, sampled with `steps`.
-
-    The denoiser knows noise levels by the step index it was trained with. Both schedules are the
-    same cosine curve sampled at (t + 1) / steps, so step t of the new schedule has the noise of
-    step (t + 1) * trained_steps / steps - 1 of the training one: an exact trained index for fewer
-    steps (2, 4 of 8), a fractional one between trained indices for more (the sinusoidal step
-    embedding takes it). Passing t unchanged would tell the denoiser the wrong noise level."""
-
-    def __init__(self, denoiser, trained_steps: int, steps: int):
-        self.denoiser, self.ratio = denoiser, trained_steps / steps
-
-    @property
-    def config(self):
-        return self.denoiser.config
-
-    def encode(self, condition):
-        return self.denoiser.encode(condition)
-
-    def __call__(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
-        return self.denoiser(x_t, (t + 1) * self.ratio - 1, condition)
-
-
 def sampling_view(pipeline: Pipeline, steps: int, guidance: GuidanceConfig | None) -> Pipeline:
     """The pipeline's models with their own sampler: `steps` denoising steps and the given contact
     guidance (None: none). The models are shared, not copied."""
     view = copy.copy(pipeline)
     view.contact_guidance = guidance
     view.set_steps(steps)
-    trained = pipeline.denoiser.config.steps
-    if steps != trained:
-        view.denoiser = RescaledSteps(pipeline.denoiser, trained, steps)
     return view
 
 
@@ -135,6 +109,8 @@ class Method:
 
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
                        guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
+    """SMGDiff first, then its ablations and the baselines. (`smgdiff eval contacts` compares the
+    guidance's own variants.)"""
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
     return [Method("SMGDiff", guided, steps=steps),

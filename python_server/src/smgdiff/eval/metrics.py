@@ -9,9 +9,8 @@ so a short or still item does not weigh as much as a long one.
 import math
 
 import torch
-import torch.nn.functional as F
 
-from ..models.guidance import GuidanceConfig, contact_distance
+from ..models.guidance import GuidanceConfig, contact_distance, contact_events
 from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import ContactParams
 from ..motion.trajectory import TrajectorySlices
@@ -29,9 +28,6 @@ DIRECTION_FRAMES = 10
 # direction of travel to miss.
 MOVING_DISTANCE = 0.1
 CONTACT_ACCELERATION = GuidanceConfig().acceleration_threshold   # tau_a, m/s^2
-GRAVITY = 9.81                                                  # m/s^2
-# A ball whose centre is this high is off the ground (2 cm above resting on it).
-AIRBORNE_HEIGHT = BALL_RADIUS + 0.02
 
 
 def _covariance(x: torch.Tensor) -> torch.Tensor:
@@ -145,22 +141,6 @@ def skill_accuracy(logits: torch.Tensor, skill: torch.Tensor) -> float:
     """Share (0..1) of windows whose evaluator prediction (argmax of logits [N, S]) is the skill
     the motion was generated for ([N] indices)."""
     return float((logits.argmax(-1) == skill).float().mean())
-
-
-def contact_events(ball: torch.Tensor, ball_known: torch.Tensor, threshold: float = CONTACT_ACCELERATION,
-                   fps: int = FPS) -> torch.Tensor:
-    """[..., T] bool: frames where something other than gravity accelerates the ball by more than
-    `threshold` (tau_a, m/s^2): a touch, as the contact guidance detects it, where rolling on grass
-    decelerates the ball far more gently. Two refinements over the guidance's own test, so that the
-    ground truth's events are its touches: gravity is taken off while the ball is in the air (free
-    flight is not a touch), and the ball must be known (w_b > 0) on the frame and both neighbours
-    (a ball coming into reach is not a jump in its path). First and last frames: no event."""
-    second = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]) * fps * fps
-    airborne = ball[..., 1:-1, 1] > AIRBORNE_HEIGHT
-    second[..., 1] = second[..., 1] + GRAVITY * airborne.to(second.dtype)
-    known = ball_known[..., :-2] & ball_known[..., 1:-1] & ball_known[..., 2:]
-    inner = (second.norm(dim=-1) > threshold) & known
-    return F.pad(inner, (1, 1), value=False)
 
 
 def contact_error(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor,

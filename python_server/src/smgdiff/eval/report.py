@@ -32,9 +32,10 @@ deterministic motion matching). Traj err = absolute wrapped angle between the ro
 travel (over 1/3 s) and the wished one where the wish moves; Orient err = absolute wrapped heading
 difference. Skill acc = the evaluator's prediction matches the skill asked for. ms = one
 generation (45 frames) for one player, p50, one thread, eager. Contact err = distance from the
-nearest foot joint to the ball's surface at contact events (the generated ball accelerating above
-2 m/s^2 while under control); penetration = mean depth below the ground over all frames (feet) or
-the frames the ball is under control (ball); root drift = mean distance from the wished root."""
+nearest foot joint to the ball's surface at contact events (something other than gravity
+accelerates the ball by more than 2 m/s^2 while it is under control); penetration = mean depth
+below the ground over all frames (feet) or the frames the ball is under control (ball); root
+drift = mean distance from the wished root."""
 
 
 def _show(value, form: str) -> str:

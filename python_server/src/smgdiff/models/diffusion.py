@@ -136,3 +136,26 @@ class Sampler:
                 x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
                                            lambda x: self.predict(denoiser, x, t, condition, uncondition))).detach()
         return x_t.detach()
+
+
+class RescaledSteps:
+    """A denoiser trained with `trained_steps` steps, sampled with `steps`.
+
+    The denoiser knows noise levels by the step index it was trained with. Both schedules are the
+    same cosine curve sampled at (t + 1) / steps, so step t of the new schedule has the noise of
+    step (t + 1) * trained_steps / steps - 1 of the training one: an exact trained index for fewer
+    steps (2, 4 of 8), a fractional one between trained indices for more (the sinusoidal step
+    embedding takes it). Passing t unchanged would tell the denoiser the wrong noise level."""
+
+    def __init__(self, denoiser, trained_steps: int, steps: int):
+        self.denoiser, self.ratio = denoiser, trained_steps / steps
+
+    @property
+    def config(self):
+        return self.denoiser.config
+
+    def encode(self, condition):
+        return self.denoiser.encode(condition)
+
+    def __call__(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        return self.denoiser(x_t, (t + 1) * self.ratio - 1, condition)

@@ -2,8 +2,8 @@
 
 - Contact events: frames where the generated ball accelerates faster than tau_a = 2 m/s^2 (a
   ball rolling on grass decelerates gently and steadily, so only a touch exceeds it) while it is
-  under control (w_b > 0), and, by default, where the model itself predicts a foot-ball contact
-  (see GuidanceConfig.require_contact_label for why).
+  under control (w_b > 0); optionally only where the model itself also predicts a foot-ball
+  contact (GuidanceConfig.require_contact_label, with the measurements behind the default).
 - Contact distance: d = min over the 4 foot joints of dist(f_j, ball) * (1 + (w_d - 1) c_g_j),
   w_d = 2, so a foot in the air is preferred over a planted one. The distance is to the ball's
   surface: a foot joint sits a few centimetres outside the ball at a real touch, so a distance to
@@ -27,11 +27,13 @@ the network per guided step).
 from dataclasses import asdict, dataclass
 
 import torch
+import torch.nn.functional as F
 
 from ..data.windows import FeatureStats
 from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import decode_features
 from ..motion.layout import Slices
+from ..physics import GRAVITY
 from ..skeleton import FOOT_JOINTS, Skeleton
 from .diffusion import GuidanceContext, Sampler
 
@@ -52,21 +54,38 @@ class GuidanceConfig:
     # at w_r = 0.5 overshot to 0.48 m (its step keeps the full noise length, sigma * sqrt(7200),
     # and puts half of it into the few rotations of one leg at one frame).
     step_rule: str = "polyak"
-    # Events also need the model's own foot-ball contact prediction (> 0.5 on either foot). The
-    # paper takes acceleration alone, which assumes a ball as smooth as motion capture's: the
-    # shipped models' generated ball exceeds tau_a on every frame (median 26-33 m/s^2 against
-    # 3% of the dataset's frames), so acceleration alone guides every frame and glues a foot to
-    # the ball. False gives the paper's rule.
-    require_contact_label: bool = True
+    # True: events also need the model's own foot-ball contact prediction (> 0.5 on either foot).
+    # The paper's rule (False, the default) takes acceleration alone, which assumes a ball as
+    # smooth as motion capture's; the shipped models' generated ball exceeds tau_a on most frames
+    # (88% against 1.3% of the dataset's), so guidance pulls a foot towards the ball nearly
+    # everywhere. Measured with `smgdiff eval contacts` / `smgdiff eval` on the shipped models: the
+    # paper's rule takes the contact error from 31.7 to 11.9 cm and FID from 16.1 to 10.7, at the
+    # cost of joint acceleration (61 -> 99 m/s^2); with the label the guidance almost never fires
+    # (the model rarely predicts a foot-ball contact), so it changes nothing. Default on the numbers.
+    require_contact_label: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def ball_acceleration(ball: torch.Tensor, fps: int = FPS) -> torch.Tensor:
-    """|second difference| in m/s^2 along time [..., T, 3] -> [..., T] (ends copy neighbours)."""
-    inner = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]).norm(dim=-1) * fps * fps
-    return torch.cat([inner[..., :1], inner, inner[..., -1:]], dim=-1)
+# A ball whose centre is this high is off the ground (2 cm above resting on it).
+AIRBORNE_HEIGHT = BALL_RADIUS + 0.02
+
+
+def contact_events(ball: torch.Tensor, ball_known: torch.Tensor, threshold: float = GuidanceConfig.acceleration_threshold,
+                   fps: int = FPS) -> torch.Tensor:
+    """[..., T] bool: frames where something other than gravity accelerates the ball by more than
+    `threshold` (tau_a, m/s^2): a touch, as the contact guidance detects it, where rolling on grass
+    decelerates the ball far more gently. Gravity is taken off while the ball is in the air (free
+    flight is not a touch), and the ball must be known (w_b > 0) on the frame and both neighbours
+    (a ball coming into reach is not a jump in its path). First and last frames: no event. The
+    guidance and the evaluation's contact error both use this definition."""
+    second = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]) * fps * fps
+    airborne = ball[..., 1:-1, 1] > AIRBORNE_HEIGHT
+    second[..., 1] = second[..., 1] + GRAVITY * airborne.to(second.dtype)
+    known = ball_known[..., :-2] & ball_known[..., 1:-1] & ball_known[..., 2:]
+    inner = (second.norm(dim=-1) > threshold) & known
+    return F.pad(inner, (1, 1), value=False)
 
 
 def contact_distance(joints: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
@@ -91,7 +110,7 @@ class ContactGuidance:
         """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction."""
         motion = decode_features(self.stats.denormalise(x0_normalised), self.skeleton)
         ball = torch.where(motion.ball_known[..., None], motion.ball, motion.root)
-        events = (ball_acceleration(ball) > self.config.acceleration_threshold) & motion.ball_known
+        events = contact_events(ball, motion.ball_known, self.config.acceleration_threshold)
         if self.config.require_contact_label:
             events = events & (motion.foot_ball.max(dim=-1).values > 0.5)
         distance = contact_distance(motion.joints, ball, motion.foot_ground, self.config.planted_weight)

@@ -9,7 +9,7 @@ import torch
 
 from ..motion.trajectory import TrajectorySlices
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
-from .diffusion import Generators, Sampler, Schedule
+from .diffusion import Generators, RescaledSteps, Sampler, Schedule
 from .fastpath import EXECUTION_PATHS, compiled
 from .guidance import ContactGuidance, GuidanceConfig
 from .motion import MotionCondition
@@ -41,8 +41,11 @@ class Pipeline:
         self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
 
     def set_steps(self, steps: int) -> None:
-        """Sample with `steps` denoising steps from now on; contact guidance keeps its last steps."""
+        """Sample with `steps` denoising steps from now on (the denoiser is told the noise level it
+        was trained with at each); contact guidance keeps its last steps."""
         self.sampler = Sampler(Schedule(steps), self.guidance_weight)
+        trained = self.denoiser.config.steps
+        self.step_denoiser = self.denoiser if steps == trained else RescaledSteps(self.denoiser, trained, steps)
         if self.contact_guidance is not None:
             ContactGuidance(self.feature_stats, config=self.contact_guidance).attach(self.sampler)
 
@@ -73,5 +76,5 @@ class Pipeline:
             encoded = self.denoiser.encode(condition)
             unconditioned = self.denoiser.encode(condition.drop_past()) if self.guidance_weight != 1.0 else None
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
-        x0 = self.sampler.sample(self.denoiser, shape, encoded, unconditioned, generator, device=self.device)
+        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, unconditioned, generator, device=self.device)
         return self.feature_stats.denormalise(x0)
