@@ -1,8 +1,8 @@
 """`smgdiff bench model`: latency of one generation, the unit of work the server runs per player.
 
 One generation = Pipeline.future_trajectory (TGM, one pass) + Pipeline.future_motion (condition
-encoding + the denoising steps), timed end to end under torch.inference_mode with p50 and p99 over
-repeated runs after warm-up. The `paper` model has random weights: its cost does not depend on
+encoding + the denoising steps), timed end to end under torch.no_grad (as the server runs it) with
+p50 and p99 over repeated runs after warm-up. The `paper` model has random weights: its cost does not depend on
 them. It shares the fast model's TGM, so the ratio is the motion denoiser's.
 """
 import time
@@ -65,7 +65,8 @@ def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -
 
     def generate() -> float:
         start = time.perf_counter()
-        with torch.inference_mode():
+        # no_grad, not inference_mode: contact guidance takes gradients inside the sampler.
+        with torch.no_grad():
             trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator)
             pipeline.future_motion(skill, past, trajectory, generator)
         if pipeline.device.type == "cuda":
@@ -103,7 +104,7 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
         "(Pipeline.future_trajectory + future_motion)")
     out(f"machine  {machine()}")
-    out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads, inference_mode, "
+    out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads, no_grad, "
         f"{repeats} timed runs after {warmup} warm-up runs")
     out(f"fast     {fast_label}")
     out(f"paper    random init MotionConfig.paper() ({describe(MotionConfig.paper())}), the fast model's TGM")

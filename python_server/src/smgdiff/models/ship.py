@@ -56,10 +56,10 @@ def ship(source, target, notes: str = "") -> Path:
     card = "\n".join([
         "# SMGDiff-RT demo models", "",
         "A trajectory model and a motion denoiser trained on the built-in dataset; together they are",
-        "the default `models/demo` that `smgdiff sample` and `smgdiff bench model` load (and the server,",
-        "once it lands).",
+        "the default `models/demo` that the server (`make serve`, `make demo`), `smgdiff eval`,",
+        "`smgdiff sample` and the benchmarks load.",
         "Reproduce with `make train` (it writes here and rewrites this card).", "",
-        *sections, "## Speed", "", notes or "Run `smgdiff bench model` for this machine's figures.", "",
+        *sections, "## Speed and the choice of default", "", notes or "Run `smgdiff bench model` for this machine's figures.", "",
         "## Known limits", "", KNOWN_LIMITS])
     with atomic_path(target / CARD) as temporary:
         temporary.write_text(card)
