@@ -6,6 +6,7 @@ turn rate, so a keyboard's instant direction changes become a path a body can fo
 """
 import math
 
+import numpy as np
 import torch
 
 from ..motion.clip import FPS
@@ -20,32 +21,35 @@ def wished_trajectory(direction: torch.Tensor, speed: torch.Tensor, velocity: to
                       feel: ControlFeel, frames: int = FUTURE) -> torch.Tensor:
     """direction [B, 2] (x, z; unit or zero), speed [B] m/s, current velocity [B, 2] m/s ->
     [B, frames, 4] (x, z, sin heading, cos heading)."""
+    # A 45-step loop over [B, 2] values: numpy does it in a tenth of the time torch's per-op
+    # dispatch takes, and it runs once per generation on the server's critical path.
     dt = 1.0 / FPS
-    direction = direction / direction.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-    target = direction * speed[:, None]
-    v = velocity.clone()
-    position = torch.zeros_like(v)
-    heading = torch.zeros(v.shape[0], dtype=v.dtype, device=v.device)
-    wanted_heading = torch.atan2(direction[:, 0], direction[:, 1])
+    d = direction.detach().cpu().double().numpy()
+    d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-6)
+    speed_now = speed.detach().cpu().double().numpy()
+    target = d * speed_now[:, None]
+    v = velocity.detach().cpu().double().numpy().copy()
+    position = np.zeros_like(v)
+    heading = np.zeros(len(v))
+    wanted_heading = np.arctan2(d[:, 0], d[:, 1])
     horizon = int(round(feel.waypoint_horizon * FPS))
-    out = []
+    turn_step = feel.turn_rate * dt
+    out = np.empty((len(v), frames, 4))
     for frame in range(frames):
         if frame >= horizon:
-            v = torch.zeros_like(v)
+            v = np.zeros_like(v)
         else:
-            speeding_up = target.norm(dim=-1) >= v.norm(dim=-1)
-            limit = torch.where(speeding_up, torch.full_like(speed, feel.acceleration),
-                                torch.full_like(speed, feel.deceleration)) * dt
+            speeding_up = np.linalg.norm(target, axis=-1) >= np.linalg.norm(v, axis=-1)
+            limit = np.where(speeding_up, feel.acceleration, feel.deceleration) * dt
             change = target - v
-            v = v + change * (limit / change.norm(dim=-1).clamp_min(1e-9)).clamp(max=1.0)[:, None]
+            v = v + change * np.minimum(limit / np.maximum(np.linalg.norm(change, axis=-1), 1e-9), 1.0)[:, None]
         position = position + v * dt
-        moving = v.norm(dim=-1) > _MOVING
-        goal = torch.where(moving, torch.atan2(v[:, 0], v[:, 1]),
-                           torch.where(speed > 0, heading, wanted_heading))
-        turn = torch.remainder(goal - heading + math.pi, 2 * math.pi) - math.pi
-        heading = heading + turn.clamp(-feel.turn_rate * dt, feel.turn_rate * dt)
-        out.append(torch.stack([position[:, 0], position[:, 1], torch.sin(heading), torch.cos(heading)], -1))
-    return torch.stack(out, dim=1)
+        moving = np.linalg.norm(v, axis=-1) > _MOVING
+        goal = np.where(moving, np.arctan2(v[:, 0], v[:, 1]), np.where(speed_now > 0, heading, wanted_heading))
+        turn = np.remainder(goal - heading + math.pi, 2 * math.pi) - math.pi
+        heading = heading + np.clip(turn, -turn_step, turn_step)
+        out[:, frame] = np.stack([position[:, 0], position[:, 1], np.sin(heading), np.cos(heading)], -1)
+    return torch.from_numpy(out).to(dtype=direction.dtype, device=direction.device)
 
 
 def waypoints(wished: torch.Tensor) -> torch.Tensor:
