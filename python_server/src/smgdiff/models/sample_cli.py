@@ -15,6 +15,7 @@ from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX
 from .diffusion import ALLOWED_STEPS
+from .guidance import GuidanceConfig
 from .pipeline import Pipeline
 from .rollout import rollout
 
@@ -45,6 +46,8 @@ def register(commands):
     sample.add_argument("--keep", metavar="K", type=int, default=15,
                         help=f"frames kept of each {FUTURE} generated (default 15)")
     sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
+    sample.add_argument("--no-guidance", action="store_true",
+                        help="sample without contact guidance (default: with it, as the server does)")
     sample.add_argument("--steps", metavar="T", type=int, choices=ALLOWED_STEPS,
                         help="denoising steps (default: the model's, 8)")
     sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",
@@ -106,7 +109,8 @@ def generated_track(features: torch.Tensor, clip: Clip) -> Track:
 
 def run_sample(args) -> int:
     check_options(args)
-    pipeline = Pipeline.load(args.model, steps=args.steps)
+    pipeline = Pipeline.load(args.model, steps=args.steps,
+                             contact_guidance=None if args.no_guidance else GuidanceConfig())
     clip = find_clip(args.data, args.clip)
     if clip.frames <= PAST:
         raise UserError(f"clip {clip.name} has {clip.frames} frames; sampling needs more than {PAST}")
@@ -117,7 +121,7 @@ def run_sample(args) -> int:
                         torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
                         use_tgm=args.trajectory == "tgm", progress=True)[0]
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
-             f"steps, seed {args.seed}, {args.trajectory} trajectory")
+             f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
