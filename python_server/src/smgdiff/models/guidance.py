@@ -47,8 +47,8 @@ class GuidanceConfig:
     planted_weight: float = 2.0       # w_d: a planted foot counts this much farther away
     step_weight: float = 0.5          # w_r: how far the DSG step turns towards the gradient
     delta: float = 1e-6
-    # "x0" or "x_t" (through the denoiser). Measured by `smgdiff eval contacts` on the shipped
-    # models (144 test segments, one thread): x_t brings the foot closer (16.6 cm at contact
+    # "x0" or "x_t" (through the denoiser). Measured by `smgdiff eval contacts` on the demo
+    # models with the 3000-step denoiser (144 test segments, one thread): x_t brings the foot closer (16.6 cm at contact
     # events against 28.3 for x0, 35.2 without CGM) but costs +16.3 ms a generation against +6.7,
     # which takes one generation to 39.6 ms, past one 30 fps frame; x0 keeps it at 30.0 ms.
     wrt: str = "x0"
@@ -56,16 +56,16 @@ class GuidanceConfig:
     # (the sphere-constrained step). Polyak is the default on measurement: on a constructed miss
     # (tests/test_guidance.py) it took the foot-ball distance from 0.26 m to 0.03 m, while DSG
     # at w_r = 0.5 overshot to 0.48 m (its step keeps the full noise length, sigma * sqrt(7200),
-    # and puts half of it into the few rotations of one leg at one frame). On the shipped models
-    # the two are close with x0 (DSG 26.9 cm, Polyak 28.3) and Polyak is clearly ahead with x_t
+    # and puts half of it into the few rotations of one leg at one frame). On the 3000-step demo
+    # models the two are close with x0 (DSG 26.9 cm, Polyak 28.3) and Polyak is clearly ahead with x_t
     # (16.6 against 20.4 cm).
     step_rule: str = "polyak"
     # True: events also need the model's own foot-ball contact prediction (> 0.5 on either foot).
     # The paper's rule (False, the default) takes acceleration alone, which assumes a ball as
-    # smooth as motion capture's: the shipped models' generated ball passes tau_a on ~60 times as
+    # smooth as motion capture's: the demo models' generated ball passes tau_a on ~60 times as
     # many frames as the dataset's, so guidance bends a leg towards it far more often than a
     # player touches it. With the label, guidance almost never fires (the model seldom predicts a
-    # foot-ball contact): on the shipped models, contact error 34.8 cm against 35.2 without CGM
+    # foot-ball contact): on the 3000-step demo models, contact error 34.8 cm against 35.2 without CGM
     # and 28.3 with the paper's rule (`smgdiff eval contacts`). Default on those numbers.
     require_contact_label: bool = False
 
