@@ -123,8 +123,7 @@ class Controller:
             self.seed = int(seed)
         self.generator = torch.Generator().manual_seed(self.seed)
         self.history = self.engine.start.clone()           # [10, 160] world, the model's past
-        start = decode_features(self.history[-1:], self.engine.skeleton)
-        self.ball_position = start.ball[0].double().numpy()
+        self.ball_position = self.engine.start_ball.copy()
         self.ball_velocity = np.zeros(3)
         self.frame = 0
         self.generation: _Generation | None = None
@@ -225,6 +224,7 @@ class Engine:
         self.model_ids = model_ids or {"trajectory": "unnamed", "motion": "unnamed"}
         self.skeleton = Skeleton.default()
         self.start = standing_start()
+        self.start_ball = decode_features(self.start[-1:], self.skeleton).ball[0].double().numpy()
 
     @staticmethod
     def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig()) -> "Engine":

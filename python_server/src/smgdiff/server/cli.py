@@ -1,4 +1,5 @@
 """`smgdiff serve` and `smgdiff protocol vectors`."""
+import json
 import logging
 import os
 import sys
@@ -7,10 +8,15 @@ from pathlib import Path
 
 import torch
 
+from ..atomic import atomic_path
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.guidance import GuidanceConfig
+from ..progress import Progress
+from .client import Client, ClientError
 from .protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_SESSIONS
+from .recording import read_recording
+from .replay import replay_recording, summary_lines, write_gif
 from .vectors import DEFAULT_OUT, drifted, write_vectors
 
 
@@ -134,14 +140,6 @@ def register_replay(commands):
 
 
 def run_replay(args) -> int:
-    import json
-
-    from ..atomic import atomic_path
-    from ..progress import Progress
-    from .client import ClientError
-    from .recording import read_recording
-    from .replay import replay_recording, summary_lines, write_gif
-
     if args.gif is not None and len(args.files) != 1:
         raise UserError("--gif draws one replay: give one recording with it")
     if args.timeout <= 0 or args.wait < 0:
@@ -175,8 +173,6 @@ def run_replay(args) -> int:
 
 def reach_server(address: str, wait_s: float, timeout_s: float):
     """A client whose server has answered a ping, trying again for up to `wait_s` seconds."""
-    from .client import Client
-
     deadline = time.monotonic() + wait_s
     while True:
         try:

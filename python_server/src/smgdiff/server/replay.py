@@ -91,21 +91,18 @@ def play(recording: Recording, client, realtime: bool = False, progress=None) ->
 
 def measure(played: Played, budget_ms: float) -> dict:
     """The report's figures from what was played."""
-    joints, ball = played.array("joints"), played.array("ball")
-    arrays = [played.array(name) for name in ("joints", "ball", "ball_control", "contacts")]
-    finite = all(bool(np.isfinite(a).all()) for a in arrays)
-    slides, contact_sum, contact_events = [], 0.0, 0
+    joints, ball, ball_control, contacts = (played.array(name) for name in ("joints", "ball", "ball_control", "contacts"))
+    finite = all(bool(np.isfinite(a).all()) for a in (joints, ball, ball_control, contacts))
+    slides, contact_sum, contact_events, travel = [], 0.0, 0, 0.0
     for segment in played.segments():
         segment_joints = torch.from_numpy(joints[segment]).double()
         slide = foot_slide(segment_joints)
         if np.isfinite(slide):
             slides.append((slide, segment.stop - segment.start))
-        known = torch.from_numpy(played.array("ball_control")[segment] > 0)
+        known = torch.from_numpy(ball_control[segment] > 0)
         distance, events = contact_error(segment_joints, torch.from_numpy(ball[segment]).double(), known)
         if events:
             contact_sum, contact_events = contact_sum + distance * events, contact_events + events
-    travel = 0.0
-    for segment in played.segments():
         root = joints[segment, 0, :]
         travel = max(travel, float(np.linalg.norm((root - root[0])[:, [0, 2]], axis=-1).max()))
     return {
