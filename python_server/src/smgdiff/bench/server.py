@@ -7,9 +7,7 @@ time (arrival to reply), the generation time of the ticks that ran one and the m
 generations shared, and how many round trips missed one frame (33.3 ms).
 """
 import math
-import re
-import subprocess
-import sys
+import signal
 import tempfile
 import threading
 import time
@@ -19,12 +17,11 @@ from pathlib import Path
 from ..errors import UserError
 from ..motion.clip import FPS
 from ..server.client import Client
+from ..server.process import ServerProcess
 from ..skills import SKILLS
 from .latency import load_average, machine, summarise
 
-READY = re.compile(r"serving on zeromq port (\d+) and tcp port (\d+)")
 SKILL_SECONDS = 2.0          # each client holds a skill this long, then takes the next
-STARTUP_S = 180.0
 
 
 @dataclass
@@ -62,37 +59,6 @@ def play_client(address: str, index: int, clients: int, seconds: float, start: t
         log.failure = f"{type(error).__name__}: {error}"
 
 
-class BenchServer:
-    """`smgdiff serve` on free ports for the benchmark's lifetime."""
-
-    def __init__(self, model: Path, threads: int, max_sessions: int, options: list[str]):
-        self.log_file = tempfile.NamedTemporaryFile("w+", suffix=".log", prefix="smgdiff-bench-server-")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "smgdiff", "serve", "--model", str(model), "--port", "0", "--tcp-port", "0",
-             "--threads", str(threads), "--max-sessions", str(max_sessions), "--stats-every", "3600", *options],
-            stdout=self.log_file, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + STARTUP_S
-        while not (ready := READY.search(self.log())):
-            if self.process.poll() is not None or time.monotonic() > deadline:
-                self.stop()
-                raise UserError(f"the server did not start:\n{self.log()}")
-            time.sleep(0.2)
-        self.ports = {"zmq": int(ready[1]), "tcp": int(ready[2])}
-
-    def log(self) -> str:
-        self.log_file.seek(0)
-        return self.log_file.read()
-
-    def stop(self):
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-        self.log_file.close()
-
-
 ROW = "{:>7}  {:>8}  {:>15}  {:>15}  {:>15}  {:>10}  {:>12}"
 
 
@@ -108,10 +74,12 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
     out(f"machine  {machine()}")
     out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
         f"{transport} transport, {seconds:g} s per row")
-    server = BenchServer(model, threads, max(client_counts), [] if guidance else ["--no-guidance"])
+    log_dir = tempfile.TemporaryDirectory(prefix="smgdiff-bench-server-")
+    options = ["--max-sessions", str(max(client_counts)), "--stats-every", "3600"] + ([] if guidance else ["--no-guidance"])
+    server = ServerProcess(model, Path(log_dir.name) / "serve.log", *options, threads=threads)
     results = {}
     try:
-        address = f"{transport}://127.0.0.1:{server.ports[transport]}"
+        address = server.address(transport)
         out("\n" + ROW.format("clients", "controls", "round trip ms", "server tick ms", "generation ms",
                               "mean batch", "over 33.3 ms"))
         out(ROW.format("", "", "p50 / p99", "p50 / p99", "p50 / p99", "", ""))
@@ -138,7 +106,8 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
                            _pair(figures["server_tick_ms"]), _pair(figures["generation_ms"]),
                            f"{figures['mean_batch']:.1f}", f"{100 * figures['over_budget']:.1f}%"))
     finally:
-        server.stop()
+        server.stop(signal.SIGTERM)
+        log_dir.cleanup()
     out(f"\n({load_average()} at end; a control's round trip includes the generations of every session "
         "batched into its tick)")
     return results
