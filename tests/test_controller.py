@@ -8,6 +8,7 @@ from smgdiff.control.controller import Control, Engine
 from smgdiff.control.feel import ControlFeel
 from smgdiff.control.start import standing_start
 from smgdiff.errors import UserError
+from smgdiff.motion.cleanup import LEGS, PLANTED_TOE_HEIGHT
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import ball_control_weight, decode_features
 from smgdiff.motion.layout import Slices
@@ -190,3 +191,23 @@ def test_the_ball_the_model_moves_never_sinks_into_the_pitch(engine):
     controller.generation.ball[:, 1] = -0.3
     chunk = controller.step(FORWARD, 5)
     assert np.all(chunk.ball_control > 0) and np.allclose(chunk.ball[:, 1], BALL_RADIUS)
+
+
+
+def test_cleanup_runs_in_the_controller_and_its_foot_lock_carries_across_generations(engine):
+    """The played frames go through the motion cleanup: no toe under the planted height, and a
+    toe pinned when a generation begins stays where it was. With cleanup=None the frames are the
+    model's own."""
+    controller = engine.new_controller(seed=4)
+    chunks = play(controller, [FORWARD] * 60)
+    toes = stacked(chunks, "joints")[:, [leg[3] for leg in LEGS]]
+    assert toes[..., 1].min() > PLANTED_TOE_HEIGHT - 2e-3
+    raw = stacked(play(Engine(engine.pipeline, cleanup=None).new_controller(seed=4), [FORWARD] * 60), "joints")
+    assert not np.allclose(raw[:, [leg[3] for leg in LEGS]], toes, atol=1e-3)
+    pinned = np.abs(toes[..., 1] - PLANTED_TOE_HEIGHT) < 1e-4
+    both = pinned[1:] & pinned[:-1]
+    steps = np.linalg.norm(np.diff(toes, axis=0)[..., [0, 2]], axis=-1)
+    seams = set(seam_frames(chunks))
+    across = [(frame, side) for frame, side in zip(*np.nonzero(both)) if frame + 1 in seams]
+    assert across, "no toe was pinned across a seam; pick another seed"
+    assert max(steps[frame, side] for frame, side in across) < 0.003

@@ -240,7 +240,7 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     report = json.loads((out / "eval.json").read_text())
     true = report["true_trajectories"]
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
-    methods = ["SMGDiff", "w/o TGM", "w/o CGM", "CM", "Motion matching"]
+    methods = ["SMGDiff", "w/o cleanup", "w/o TGM", "w/o CGM", "CM", "Motion matching"]
     assert list(true["methods"]) == methods and list(report["recorded_inputs"]["methods"]) == methods
     assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
     for name, result in true["methods"].items():

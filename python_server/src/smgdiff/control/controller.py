@@ -8,7 +8,9 @@ model as one batch.
 
 Per generation (all in the canonical frame of the last frame played):
   input -> wished path -> waypoints -> TGM trajectory -> HFTE blend with what the body is doing
-  -> motion denoiser (+ contact guidance) -> 45 frames, back in the world.
+  -> motion denoiser (+ contact guidance) -> 45 frames, back in the world -> motion cleanup
+  (smgdiff.motion.cleanup: root on the trajectory, seam inertialization, foot lock), whose state
+  (which toe is pinned where) carries on from the last frame played.
 A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
 on a sharp input change (a new skill, a large turn, a jump in intensity).
 
@@ -31,6 +33,7 @@ from ..data.windows import ANCHOR_FRAME, FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
+from ..motion.cleanup import CleanupConfig, FootLockState, MotionCleanup
 from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import ball_control_weight, decode_features
 from ..motion.layout import Slices
@@ -98,6 +101,7 @@ class _Generation:
     contacts: np.ndarray
     ball_in_reach: bool             # the ball was within reach when it was made
     trajectory: dict
+    lock_states: list               # 46 FootLockStates: before frame 0 and after each frame
     played: int = 0
 
 
@@ -162,6 +166,11 @@ class Controller:
         turn = abs((new - old + math.pi) % (2 * math.pi) - math.pi)
         return turn > self.feel.regenerate_angle
 
+    def lock_state(self) -> FootLockState:
+        """The foot lock after the last frame played."""
+        generation = self.generation
+        return FootLockState.free(1) if generation is None else generation.lock_states[generation.played]
+
     def ball_reach(self) -> float:
         """w_b of the ball where it is now, from the last frame played."""
         ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
@@ -219,21 +228,26 @@ class Controller:
 class Engine:
     """The models and the batched stepping of any number of controllers."""
 
-    def __init__(self, pipeline: Pipeline, model_ids: dict | None = None):
+    def __init__(self, pipeline: Pipeline, model_ids: dict | None = None,
+                 cleanup: CleanupConfig | None = CleanupConfig()):
+        """`cleanup`: the motion cleanup every generation goes through (None: the model's raw frames)."""
         self.pipeline = pipeline
         self.model_ids = model_ids or {"trajectory": "unnamed", "motion": "unnamed"}
         self.skeleton = Skeleton.default()
+        self.cleanup = MotionCleanup(cleanup, self.skeleton) if cleanup is not None else None
         self.start = standing_start()
         self.start_ball = decode_features(self.start[-1:], self.skeleton).ball[0].double().numpy()
 
     @staticmethod
-    def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig()) -> "Engine":
-        """The engine of a model directory (trajectory.pt + motion.pt); contact guidance on by default."""
+    def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig(),
+             cleanup: CleanupConfig | None = CleanupConfig()) -> "Engine":
+        """The engine of a model directory (trajectory.pt + motion.pt); contact guidance and motion
+        cleanup on by default."""
         pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance)
         model_dir = Path(model_dir)
         ids = {kind: _model_id(model_dir / file, pipeline.meta[kind])
                for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}
-        return Engine(pipeline, ids)
+        return Engine(pipeline, ids, cleanup)
 
     def new_controller(self, seed: int = 0, feel: ControlFeel | None = None) -> Controller:
         return Controller(self, seed, feel)
@@ -281,6 +295,13 @@ class Engine:
         predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
         blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
         future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
+        lock_states = [[FootLockState.free(1)] * (FUTURE + 1) for _ in controllers]
+        if self.cleanup is not None:
+            cleaned = self.cleanup(future, torch.stack([c.history[-2:] for c in controllers]),
+                                   to_world_trajectory(blended, anchor),
+                                   FootLockState.stack([c.lock_state() for c in controllers]))
+            future = cleaned.features
+            lock_states = [[state.item(i) for state in cleaned.states] for i in range(len(controllers))]
         decoded = decode_features(future, self.skeleton)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()
         for i, controller in enumerate(controllers):
@@ -293,7 +314,7 @@ class Engine:
                 ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
                 contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
                 ball_in_reach=controller.ball_reach() > 0,
-                trajectory={"frame": controller.frame, **trajectories})
+                trajectory={"frame": controller.frame, **trajectories}, lock_states=lock_states[i])
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
 

@@ -200,7 +200,7 @@ def run_method(method: Method, conditions: Conditions, samples: int, seed: int, 
         for first in range(0, len(conditions), batch):
             part = conditions.part(slice(first, first + batch))
             parts.append(method.generate(part.features[:, :PAST], part.trajectory, part.skill, conditions.frames,
-                                         item_generators(seed, sample, part.ids)))
+                                         item_generators(seed, sample, part.ids), part.skeleton))
             if bar:
                 bar.update(cost_of(method), note=f"{method.name}, sample {sample + 1}")
         outputs.append(torch.cat(parts))

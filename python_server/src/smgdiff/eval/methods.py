@@ -2,14 +2,19 @@
 waypoints, future_motion from a trajectory), so one rollout or one controller drives each of them
 with the same conditions.
 
-- SMGDiff: the shipped TGM + motion denoiser + contact guidance (CGM).
+- SMGDiff: the shipped TGM + motion denoiser + contact guidance (CGM) + motion cleanup, as the
+  server runs it.
+- w/o cleanup: the same without the motion cleanup (smgdiff.motion.cleanup): the models' raw frames.
 - w/o TGM: straight lines through the waypoints instead of the TGM's trajectory.
 - w/o CGM: the TGM and the denoiser without contact guidance.
 - CM (CAMDM-style): the denoiser alone on a hand-made trajectory (the path the body is on, blended
   by HFTE into a straight path to where the input points), no ball guidance. CAMDM is the same
   kind of motion model without the trajectory stage: the paper's CM row is this comparison.
 - Motion matching: database search with inertialized transitions (smgdiff.eval.motion_matching),
-  on the same straight lines through the waypoints.
+  on the same straight lines through the waypoints; its frames are the database's own, so it gets
+  no cleanup.
+The ablations (w/o TGM, w/o CGM, CM) and the step counts keep the cleanup, so each row differs from
+SMGDiff by the one part it names.
 - SMGDiff at 2/4/8/16/32 denoising steps (the runtime table).
 """
 import copy
@@ -23,6 +28,7 @@ from ..data.windows import FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import rollout
+from ..motion.cleanup import CleanupConfig
 from ..motion.trajectory import WAYPOINT_FRAMES, TrajectorySlices
 from .motion_matching import MotionDatabase, MotionMatching
 
@@ -97,14 +103,16 @@ class Method:
     model: object              # a Pipeline, or anything with its future_trajectory and future_motion
     stochastic: bool = True    # False: the same condition always gives the same motion
     steps: int | None = None   # denoising steps, for the runtime table
+    cleanup: CleanupConfig | None = CleanupConfig()   # None: the raw frames
 
     def generate(self, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
-                 generator=None) -> torch.Tensor:
+                 generator=None, skeleton=None) -> torch.Tensor:
         """World features [B, frames, 160] from the first 10 frames [B, 10, 160], following the
         world trajectory [B, T, 4]. Every method is given only the trajectory's waypoints: the
         rollout's use_tgm path hands them to the model's future_trajectory (the TGM for SMGDiff,
-        a planner for the others)."""
-        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=True)
+        a planner for the others). `skeleton`: the bodies the cleanup's foot lock works on."""
+        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=True,
+                       cleanup=self.cleanup, skeleton=skeleton)
 
 
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
@@ -114,10 +122,12 @@ def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
     return [Method("SMGDiff", guided, steps=steps),
+            Method("w/o cleanup", guided, steps=steps, cleanup=None),
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
             Method("w/o CGM", unguided, steps=steps),
             Method("CM", PlannedTrajectory(unguided, camdm_trajectory), steps=steps),
-            Method("Motion matching", PlannedTrajectory(MotionMatching(database), polyline_trajectory), stochastic=False)]
+            Method("Motion matching", PlannedTrajectory(MotionMatching(database), polyline_trajectory), stochastic=False,
+                   cleanup=None)]
 
 
 def step_methods(pipeline: Pipeline, steps: tuple[int, ...], guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:

@@ -25,6 +25,7 @@ from ..server.recording import Recording, read_recording
 from ..skeleton import Skeleton
 from ..skills import SKILL_INDEX
 from .harness import DIVERSITY_SAMPLES, WINDOW_STRIDE, Conditions, EvalSettings, Setup, WindowSet, score
+from .methods import Method
 from .training import TEST_STRIDE, clip_windows
 
 RECORDINGS = Path("tests/recordings")
@@ -44,12 +45,12 @@ def controller_seed(seed: int, sample: int, recording_seed: int) -> int:
     return int(np.random.SeedSequence([seed, sample, recording_seed]).generate_state(1)[0] % 2**31)
 
 
-def play(model, recording: Recording, seed: int, sample: int) -> tuple[torch.Tensor, torch.Tensor, list[str], list[int]]:
-    """Drive a controller whose engine runs `model` through the recording. Returns the frames played
+def play(method: Method, recording: Recording, seed: int, sample: int) -> tuple[torch.Tensor, torch.Tensor, list[str], list[int]]:
+    """Drive a controller whose engine runs the method's model and cleanup through the recording. Returns the frames played
     as world features [T, 160], the wished root trajectory of each frame [T, 4] (the wish of the
     generation that made it), the skill asked for at each frame and the frames where a reset
     teleported the player."""
-    controller = Engine(model).new_controller(seed=controller_seed(seed, sample, recording.header.seed))
+    controller = Engine(method.model, cleanup=method.cleanup).new_controller(seed=controller_seed(seed, sample, recording.header.seed))
     if recording.header.feel:
         controller.configure(recording.header.feel)
     roots, rotations, balls, wished, skills, resets = [], [], [], [], [], []
@@ -85,13 +86,13 @@ def recorded_windows(frames: int, window: int, resets: list[int]) -> list[int]:
     return [start for first, last in zip(bounds[:-1], bounds[1:]) for start in range(first, last - window + 1, WINDOW_STRIDE)]
 
 
-def sample_windows(model, recordings: list[Recording], seed: int, sample: int, window: int,
+def sample_windows(method: Method, recordings: list[Recording], seed: int, sample: int, window: int,
                    bar: Progress | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """One play of every recording by `model`, cut into windows: features [W, window, 160], the
+    """One play of every recording by `method`, cut into windows: features [W, window, 160], the
     wished trajectory [W, window, 4] and the skill asked for most of each window [W]."""
     windows, wishes, asked = [], [], []
     for recording in recordings:
-        features, wished, skills, resets = play(model, recording, seed, sample)
+        features, wished, skills, resets = play(method, recording, seed, sample)
         for start in recorded_windows(len(features), window, resets):
             span = slice(start, start + window)
             windows.append(features[span])
@@ -112,7 +113,7 @@ def evaluate_recorded_inputs(settings: EvalSettings, setup: Setup, folder: Path 
     bar = Progress(sum(samples.values()) * len(recordings), "recorded inputs") if settings.progress else None
     results = {}
     for method in setup.methods:
-        plays = [sample_windows(method.model, recordings, settings.seed, sample, evaluator.window, bar)
+        plays = [sample_windows(method, recordings, settings.seed, sample, evaluator.window, bar)
                  for sample in range(samples[method.name])]
         windows, wished, skills = plays[0]
         results[method.name] = score(windows, Conditions(windows, skills, Skeleton.default(), [], []), evaluator,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from ..motion.trajectory import TrajectorySlices
+from ..motion.trajectory import TrajectorySlices, gaussian_smooth
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
 from .diffusion import Generators, RescaledSteps, Sampler, Schedule
 from .fastpath import EXECUTION_PATHS, compiled
@@ -17,13 +17,20 @@ from .trajectory import TrajectoryCondition
 
 TRAJECTORY_FILE = "trajectory.pt"
 MOTION_FILE = "motion.pt"
+# Frames (Gaussian sigma) the TGM's trajectory is smoothed over, its past included; see
+# Pipeline.future_trajectory.
+TRAJECTORY_SMOOTHING = 3.0
 
 
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
-                 guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None):
+                 guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None,
+                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING):
         """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
-        `contact_guidance`: CGM settings; None (the default) samples without it."""
+        `contact_guidance`: CGM settings; None (the default) samples without it.
+        `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none)."""
+        if trajectory_smoothing < 0:
+            raise ValueError(f"trajectory_smoothing must be >= 0 frames, got {trajectory_smoothing}")
         if execution not in EXECUTION_PATHS:
             raise ValueError(f"execution must be one of {EXECUTION_PATHS}, got {execution!r}")
         self.device = torch.device(device)
@@ -36,6 +43,7 @@ class Pipeline:
         self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
         self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")
         self.contact_guidance = contact_guidance
+        self.trajectory_smoothing = trajectory_smoothing
         self.guidance_weight = guidance_weight
         self.set_steps(steps or motion_payload["config"]["steps"])
         self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
@@ -58,13 +66,22 @@ class Pipeline:
     @torch.no_grad()
     def future_trajectory(self, skill: torch.Tensor, waypoints: torch.Tensor, past_trajectory: torch.Tensor,
                           generator: Generators = None) -> torch.Tensor:
-        """[B] skills, [B, K, 4] waypoints, [B, 10, 4] past -> [B, 45, 4] future trajectory."""
+        """[B] skills, [B, K, 4] waypoints, [B, 10, 4] past -> [B, 45, 4] future trajectory.
+
+        The TGM's samples are smoothed over time (`trajectory_smoothing`) together with the past,
+        so they also start where the past ends: the CPU-trained TGM's frame-to-frame noise
+        (root acceleration 37 m/s^2 where the data has 0.8) would otherwise shake the body the
+        motion model puts on the trajectory. The motion model was trained on smoothed
+        trajectories as well (smgdiff.data.windows)."""
         stats = self.trajectory_stats
         condition = TrajectoryCondition.of(skill.to(self.device), stats.normalise(waypoints.to(self.device)),
                                            stats.normalise(past_trajectory.to(self.device)))
         future = stats.denormalise(self.trajectory_model.sample(condition, generator))
         heading = future[..., TrajectorySlices.HEADING]
         future[..., TrajectorySlices.HEADING] = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        if self.trajectory_smoothing > 0:
+            past = past_trajectory.to(future)
+            future = gaussian_smooth(torch.cat([past, future], dim=-2), self.trajectory_smoothing)[..., past.shape[-2]:, :]
         return future
 
     def future_motion(self, skill: torch.Tensor, past_features: torch.Tensor, future_trajectory: torch.Tensor,

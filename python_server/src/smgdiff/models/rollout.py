@@ -12,7 +12,10 @@ import torch
 
 from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
-from ..motion.trajectory import to_canonical_trajectory, trajectory_from_features, waypoints_from_trajectory
+from ..motion.cleanup import CleanupConfig, MotionCleanup
+from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
+                                 waypoints_from_trajectory)
+from ..skeleton import Skeleton
 from ..progress import Progress
 from .pipeline import Pipeline
 
@@ -31,16 +34,22 @@ def generations_needed(frames: int, keep: int) -> int:
 
 def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
             keep: int = 15, generator: torch.Generator | None = None, use_tgm: bool = False,
-            progress: bool = False) -> torch.Tensor:
+            progress: bool = False, cleanup: CleanupConfig | None = None,
+            skeleton: Skeleton | None = None) -> torch.Tensor:
     """World features [B, frames, 160], beginning with `start`.
 
     start: [B, 10, 160] world features of the first frames; trajectory: [B, T, 4] world root
     trajectory, its frame 0 at start's frame 0 (frames 10 on are followed; past its end the
-    player stops); skill: [B]; keep: frames kept of each 45 generated (1..45).
+    player stops); skill: [B]; keep: frames kept of each 45 generated (1..45); cleanup: the
+    motion cleanup each generation goes through before its frames are kept (None: the model's raw
+    output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
+    body per item).
     """
     if not 1 <= keep <= FUTURE:
         raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")
     motion = start
+    cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
+    lock_state = None
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
@@ -49,8 +58,13 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
         if use_tgm:
             future_trajectory = pipeline.future_trajectory(skill, waypoints_from_trajectory(future_trajectory),
                                                            trajectory_from_features(past), generator)
-        future = pipeline.future_motion(skill, past, future_trajectory, generator).to(start.device)
-        motion = torch.cat([motion, to_world(future[:, :min(keep, frames - length)], anchor)], dim=1)
+        future = to_world(pipeline.future_motion(skill, past, future_trajectory, generator).to(start.device), anchor)
+        kept = min(keep, frames - length)
+        if cleaner is not None:
+            cleaned = cleaner(future, motion[:, -2:], to_world_trajectory(future_trajectory.to(start.device), anchor),
+                              lock_state)
+            future, lock_state = cleaned.features, cleaned.state_after(kept)
+        motion = torch.cat([motion, future[:, :kept]], dim=1)
         if bar:
             bar.update(note=f"{motion.shape[1]}/{frames} frames")
     if bar:

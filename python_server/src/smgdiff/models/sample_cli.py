@@ -8,6 +8,7 @@ import torch
 from ..data.soccerx import MANIFEST, UnusableClip, read_clip_in_tree
 from ..data.windows import FUTURE, PAST
 from ..errors import UserError
+from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
 from ..motion.trajectory import trajectory_from_features
@@ -48,6 +49,9 @@ def register(commands):
     sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
     sample.add_argument("--no-guidance", action="store_true",
                         help="sample without contact guidance (default: with it, as the server does)")
+    sample.add_argument("--no-cleanup", action="store_true",
+                        help="show the model's raw frames, without the motion cleanup (root on the trajectory, "
+                             "seam inertialization, foot lock) the server applies")
     sample.add_argument("--steps", metavar="T", type=int, choices=ALLOWED_STEPS,
                         help="denoising steps (default: the model's, 8)")
     sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",
@@ -119,9 +123,11 @@ def run_sample(args) -> int:
     generator = torch.Generator(pipeline.device).manual_seed(args.seed)
     generated = rollout(pipeline, features[:, :PAST], trajectory_from_features(features),
                         torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
-                        use_tgm=args.trajectory == "tgm", progress=True)[0]
+                        use_tgm=args.trajectory == "tgm", progress=True,
+                        cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton)[0]
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
-             f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}")
+             f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
+             f"cleanup {'off' if args.no_cleanup else 'on'}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")

@@ -12,6 +12,7 @@ from ..atomic import atomic_path
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.guidance import GuidanceConfig
+from ..motion.cleanup import CleanupConfig
 from ..progress import Progress
 from .client import Client, ClientError
 from .protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_SESSIONS
@@ -53,6 +54,9 @@ def register_serve(commands):
     serve.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
                        help="model execution path (default eager; compile uses torch.compile)")
     serve.add_argument("--no-guidance", action="store_true", help="turn contact guidance (CGM) off")
+    serve.add_argument("--no-cleanup", action="store_true",
+                       help="send the model's raw frames, without the motion cleanup (root on the trajectory, "
+                            "seam inertialization, foot lock)")
     serve.add_argument("--threads", type=int, metavar="T",
                        help="torch intra-op threads (default: torch's choice, one per core)")
     serve.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
@@ -78,7 +82,8 @@ def run_serve(args) -> int:
                         format="%(asctime)s %(levelname)-7s %(message)s")
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
-    engine = Engine.load(args.model, execution=args.execution, guidance=None if args.no_guidance else GuidanceConfig())
+    engine = Engine.load(args.model, execution=args.execution, guidance=None if args.no_guidance else GuidanceConfig(),
+                         cleanup=None if args.no_cleanup else CleanupConfig())
     # The first generation pays for lazy initialisation; pay it before the first client does.
     engine.new_controller().step(Control((0.0, 1.0), 0.5, "dribble"))
     log.info("model %s loaded and warmed up in %.1f s", args.model, time.perf_counter() - began)

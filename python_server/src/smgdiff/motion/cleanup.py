@@ -1,0 +1,251 @@
+"""Motion cleanup: the stage a game puts between a motion model and the screen.
+
+A generation of 45 frames comes out of the denoiser in the world frame; before it is shown (and
+before its frames become the past of the next generation) three stages, each switchable, mend
+what an undertrained diffusion model gets wrong and a player sees at once:
+
+1. **Follow the trajectory.** The root's ground position is set to the trajectory the motion was
+   generated for (the TGM's, blended by HFTE). The denoiser was asked to follow it; where it
+   wanders a few centimetres about it, the wander is noise, and it shakes the whole body.
+2. **Seam inertialization.** A new generation's first frame rarely continues the last frame shown.
+   The difference in root position and joint rotations, and in their velocities, is carried as an
+   offset that decays with a critically damped spring (half-life `seam_halflife` frames), so the
+   motion keeps its momentum across the seam instead of jumping.
+3. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
+   joint) is planted, the toe is pinned where it touched down, at the planted height, by
+   analytic two-bone IK on hip and knee (the ankle keeps its world orientation, so the foot does
+   not tilt). The lock fades in and out over a few frames and lets go when the body has moved
+   too far for the leg to reach. Toes are kept out of the pitch on every frame.
+
+The state that crosses generations (which toe is locked, where, how strongly) is a
+`FootLockState`; every call returns the state after each frame, so a caller that plays only the
+first k frames of a generation continues from the state after frame k.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
+from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
+from .layout import Slices
+
+# The planted height of the foot joint (ball of the foot) in the built-in data.
+PLANTED_TOE_HEIGHT = 0.025
+# (hip, knee, ankle, toe) of the left and the right leg.
+LEGS = tuple(tuple(JOINT_INDEX[f"{side}_{name}"] for name in ("hip", "knee", "ankle", "foot")) for side in "lr")
+# The foot-ground label of each toe, inside Slices.FOOT_GROUND (l_ankle, r_ankle, l_foot, r_foot).
+_TOE_LABELS = (2, 3)
+
+
+@dataclass(frozen=True)
+class CleanupConfig:
+    """What the cleanup does; every stage can be turned off on its own."""
+
+    follow_trajectory: bool = True   # root ground position := the trajectory generated for
+    seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
+    foot_lock: bool = True
+    contact_on: float = 0.55         # a toe locks when its label rises above this ...
+    contact_off: float = 0.35        # ... and unlocks when it falls below this (hysteresis)
+    lock_height: float = 0.07        # metres: a toe higher than this does not lock; rising past it releases
+    ground_height: float = 0.05      # metres: a toe this low is planted, whatever its label
+    release_distance: float = 0.3    # metres: a lock lets go when the free toe is this far away
+    lock_in_frames: int = 1          # frames for a lock to reach full strength
+    release_frames: int = 4          # frames for a released toe to return to the model's motion
+    step_height: float = 0.06        # metres: the arc a released toe is carried in, above the planted height
+    toe_height: float = PLANTED_TOE_HEIGHT  # metres: planted toes sit here, no toe goes lower
+
+    def __post_init__(self):
+        if self.seam_halflife < 0:
+            raise ValueError(f"seam_halflife must be >= 0 frames, got {self.seam_halflife}")
+        if not 0.0 <= self.contact_off <= self.contact_on <= 1.0:
+            raise ValueError(f"need 0 <= contact_off <= contact_on <= 1, got {self.contact_off}, {self.contact_on}")
+        if self.lock_in_frames < 1 or self.release_frames < 1:
+            raise ValueError("lock_in_frames and release_frames must be at least 1")
+        if self.release_distance <= 0 or not 0 < self.ground_height <= self.lock_height:
+            raise ValueError("need release_distance > 0 and 0 < ground_height <= lock_height")
+
+
+@dataclass
+class FootLockState:
+    """Per batch item and toe (left, right): locked or not, the anchor, the lock's strength."""
+
+    locked: np.ndarray   # [B, 2] bool
+    anchor: np.ndarray   # [B, 2, 3] world position the toe is pinned to
+    weight: np.ndarray   # [B, 2] 0 (the model's toe) .. 1 (pinned)
+
+    @staticmethod
+    def free(batch: int) -> "FootLockState":
+        return FootLockState(np.zeros((batch, 2), bool), np.zeros((batch, 2, 3)), np.zeros((batch, 2)))
+
+    @staticmethod
+    def stack(states: list["FootLockState"]) -> "FootLockState":
+        return FootLockState(*(np.concatenate([getattr(s, name) for s in states])
+                               for name in ("locked", "anchor", "weight")))
+
+    def item(self, index: int) -> "FootLockState":
+        return FootLockState(self.locked[index:index + 1].copy(), self.anchor[index:index + 1].copy(),
+                             self.weight[index:index + 1].copy())
+
+
+@dataclass
+class CleanupResult:
+    features: torch.Tensor                           # [B, F, 160] cleaned world features
+    states: list = field(default_factory=list)       # F + 1 FootLockStates: before frame 0, after each frame
+
+    def state_after(self, frames: int) -> FootLockState:
+        """The lock state once the first `frames` frames have been played (0: the incoming one)."""
+        return self.states[frames]
+
+
+def follow_trajectory(features: torch.Tensor, trajectory: torch.Tensor) -> torch.Tensor:
+    """Root x, z of [B, F, 160] world features set to those of the [B, F, 4] world trajectory."""
+    out = features.clone()
+    out[..., Slices.ROOT_POS.start] = trajectory[..., 0]
+    out[..., Slices.ROOT_POS.start + 2] = trajectory[..., 1]
+    return out
+
+
+def _orthonormal_6d(rotations_6d: torch.Tensor) -> torch.Tensor:
+    shape = rotations_6d.shape
+    matrices = rotation_6d_to_matrix(rotations_6d.reshape(shape[:-1] + (NUM_JOINTS, 6)))
+    return matrix_to_6d(matrices).reshape(shape)
+
+
+def seam_offsets(previous: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
+    """Critically damped offsets [B, F, D] that carry `future`'s first frames on from the two
+    `previous` frames [B, 2, D]: at frame 0 the offset makes the future continue the previous
+    position and velocity, and it decays to 0 with the given half-life (frames)."""
+    expected = previous[:, -1] + (previous[:, -1] - previous[:, -2])
+    offset = expected - future[:, 0]
+    velocity = (previous[:, -1] - previous[:, -2]) - (future[:, 1] - future[:, 0])
+    damping = 2.0 * np.log(2.0) / halflife
+    t = torch.arange(future.shape[1], dtype=future.dtype, device=future.device)[None, :, None]
+    return (offset[:, None] + (velocity[:, None] + offset[:, None] * damping) * t) * torch.exp(-damping * t)
+
+
+def inertialize_seam(previous: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
+    """`future` [B, F, 160] with its root position and rotations eased out of the two `previous`
+    frames [B, 2, 160] (see `seam_offsets`); ball and contact rows are left as the model made them."""
+    if halflife <= 0:
+        return future
+    out = future.clone()
+    for rows in (Slices.ROOT_POS, Slices.ROTATIONS):
+        out[..., rows] = future[..., rows] + seam_offsets(previous[..., rows], future[..., rows], halflife)
+    out[..., Slices.ROTATIONS] = _orthonormal_6d(out[..., Slices.ROTATIONS])
+    return out
+
+
+def _normalize(v: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
+    norm = v.norm(dim=-1, keepdim=True)
+    return torch.where(norm > 1e-6, v / norm.clamp_min(1e-12), fallback)
+
+
+def _angle_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return torch.atan2(torch.cross(a, b, dim=-1).norm(dim=-1), (a * b).sum(-1))
+
+
+def two_bone_ik(hip, knee, ankle, target, hip_rotation, knee_rotation, bend_fallback):
+    """Rotations that put the ankle on `target` by bending the knee in the leg's plane and then
+    swinging the leg about the hip; every argument batched over [N].
+
+    hip, knee, ankle, target: [N, 3] world positions; hip_rotation, knee_rotation: [N, 3, 3] world
+    rotations of hip and knee; bend_fallback: [N, 3] the knee axis to use when the leg is straight.
+    Returns the new world rotations of hip and knee. A target out of reach is approached along the
+    line from the hip with the leg straight."""
+    thigh, shin = (knee - hip).norm(dim=-1), (ankle - knee).norm(dim=-1)
+    reach = (target - hip).norm(dim=-1).clamp(1e-3 + (thigh - shin).abs(), 0.9999 * (thigh + shin))
+    axis = _normalize(torch.cross(hip - knee, ankle - knee, dim=-1), bend_fallback)
+    now = _angle_between(hip - knee, ankle - knee)
+    wanted = torch.acos(((thigh**2 + shin**2 - reach**2) / (2 * thigh * shin)).clamp(-1.0, 1.0))
+    bend = axis_angle_to_matrix(axis * (wanted - now)[:, None])
+    bent_ankle = knee + (bend @ (ankle - knee)[..., None])[..., 0]
+    start, goal = bent_ankle - hip, target - hip
+    swing_axis = _normalize(torch.cross(start, goal, dim=-1), axis)
+    swing = axis_angle_to_matrix(swing_axis * _angle_between(start, goal)[:, None])
+    return swing @ hip_rotation, swing @ bend @ knee_rotation
+
+
+class MotionCleanup:
+    """The cleanup of one stream of generations per batch item (see the module docstring)."""
+
+    def __init__(self, config: CleanupConfig = CleanupConfig(), skeleton: Skeleton | None = None):
+        self.config = config
+        self.skeleton = skeleton or Skeleton.default()
+
+    def __call__(self, future: torch.Tensor, previous: torch.Tensor, trajectory: torch.Tensor | None = None,
+                 state: FootLockState | None = None) -> CleanupResult:
+        """future: [B, F, 160] world features of a new generation; previous: [B, >=2, 160] the
+        frames shown before it (the last two are used); trajectory: [B, F, 4] the world trajectory
+        it was generated for (None: the root is left where the model put it); state: the lock
+        state after the last frame shown (None: no toe locked)."""
+        config = self.config
+        out = future
+        if config.follow_trajectory and trajectory is not None:
+            out = follow_trajectory(out, trajectory)
+        out = inertialize_seam(previous[:, -2:], out, config.seam_halflife)
+        state = state or FootLockState.free(future.shape[0])
+        if not config.foot_lock:
+            return CleanupResult(out, [state] * (future.shape[1] + 1))
+        return self._lock_feet(out, state)
+
+    # -- foot lock -------------------------------------------------------------------------------
+
+    def _lock_feet(self, features: torch.Tensor, state: FootLockState) -> CleanupResult:
+        rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+        joints, world_rotations = self.skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS])
+        toes = joints[..., [leg[3] for leg in LEGS], :].double().numpy()            # [B, F, 2, 3]
+        labels = features[..., Slices.FOOT_GROUND][..., list(_TOE_LABELS)].double().numpy()  # [B, F, 2]
+        targets, states = self._targets(toes, labels, state)
+        moved = np.abs(targets - toes).max(axis=-1) > 1e-6                          # [B, F, 2]
+        if not moved.any():
+            return CleanupResult(features, states)
+        out = features.clone()
+        local = rotations.clone()
+        offsets = self.skeleton.offsets.to(features)
+        for side, (hip, knee, ankle, toe) in enumerate(LEGS):
+            where = torch.from_numpy(moved[..., side])
+            if not bool(where.any()):
+                continue
+            b, f = where.nonzero(as_tuple=True)
+            toe_offset = offsets[toe] if offsets.dim() == 2 else offsets[b, toe]
+            ankle_rotation = world_rotations[b, f, ankle]
+            target = torch.from_numpy(targets[b.numpy(), f.numpy(), side]).to(features)
+            ankle_target = target - (ankle_rotation @ toe_offset[..., None])[..., 0]
+            hip_rotation, knee_rotation = two_bone_ik(
+                joints[b, f, hip], joints[b, f, knee], joints[b, f, ankle], ankle_target,
+                world_rotations[b, f, hip], world_rotations[b, f, knee], world_rotations[b, f, hip][..., :, 0])
+            parent = world_rotations[b, f, PARENTS[hip]]
+            local[b, f, hip] = parent.transpose(-1, -2) @ hip_rotation
+            local[b, f, knee] = hip_rotation.transpose(-1, -2) @ knee_rotation
+            local[b, f, ankle] = knee_rotation.transpose(-1, -2) @ ankle_rotation
+        out[..., Slices.ROTATIONS] = matrix_to_6d(local).flatten(-2)
+        return CleanupResult(out, states)
+
+    def _targets(self, toes: np.ndarray, labels: np.ndarray, state: FootLockState):
+        """Where each toe goes on each frame [B, F, 2, 3], and the lock state around every frame."""
+        config = self.config
+        locked, anchor, weight = state.locked.copy(), state.anchor.copy(), state.weight.copy()
+        states = [FootLockState(locked.copy(), anchor.copy(), weight.copy())]
+        targets = toes.copy()
+        for frame in range(toes.shape[1]):
+            free, label = toes[:, frame], labels[:, frame]
+            away = np.linalg.norm((free - anchor)[..., [0, 2]], axis=-1) > config.release_distance
+            height = free[..., 1]
+            grounded = height < config.ground_height
+            release = locked & (((label < config.contact_off) & ~grounded) | (height > config.lock_height) | away)
+            touch = ~locked & ((label > config.contact_on) | grounded) & (height < config.lock_height)
+            locked = (locked & ~release) | touch
+            anchor = np.where(touch[..., None], np.stack([free[..., 0], np.full_like(free[..., 0], config.toe_height),
+                                                          free[..., 2]], axis=-1), anchor)
+            weight = np.where(locked, np.minimum(weight + 1.0 / config.lock_in_frames, 1.0),
+                              np.maximum(weight - 1.0 / config.release_frames, 0.0))
+            target = free + weight[..., None] * (anchor - free)
+            # A released toe catches up with the model's foot through the air, in an arc at least
+            # `step_height` high, so the catch-up is a step rather than a slide along the pitch.
+            arc = config.toe_height + config.step_height * np.sin(np.pi * weight)
+            target[..., 1] = np.where(locked, target[..., 1], np.maximum(free[..., 1], arc))
+            target[..., 1] = np.maximum(target[..., 1], config.toe_height)
+            targets[:, frame] = target
+            states.append(FootLockState(locked.copy(), anchor.copy(), weight.copy()))
+        return targets, states

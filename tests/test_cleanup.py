@@ -1,0 +1,219 @@
+"""Motion cleanup: two-bone IK, foot lock, seam inertialization and root on the trajectory, on
+real generated-dataset motion made to slide, jump and sink."""
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from smgdiff.data.synth.generate import build_clip
+from smgdiff.data.synth.players import sample_players
+from smgdiff.eval.metrics import foot_slide
+from smgdiff.motion.cleanup import (LEGS, PLANTED_TOE_HEIGHT, CleanupConfig, FootLockState, MotionCleanup,
+                                    inertialize_seam, two_bone_ik)
+from smgdiff.motion.features import decode_features, encode_clip
+from smgdiff.motion.layout import Slices
+from smgdiff.motion.trajectory import trajectory_from_features
+from smgdiff.rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
+from smgdiff.skeleton import JOINT_INDEX, NUM_JOINTS, Skeleton
+
+LEFT_HIP, LEFT_TOE = JOINT_INDEX["l_hip"], JOINT_INDEX["l_foot"]
+LEFT_LEG = set(LEGS[0][:3])
+ONLY_LOCK = CleanupConfig(follow_trajectory=False, seam_halflife=0)
+
+
+@pytest.fixture(scope="module")
+def dribble():
+    """[1, F, 160] world features of a generated dribble, and its body."""
+    player = sample_players(1, np.random.default_rng(3))[0]
+    clip, _ = build_clip("cleanup", "dribble", player, np.random.default_rng(11))
+    return encode_clip(clip)[None], clip.skeleton
+
+
+def joints_of(features, skeleton):
+    return decode_features(features, skeleton).joints
+
+
+def planted_span(features, skeleton, length=12):
+    """First frames where the left toe is labelled planted for `length` frames in a row."""
+    labels = features[0, :, Slices.FOOT_GROUND][:, 2] > 0.5
+    for start in range(10, features.shape[1] - length):
+        if bool(labels[start:start + length].all()):
+            return start
+    raise AssertionError("no planted span in the clip")
+
+
+def swing_left_hip(features, frames, degrees_per_frame=3.0):
+    """The same motion with the left leg turning about the hip a little more each frame: the toe
+    slides along the ground."""
+    out = features.clone()
+    rotations = rotation_6d_to_matrix(out[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+    angle = torch.deg2rad(torch.arange(frames, dtype=out.dtype) * degrees_per_frame)
+    turn = axis_angle_to_matrix(torch.stack([torch.zeros_like(angle), angle, torch.zeros_like(angle)], dim=-1))
+    rotations[0, :, LEFT_HIP] = rotations[0, :, LEFT_HIP] @ turn
+    out[..., Slices.ROTATIONS] = matrix_to_6d(rotations).flatten(-2)
+    return out
+
+
+def test_two_bone_ik_reaches_targets_and_keeps_bone_lengths(dribble):
+    features, skeleton = dribble
+    rotations = rotation_6d_to_matrix(features[0, :, Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+    joints, world = skeleton.forward_kinematics(rotations, features[0, :, Slices.ROOT_POS])
+    hip, knee, ankle = LEGS[0][:3]
+    generator = torch.Generator().manual_seed(0)
+    target = (joints[:, hip] + 0.85 * (joints[:, ankle] - joints[:, hip])
+              + 0.05 * torch.randn(joints.shape[0], 3, generator=generator))
+    hip_rotation, knee_rotation = two_bone_ik(joints[:, hip], joints[:, knee], joints[:, ankle], target,
+                                              world[:, hip], world[:, knee], world[:, hip][..., :, 0])
+    offsets = skeleton.offsets
+    new_knee = joints[:, hip] + (hip_rotation @ offsets[knee][:, None])[..., 0]
+    new_ankle = new_knee + (knee_rotation @ offsets[ankle][:, None])[..., 0]
+    reachable = (target - joints[:, hip]).norm(dim=-1) < 0.999 * skeleton.bone_lengths()[[knee, ankle]].sum()
+    assert reachable.float().mean() > 0.95
+    assert float((new_ankle - target)[reachable].norm(dim=-1).max()) < 1e-3
+    # Rotations stay rotations.
+    eye = torch.eye(3).expand_as(hip_rotation)
+    assert torch.allclose(hip_rotation @ hip_rotation.transpose(-1, -2), eye, atol=1e-4)
+    assert torch.allclose(knee_rotation @ knee_rotation.transpose(-1, -2), eye, atol=1e-4)
+
+
+def test_two_bone_ik_straightens_towards_a_target_out_of_reach(dribble):
+    features, skeleton = dribble
+    rotations = rotation_6d_to_matrix(features[0, :5, Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+    joints, world = skeleton.forward_kinematics(rotations, features[0, :5, Slices.ROOT_POS])
+    hip, knee, ankle = LEGS[0][:3]
+    target = joints[:, hip] + torch.tensor([0.0, -3.0, 0.5])
+    hip_rotation, knee_rotation = two_bone_ik(joints[:, hip], joints[:, knee], joints[:, ankle], target,
+                                              world[:, hip], world[:, knee], world[:, hip][..., :, 0])
+    new_knee = joints[:, hip] + (hip_rotation @ skeleton.offsets[knee][:, None])[..., 0]
+    new_ankle = new_knee + (knee_rotation @ skeleton.offsets[ankle][:, None])[..., 0]
+    direction = torch.nn.functional.normalize(target - joints[:, hip], dim=-1)
+    reached = torch.nn.functional.normalize(new_ankle - joints[:, hip], dim=-1)
+    assert float((direction - reached).norm(dim=-1).max()) < 1e-3
+    leg = skeleton.bone_lengths()[[knee, ankle]].sum()
+    assert float((new_ankle - joints[:, hip]).norm(dim=-1).min()) > 0.99 * float(leg)
+
+
+def test_foot_lock_pins_a_sliding_planted_toe_and_touches_nothing_else(dribble):
+    features, skeleton = dribble
+    start = planted_span(features, skeleton)
+    window = features[:, start:start + 12]
+    sliding = swing_left_hip(window, 12)
+    raw_toe = joints_of(sliding, skeleton)[0, :, LEFT_TOE]
+    assert float((raw_toe[-1] - raw_toe[0])[[0, 2]].norm()) > 0.05   # the constructed slide is real
+    result = MotionCleanup(ONLY_LOCK, skeleton)(sliding, sliding[:, :2])
+    cleaned = joints_of(result.features, skeleton)[0]
+    toe = cleaned[:, LEFT_TOE]
+    assert float((toe - toe[0]).norm(dim=-1).max()) < 0.003
+    assert abs(float(toe[0, 1]) - PLANTED_TOE_HEIGHT) < 1e-3
+    assert all(bool(state.locked[0, 0]) for state in result.states[1:])
+    untouched = [j for j in range(NUM_JOINTS) if j not in LEFT_LEG | {LEFT_TOE, JOINT_INDEX["l_ankle"]}]
+    before = joints_of(sliding, skeleton)[0]
+    assert torch.allclose(cleaned[:, untouched], before[:, untouched], atol=1e-5)
+    # The ankle keeps its world orientation: the foot does not tilt.
+    ankle = JOINT_INDEX["l_ankle"]
+    foot_before = before[:, LEFT_TOE] - before[:, ankle]
+    foot_after = cleaned[:, LEFT_TOE] - cleaned[:, ankle]
+    assert torch.allclose(foot_before, foot_after, atol=1e-4)
+
+
+def test_foot_lock_carries_across_generations(dribble):
+    features, skeleton = dribble
+    start = planted_span(features, skeleton)
+    sliding = swing_left_hip(features[:, start:start + 12], 12)
+    cleanup = MotionCleanup(ONLY_LOCK, skeleton)
+    first = cleanup(sliding[:, :6], sliding[:, :2])
+    second = cleanup(sliding[:, 6:], first.features[:, 4:6], state=first.state_after(6))
+    toe = joints_of(torch.cat([first.features, second.features], dim=1), skeleton)[0, :, LEFT_TOE]
+    assert float((toe - toe[0]).norm(dim=-1).max()) < 0.003
+    # Without the state the second generation would start a new lock where the toe has slid to.
+    fresh = cleanup(sliding[:, 6:], first.features[:, 4:6])
+    moved = joints_of(fresh.features, skeleton)[0, 0, LEFT_TOE] - toe[0]
+    assert float(moved[[0, 2]].norm()) > 0.01
+
+
+def test_foot_lock_steps_instead_of_sliding_and_keeps_toes_out_of_the_pitch(dribble):
+    features, skeleton = dribble
+    window = features[:, 10:130].clone()
+    # Sink the body 4 cm and let the left hip drift: toes would go under the pitch and slide.
+    window[..., Slices.ROOT_POS.start + 1] -= 0.04
+    window = swing_left_hip(window, window.shape[1], degrees_per_frame=0.8)
+    raw = joints_of(window, skeleton)
+    result = MotionCleanup(ONLY_LOCK, skeleton)(window, window[:, :2])
+    cleaned = joints_of(result.features, skeleton)
+    toes = cleaned[..., [LEFT_TOE, JOINT_INDEX["r_foot"]], :]
+    assert float(raw[..., [LEFT_TOE, JOINT_INDEX["r_foot"]], 1].min()) < PLANTED_TOE_HEIGHT - 0.02
+    assert float(toes[..., 1].min()) > PLANTED_TOE_HEIGHT - 2e-3
+    assert foot_slide(cleaned) < 0.5 * foot_slide(raw)
+
+
+def test_nothing_to_mend_leaves_the_motion_alone(dribble):
+    features, skeleton = dribble
+    window = features[:, 20:40].clone()
+    window[..., Slices.FOOT_GROUND] = 0.0                  # nothing planted
+    window[..., Slices.ROOT_POS.start + 1] += 0.3          # every toe well above the pitch
+    result = MotionCleanup(ONLY_LOCK, skeleton)(window, window[:, :2])
+    assert torch.equal(result.features, window)
+    assert not result.state_after(20).locked.any()
+
+
+def test_seam_continues_the_previous_motion_and_eases_into_the_new(dribble):
+    features, _ = dribble
+    previous = features[:, 30:32]
+    future = features[:, 32:77].clone()
+    future[..., Slices.ROOT_POS] += torch.tensor([0.2, 0.05, -0.1])           # a jump at the seam
+    eased = inertialize_seam(previous, future, halflife=3.0)
+    root = eased[0, :, Slices.ROOT_POS]
+    expected = 2 * previous[0, 1, Slices.ROOT_POS] - previous[0, 0, Slices.ROOT_POS]
+    assert torch.allclose(root[0], expected, atol=1e-5)
+    jump = (future[0, :, Slices.ROOT_POS] - root).norm(dim=-1)
+    assert float(jump[0]) > 0.2 and float(jump[30]) < 0.01 * float(jump[0])
+    step = (root[1:] - root[:-1]).norm(dim=-1)
+    assert float(step.max()) < 0.12     # no frame jumps the way the raw seam does (0.23 m)
+    assert torch.equal(inertialize_seam(previous, future, halflife=0.0), future)
+    # Ball and contacts are the model's.
+    rest = slice(Slices.BALL_REL.start, None)
+    assert torch.equal(eased[..., rest], future[..., rest])
+
+
+def test_root_follows_the_trajectory(dribble):
+    features, skeleton = dribble
+    window = features[:, 40:85]
+    trajectory = trajectory_from_features(window).clone()
+    trajectory[..., 0] += 0.1
+    config = CleanupConfig(seam_halflife=0, foot_lock=False)
+    result = MotionCleanup(config, skeleton)(window, window[:, :2], trajectory)
+    assert torch.allclose(trajectory_from_features(result.features)[..., :2], trajectory[..., :2], atol=1e-6)
+    assert torch.equal(result.features[..., Slices.ROTATIONS], window[..., Slices.ROTATIONS])
+
+
+def test_lock_state_stacks_and_splits():
+    states = [FootLockState.free(1) for _ in range(3)]
+    states[1].locked[0, 1] = True
+    states[1].anchor[0, 1] = (1.0, 0.025, 2.0)
+    stacked = FootLockState.stack(states)
+    assert stacked.locked.shape == (3, 2)
+    again = stacked.item(1)
+    assert again.locked.tolist() == [[False, True]] and again.anchor[0, 1].tolist() == [1.0, 0.025, 2.0]
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"seam_halflife": -1.0}, "seam_halflife"),
+    ({"contact_on": 0.2, "contact_off": 0.5}, "contact_off"),
+    ({"release_frames": 0}, "release_frames"),
+    ({"ground_height": 0.2}, "ground_height"),
+])
+def test_bad_cleanup_settings_are_refused(change, message):
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(CleanupConfig(), **change)
+
+
+def test_per_item_bodies(dribble):
+    features, skeleton = dribble
+    start = planted_span(features, skeleton)
+    sliding = swing_left_hip(features[:, start:start + 12], 12)
+    pair = torch.cat([sliding, sliding])
+    bodies = Skeleton(torch.stack([skeleton.offsets, skeleton.offsets * 1.1]))
+    result = MotionCleanup(ONLY_LOCK, bodies)(pair, pair[:, :2])
+    toes = decode_features(result.features, bodies).joints[:, :, LEFT_TOE]
+    assert float((toes - toes[:, :1]).norm(dim=-1).max()) < 0.003
