@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup mono test test-csharp demo serve bench data check-data train eval clean clean-data
+.PHONY: setup mono test test-csharp demo serve bench data check-data train eval samples clean clean-data
 
 setup: $(STAMP) mono
 
@@ -82,6 +82,17 @@ train: data
 EVAL_OUT ?= reports
 eval: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff eval --model models/demo --data $(DATA) --out $(EVAL_OUT)
+
+# One held-out player's clip of every skill, generated along its trajectory beside the ground
+# truth: out/samples/<skill>.gif (about 5 s each). RAW=1 shows the model's frames without the
+# motion cleanup.
+SAMPLES_OUT ?= out/samples
+samples: data
+	@mkdir -p $(SAMPLES_OUT)
+	for skill in dribble trick shoot stand celebrate move; do \
+		OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff sample --model models/demo --data $(DATA) --skill $$skill \
+			--out $(SAMPLES_OUT)/$$skill$(if $(RAW),-raw).gif $(if $(RAW),--no-cleanup) || exit 1; \
+	done
 
 clean:
 	rm -rf $(VENV) out reports

@@ -11,7 +11,7 @@ from smgdiff.data.synth.players import sample_players
 from smgdiff.eval.metrics import foot_slide
 from smgdiff.motion.cleanup import (LEGS, PLANTED_TOE_HEIGHT, CleanupConfig, FootLockState, MotionCleanup,
                                     inertialize_seam, two_bone_ik)
-from smgdiff.motion.features import decode_features, encode_clip
+from smgdiff.motion.features import ball_control_weight, decode_features, encode_clip
 from smgdiff.motion.layout import Slices
 from smgdiff.motion.trajectory import trajectory_from_features
 from smgdiff.rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
@@ -19,7 +19,7 @@ from smgdiff.skeleton import JOINT_INDEX, NUM_JOINTS, Skeleton
 
 LEFT_HIP, LEFT_TOE = JOINT_INDEX["l_hip"], JOINT_INDEX["l_foot"]
 LEFT_LEG = set(LEGS[0][:3])
-ONLY_LOCK = CleanupConfig(follow_trajectory=False, seam_halflife=0)
+ONLY_LOCK = CleanupConfig(follow_trajectory=False, seam_halflife=0, ball_sigma=0)
 
 
 @pytest.fixture(scope="module")
@@ -159,18 +159,20 @@ def test_nothing_to_mend_leaves_the_motion_alone(dribble):
 
 def test_seam_continues_the_previous_motion_and_eases_into_the_new(dribble):
     features, _ = dribble
-    previous = features[:, 30:32]
+    continuation = features[:, 32:34]
+    # A generation that continues the one it replaces is left alone.
+    assert torch.allclose(inertialize_seam(continuation, features[:, 32:77], halflife=3.0),
+                          features[:, 32:77], atol=1e-5)
     future = features[:, 32:77].clone()
     future[..., Slices.ROOT_POS] += torch.tensor([0.2, 0.05, -0.1])           # a jump at the seam
-    eased = inertialize_seam(previous, future, halflife=3.0)
+    eased = inertialize_seam(continuation, future, halflife=3.0)
     root = eased[0, :, Slices.ROOT_POS]
-    expected = 2 * previous[0, 1, Slices.ROOT_POS] - previous[0, 0, Slices.ROOT_POS]
-    assert torch.allclose(root[0], expected, atol=1e-5)
+    assert torch.allclose(root[0], continuation[0, 0, Slices.ROOT_POS], atol=1e-5)
     jump = (future[0, :, Slices.ROOT_POS] - root).norm(dim=-1)
     assert float(jump[0]) > 0.2 and float(jump[30]) < 0.01 * float(jump[0])
     step = (root[1:] - root[:-1]).norm(dim=-1)
     assert float(step.max()) < 0.12     # no frame jumps the way the raw seam does (0.23 m)
-    assert torch.equal(inertialize_seam(previous, future, halflife=0.0), future)
+    assert torch.equal(inertialize_seam(continuation, future, halflife=0.0), future)
     # Ball and contacts are the model's.
     rest = slice(Slices.BALL_REL.start, None)
     assert torch.equal(eased[..., rest], future[..., rest])
@@ -181,7 +183,7 @@ def test_root_follows_the_trajectory(dribble):
     window = features[:, 40:85]
     trajectory = trajectory_from_features(window).clone()
     trajectory[..., 0] += 0.1
-    config = CleanupConfig(seam_halflife=0, foot_lock=False)
+    config = CleanupConfig(seam_halflife=0, foot_lock=False, ball_sigma=0)
     result = MotionCleanup(config, skeleton)(window, window[:, :2], trajectory)
     assert torch.allclose(trajectory_from_features(result.features)[..., :2], trajectory[..., :2], atol=1e-6)
     assert torch.equal(result.features[..., Slices.ROTATIONS], window[..., Slices.ROTATIONS])
@@ -195,6 +197,7 @@ def test_lock_state_stacks_and_splits():
     assert stacked.locked.shape == (3, 2)
     again = stacked.item(1)
     assert again.locked.tolist() == [[False, True]] and again.anchor[0, 1].tolist() == [1.0, 0.025, 2.0]
+    assert again.offset.shape == (1, 2, 3) and again.weight.shape == (1, 2)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -217,3 +220,32 @@ def test_per_item_bodies(dribble):
     result = MotionCleanup(ONLY_LOCK, bodies)(pair, pair[:, :2])
     toes = decode_features(result.features, bodies).joints[:, :, LEFT_TOE]
     assert float((toes - toes[:, :1]).norm(dim=-1).max()) < 0.003
+
+
+def test_ball_smoothing_calms_a_jittering_ball_and_gives_a_far_one_to_physics(dribble):
+    features, skeleton = dribble
+    window = features[:, 40:85].clone()
+    weight = window[..., Slices.BALL_WEIGHT]
+    assert float(weight.min()) > 0.3          # the ball is at the feet all along
+    generator = torch.Generator().manual_seed(1)
+    noisy = window.clone()
+    noisy[..., Slices.BALL_REL] += 0.05 * torch.randn(1, 45, 3, generator=generator) * weight
+    noisy[0, 30:, Slices.BALL_WEIGHT] = 0.05   # the model all but lets the ball go at frame 30
+    config = CleanupConfig(follow_trajectory=False, seam_halflife=0, foot_lock=False)
+    cleaned = MotionCleanup(config, skeleton)(noisy, features[:, 30:40]).features
+
+    def ball_of(x):
+        return decode_features(x, skeleton).ball[0]
+
+    def acceleration(ball):
+        return float((ball[2:] - 2 * ball[1:-1] + ball[:-2]).norm(dim=-1).nanmean())
+    true, raw, smooth = ball_of(window)[:28], ball_of(noisy)[:28], ball_of(cleaned)[:28]
+    assert acceleration(smooth) < 0.25 * acceleration(raw)
+    assert float((smooth - true).norm(dim=-1).mean()) < float((raw - true).norm(dim=-1).mean())
+    # Below ball_min_weight the model's ball is not trusted: w_b 0, physics moves it.
+    assert torch.all(cleaned[0, 30:, Slices.BALL_WEIGHT] == 0)
+    assert torch.all(cleaned[0, 30:, Slices.BALL_REL] == 0)
+    # The recomputed w_b and relative ball agree with each other, as encode makes them.
+    ball = ball_of(cleaned)[:30]
+    root = cleaned[0, :30, Slices.ROOT_POS]
+    assert torch.allclose(cleaned[0, :30, Slices.BALL_WEIGHT], ball_control_weight(ball, root)[:, None], atol=1e-5)

@@ -140,7 +140,9 @@ def test_a_model_that_lets_the_ball_go_hands_it_to_physics(engine):
     controller.step(FORWARD, 1)
     generation = controller.generation
     generation.ball_in_reach = True
-    generation.ball_weight[3:] = 0.0                         # the model lets go after frame 2
+    generation.ball[:] = controller.ball_position            # the model holds the ball at the feet ...
+    generation.ball_weight[:] = 0.6
+    generation.ball_weight[3:] = 0.0                         # ... and lets go after frame 2
     chunk = controller.step(FORWARD, 6)
     assert np.all(chunk.ball_control[:2] > 0) and np.all(chunk.ball_control[2:] == 0)
     position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[2].astype(np.float64)
@@ -188,10 +190,11 @@ def test_the_ball_the_model_moves_never_sinks_into_the_pitch(engine):
     controller = engine.new_controller(seed=0)
     controller.step(FORWARD, 1)
     controller.generation.ball_in_reach = True
+    controller.generation.ball[:] = controller.ball_position
+    controller.generation.ball_weight[:] = 0.6
     controller.generation.ball[:, 1] = -0.3
     chunk = controller.step(FORWARD, 5)
     assert np.all(chunk.ball_control > 0) and np.allclose(chunk.ball[:, 1], BALL_RADIUS)
-
 
 
 def test_cleanup_runs_in_the_controller_and_its_foot_lock_carries_across_generations(engine):

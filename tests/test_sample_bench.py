@@ -29,16 +29,17 @@ class TruthPipeline:
     """Stands in for a model that generates the clip's true future: then a correct rollout gives
     back the clip itself. It also checks that each call gets the true canonical trajectory."""
 
-    def __init__(self, features, keep):
-        self.features, self.keep, self.calls = features, keep, 0
+    def __init__(self, features, keep, check=True):
+        self.features, self.keep, self.calls, self.check = features, keep, 0, check
 
     def future_motion(self, skill, past, future_trajectory, generator=None):
         length = PAST + self.calls * self.keep
         self.calls += 1
         window, anchor = to_canonical(self.features[:, length - PAST:length + FUTURE], ANCHOR_FRAME)
         true_future = to_canonical_trajectory(trajectory_from_features(self.features[:, length:length + FUTURE]), anchor)
-        torch.testing.assert_close(past, window[:, :PAST], atol=1e-4, rtol=0)
-        torch.testing.assert_close(future_trajectory, true_future, atol=1e-4, rtol=0)
+        if self.check:
+            torch.testing.assert_close(past, window[:, :PAST], atol=1e-4, rtol=0)
+            torch.testing.assert_close(future_trajectory, true_future, atol=1e-4, rtol=0)
         return window[:, PAST:]
 
 
@@ -138,3 +139,32 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
     assert any(line.startswith("budget: fast, eager, 8 steps, batch 1: p99 ") for line in lines)
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)
     assert any(str(tiny_model_dir) in line for line in lines if line.startswith("fast "))
+
+
+def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):
+    """The true future through the motion cleanup: the root is already on its trajectory, the
+    seams are continuous and the data's planted toes stay planted, so the clip comes back within
+    millimetres (the ball smoothing and the pinned toe height change it a little)."""
+    from smgdiff.motion.cleanup import CleanupConfig
+    from smgdiff.motion.features import decode_features
+    clip = tiny_clips[TEST_CLIP]
+    features, trajectory, skill = clip_inputs(clip)
+    generated = rollout(TruthPipeline(features, keep=15, check=False), features[:, :PAST], trajectory, skill,
+                        frames=100, cleanup=CleanupConfig(), skeleton=clip.skeleton)
+    joints = decode_features(generated, clip.skeleton).joints
+    truth = decode_features(features[:, :100], clip.skeleton).joints
+    assert float((joints - truth).norm(dim=-1).mean()) < 0.003
+    assert float((joints - truth).norm(dim=-1).max()) < 0.05
+
+
+def test_sample_by_skill_takes_a_test_players_clip_of_that_skill(tiny_model_dir, tiny_data, tmp_path, capsys):
+    import json
+    manifest = json.loads((tiny_data / "manifest.json").read_text())
+    test_players = set(manifest["split"]["test"])
+    assert main(["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--skill", "trick",
+                 "--out", str(tmp_path / "trick.png"), "--frames", "16", "--steps", "2"]) == 0
+    said = capsys.readouterr().out
+    name = said.split("sampling ")[1].split(" ")[0]
+    entry = next(entry for entry in manifest["clips"] if entry["name"] == name)
+    assert entry["skill"] == "trick" and entry["player"] in test_players
+    assert (tmp_path / "trick.png").stat().st_size > 0

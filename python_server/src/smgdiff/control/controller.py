@@ -171,6 +171,14 @@ class Controller:
         generation = self.generation
         return FootLockState.free(1) if generation is None else generation.lock_states[generation.played]
 
+    def continuation(self) -> torch.Tensor | None:
+        """[2, 160] the frames the newest generation would show next (those a new generation
+        replaces); None when there is none to continue."""
+        generation = self.generation
+        if generation is None or generation.played + 2 > len(generation.features):
+            return None
+        return generation.features[generation.played:generation.played + 2]
+
     def ball_reach(self) -> float:
         """w_b of the ball where it is now, from the last frame played."""
         ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
@@ -297,9 +305,11 @@ class Engine:
         future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
         lock_states = [[FootLockState.free(1)] * (FUTURE + 1) for _ in controllers]
         if self.cleanup is not None:
-            cleaned = self.cleanup(future, torch.stack([c.history[-2:] for c in controllers]),
+            # A controller with no generation to continue gets its own first frames: no seam offset.
+            continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
+            cleaned = self.cleanup(future, torch.stack([c.history for c in controllers]),
                                    to_world_trajectory(blended, anchor),
-                                   FootLockState.stack([c.lock_state() for c in controllers]))
+                                   FootLockState.stack([c.lock_state() for c in controllers]), continuation)
             future = cleaned.features
             lock_states = [[state.item(i) for state in cleaned.states] for i in range(len(controllers))]
         decoded = decode_features(future, self.skeleton)
@@ -341,6 +351,10 @@ class Engine:
         ahead = torch.cat([ahead, ahead[-1:].expand(FUTURE - len(ahead), -1)])[None]
         old = to_canonical_trajectory(trajectory_from_features(ahead), anchor)
         return hfte_blend(old, predicted, controller.feel.hfte_bias, controller.feel.hfte_heading_exponent)
+
+
+def _or(value, default):
+    return default if value is None else value
 
 
 def _item(anchor: Anchor, index: int) -> Anchor:

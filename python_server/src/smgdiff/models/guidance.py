@@ -30,6 +30,7 @@ import torch
 import torch.nn.functional as F
 
 from ..data.windows import FeatureStats
+from ..motion.cleanup import smooth_weighted
 from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import decode_features
 from ..motion.layout import Slices
@@ -68,6 +69,10 @@ class GuidanceConfig:
     # foot-ball contact): on the 3000-step demo models, contact error 34.8 cm against 35.2 without CGM
     # and 28.3 with the paper's rule (`smgdiff eval contacts`). Default on those numbers.
     require_contact_label: bool = False
+    # Frames (Gaussian sigma) the predicted ball is smoothed over before events and distances are
+    # taken from it, as the motion cleanup smooths the ball that is shown (smgdiff.motion.cleanup);
+    # 0 is the paper's rule on the raw prediction.
+    event_sigma: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -115,6 +120,10 @@ class ContactGuidance:
         """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction."""
         motion = decode_features(self.stats.denormalise(x0_normalised), self.skeleton)
         ball = torch.where(motion.ball_known[..., None], motion.ball, motion.root)
+        if self.config.event_sigma > 0:
+            trust = torch.where(motion.ball_known, motion.ball_weight ** 2, torch.zeros_like(motion.ball_weight))
+            ball = torch.where(motion.ball_known[..., None], smooth_weighted(ball, trust, self.config.event_sigma)[0],
+                               motion.root)
         events = contact_events(ball, motion.ball_known, self.config.acceleration_threshold)
         if self.config.require_contact_label:
             events = events & (motion.foot_ball.max(dim=-1).values > 0.5)

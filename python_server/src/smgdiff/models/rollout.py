@@ -49,7 +49,7 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
         raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")
     motion = start
     cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
-    lock_state = None
+    lock_state, continuation = None, None
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
@@ -61,9 +61,10 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
         future = to_world(pipeline.future_motion(skill, past, future_trajectory, generator).to(start.device), anchor)
         kept = min(keep, frames - length)
         if cleaner is not None:
-            cleaned = cleaner(future, motion[:, -2:], to_world_trajectory(future_trajectory.to(start.device), anchor),
-                              lock_state)
+            cleaned = cleaner(future, motion[:, -PAST:], to_world_trajectory(future_trajectory.to(start.device), anchor),
+                              lock_state, continuation)
             future, lock_state = cleaned.features, cleaned.state_after(kept)
+            continuation = future[:, kept:kept + 2] if kept + 2 <= FUTURE else None
         motion = torch.cat([motion, future[:, :kept]], dim=1)
         if bar:
             bar.update(note=f"{motion.shape[1]}/{frames} frames")

@@ -14,7 +14,7 @@ from ..motion.features import decode_features, encode_clip, foot_ball_contacts, 
 from ..motion.trajectory import trajectory_from_features
 from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
-from ..skills import SKILL_INDEX
+from ..skills import SKILL_INDEX, SKILLS
 from .diffusion import ALLOWED_STEPS
 from .guidance import GuidanceConfig
 from .pipeline import Pipeline
@@ -31,13 +31,17 @@ def register(commands):
                     "from the clip's first 10 frames, generate 45 frames, keep the first K, slide the "
                     "past window and repeat until N frames. Writes OUT.gif (animation) or OUT.png "
                     "(frame strip) with the generated motion and the ground truth side by side.",
-        epilog="Example: smgdiff sample --model models/demo --data data/builtin "
-               "--clip synth_000001_trick --out trick.gif")
+        epilog="Examples: smgdiff sample --model models/demo --data data/builtin "
+               "--clip synth_000001_trick --out trick.gif; smgdiff sample --model models/demo "
+               "--data data/builtin --skill shoot --out shoot.gif")
     sample.add_argument("--model", metavar="DIR", type=Path, required=True,
                         help="model folder with trajectory.pt and motion.pt (e.g. models/demo)")
     sample.add_argument("--data", metavar="DIR", type=Path, required=True,
                         help="the Soccer-X folder the clip is in (holds clip/Part*/)")
-    sample.add_argument("--clip", metavar="ID", required=True,
+    which = sample.add_mutually_exclusive_group(required=True)
+    which.add_argument("--skill", choices=SKILLS,
+                       help="the first test-player clip of this skill (the data's manifest names the test players)")
+    which.add_argument("--clip", metavar="ID",
                         help="clip name: its file name without .pt (test players' clips show "
                              "motion the model has not seen)")
     sample.add_argument("--out", metavar="OUT", type=Path, required=True, help="a .gif or .png to write")
@@ -70,6 +74,22 @@ def available_clips(data: Path) -> list[str]:
         if names:
             return names
     return sorted(path.stem for path in data.glob("clip/Part*/*.pt"))
+
+
+def clip_of_skill(data: Path, skill: str) -> str:
+    """The first test-player clip of `skill` that the dataset's manifest lists."""
+    manifest = data / MANIFEST
+    if not manifest.is_file():
+        raise UserError(f"--skill needs {manifest} (it names the test players and each clip's skill); "
+                        f"pass --clip NAME instead")
+    content = json.loads(manifest.read_text())
+    test_players = set(content.get("split", {}).get("test", []))
+    entries = content.get("clips", [])
+    for players in (test_players, None):
+        for entry in entries:
+            if entry.get("skill") == skill and (players is None or entry.get("player") in players):
+                return entry["name"]
+    raise UserError(f"{manifest} lists no {skill} clip; pass --clip NAME instead")
 
 
 def find_clip(data: Path, name: str) -> Clip:
@@ -115,10 +135,13 @@ def run_sample(args) -> int:
     check_options(args)
     pipeline = Pipeline.load(args.model, steps=args.steps,
                              contact_guidance=None if args.no_guidance else GuidanceConfig())
-    clip = find_clip(args.data, args.clip)
+    if not args.data.is_dir():
+        raise UserError(f"--data {args.data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
+    clip = find_clip(args.data, args.clip or clip_of_skill(args.data, args.skill))
     if clip.frames <= PAST:
         raise UserError(f"clip {clip.name} has {clip.frames} frames; sampling needs more than {PAST}")
     frames = min(args.frames or MAX_FRAMES, clip.frames)
+    print(f"sampling {clip.name} ({clip.skill}, player {clip.player or 'unnamed'}): {frames} frames")
     features = encode_clip(clip)[None]
     generator = torch.Generator(pipeline.device).manual_seed(args.seed)
     generated = rollout(pipeline, features[:, :PAST], trajectory_from_features(features),

@@ -1,21 +1,32 @@
 """Motion cleanup: the stage a game puts between a motion model and the screen.
 
 A generation of 45 frames comes out of the denoiser in the world frame; before it is shown (and
-before its frames become the past of the next generation) three stages, each switchable, mend
-what an undertrained diffusion model gets wrong and a player sees at once:
+before its frames become the past of the next generation) four stages, each switchable, mend
+what an undertrained diffusion model gets wrong and a player sees at once. Motion that needs no
+mending (the dataset's own) comes through unchanged (tests/test_sample_bench.py).
 
 1. **Follow the trajectory.** The root's ground position is set to the trajectory the motion was
-   generated for (the TGM's, blended by HFTE). The denoiser was asked to follow it; where it
-   wanders a few centimetres about it, the wander is noise, and it shakes the whole body.
+   generated for (the TGM's, smoothed and blended by HFTE). The denoiser was asked to follow it;
+   where it wanders a few centimetres about it, the wander is noise, and it shakes the whole body.
 2. **Seam inertialization.** A new generation's first frame rarely continues the last frame shown.
-   The difference in root position and joint rotations, and in their velocities, is carried as an
-   offset that decays with a critically damped spring (half-life `seam_halflife` frames), so the
-   motion keeps its momentum across the seam instead of jumping.
-3. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
-   joint) is planted, the toe is pinned where it touched down, at the planted height, by
-   analytic two-bone IK on hip and knee (the ankle keeps its world orientation, so the foot does
-   not tilt). The lock fades in and out over a few frames and lets go when the body has moved
-   too far for the leg to reach. Toes are kept out of the pitch on every frame.
+   Its difference from the frame the previous generation would have shown next, in root position
+   and joint rotations and in their velocities, is carried as an offset that decays with a
+   critically damped spring (half-life `seam_halflife` frames), so the motion keeps its momentum
+   across the seam instead of jumping, and a generation that continues the last one exactly is
+   left as it is.
+3. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
+   its ball is that row divided by a small number, and it jumps about (ball acceleration of
+   hundreds of m/s^2 where the data has a few). The ball is smoothed over time with a Gaussian
+   (`ball_sigma` frames) that trusts each frame in proportion to w_b^2, the shown frames before the
+   generation included; frames whose w_b is under `ball_min_weight` give the ball up to physics.
+   Its w_b, relative position and velocity are then recomputed from the smoothed position.
+4. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
+   joint) is planted, or the toe is on the ground, the toe is pinned where it touched down, at
+   the planted height, by analytic two-bone IK on hip and knee (the ankle keeps its world
+   orientation, so the foot does not tilt). It lets go when the label drops, the model lifts the
+   foot, or the body has moved too far for the leg to reach; the pin's offset then fades out
+   over a few frames, through the air in a low arc, so catching up with the model's foot is a
+   step and not a slide. Toes are kept out of the pitch on every frame.
 
 The state that crosses generations (which toe is locked, where, how strongly) is a
 `FootLockState`; every call returns the state after each frame, so a caller that plays only the
@@ -28,6 +39,8 @@ import torch
 
 from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
 from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
+from .clip import FPS
+from .features import ball_control_weight
 from .layout import Slices
 
 # The planted height of the foot joint (ball of the foot) in the built-in data.
@@ -44,6 +57,8 @@ class CleanupConfig:
 
     follow_trajectory: bool = True   # root ground position := the trajectory generated for
     seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
+    ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
+    ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
     foot_lock: bool = True
     contact_on: float = 0.55         # a toe locks when its label rises above this ...
     contact_off: float = 0.35        # ... and unlocks when it falls below this (hysteresis)
@@ -60,6 +75,9 @@ class CleanupConfig:
             raise ValueError(f"seam_halflife must be >= 0 frames, got {self.seam_halflife}")
         if not 0.0 <= self.contact_off <= self.contact_on <= 1.0:
             raise ValueError(f"need 0 <= contact_off <= contact_on <= 1, got {self.contact_off}, {self.contact_on}")
+        if self.ball_sigma < 0 or not 0 < self.ball_min_weight < 1:
+            raise ValueError(f"need ball_sigma >= 0 and 0 < ball_min_weight < 1, got {self.ball_sigma}, "
+                             f"{self.ball_min_weight}")
         if self.lock_in_frames < 1 or self.release_frames < 1:
             raise ValueError("lock_in_frames and release_frames must be at least 1")
         if self.release_distance <= 0 or not 0 < self.ground_height <= self.lock_height:
@@ -68,24 +86,30 @@ class CleanupConfig:
 
 @dataclass
 class FootLockState:
-    """Per batch item and toe (left, right): locked or not, the anchor, the lock's strength."""
+    """Per batch item and toe (left, right): locked or not, the anchor, the lock's strength and
+    the pin's offset from the model's toe (frozen at release, then faded out by the weight)."""
 
     locked: np.ndarray   # [B, 2] bool
     anchor: np.ndarray   # [B, 2, 3] world position the toe is pinned to
     weight: np.ndarray   # [B, 2] 0 (the model's toe) .. 1 (pinned)
+    offset: np.ndarray   # [B, 2, 3] anchor - the model's toe, on the last locked frame
+
+    FIELDS = ("locked", "anchor", "weight", "offset")
 
     @staticmethod
     def free(batch: int) -> "FootLockState":
-        return FootLockState(np.zeros((batch, 2), bool), np.zeros((batch, 2, 3)), np.zeros((batch, 2)))
+        return FootLockState(np.zeros((batch, 2), bool), np.zeros((batch, 2, 3)), np.zeros((batch, 2)),
+                             np.zeros((batch, 2, 3)))
 
     @staticmethod
     def stack(states: list["FootLockState"]) -> "FootLockState":
-        return FootLockState(*(np.concatenate([getattr(s, name) for s in states])
-                               for name in ("locked", "anchor", "weight")))
+        return FootLockState(*(np.concatenate([getattr(s, name) for s in states]) for name in FootLockState.FIELDS))
 
     def item(self, index: int) -> "FootLockState":
-        return FootLockState(self.locked[index:index + 1].copy(), self.anchor[index:index + 1].copy(),
-                             self.weight[index:index + 1].copy())
+        return FootLockState(*(getattr(self, name)[index:index + 1].copy() for name in FootLockState.FIELDS))
+
+    def copy(self) -> "FootLockState":
+        return FootLockState(*(getattr(self, name).copy() for name in FootLockState.FIELDS))
 
 
 @dataclass
@@ -112,27 +136,73 @@ def _orthonormal_6d(rotations_6d: torch.Tensor) -> torch.Tensor:
     return matrix_to_6d(matrices).reshape(shape)
 
 
-def seam_offsets(previous: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
-    """Critically damped offsets [B, F, D] that carry `future`'s first frames on from the two
-    `previous` frames [B, 2, D]: at frame 0 the offset makes the future continue the previous
-    position and velocity, and it decays to 0 with the given half-life (frames)."""
-    expected = previous[:, -1] + (previous[:, -1] - previous[:, -2])
-    offset = expected - future[:, 0]
-    velocity = (previous[:, -1] - previous[:, -2]) - (future[:, 1] - future[:, 0])
+def seam_offsets(continuation: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
+    """Critically damped offsets [B, F, D] that carry `future` [B, F, D] on from the motion it
+    replaces: `continuation` [B, 2, D] are the two frames the previous generation would have shown
+    next. At frame 0 the offset gives the previous generation's position and velocity; it decays
+    to 0 with the given half-life (frames). A future that continues the previous generation
+    exactly gets no offset."""
+    offset = continuation[:, 0] - future[:, 0]
+    velocity = (continuation[:, 1] - continuation[:, 0]) - (future[:, 1] - future[:, 0])
     damping = 2.0 * np.log(2.0) / halflife
     t = torch.arange(future.shape[1], dtype=future.dtype, device=future.device)[None, :, None]
     return (offset[:, None] + (velocity[:, None] + offset[:, None] * damping) * t) * torch.exp(-damping * t)
 
 
-def inertialize_seam(previous: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
-    """`future` [B, F, 160] with its root position and rotations eased out of the two `previous`
-    frames [B, 2, 160] (see `seam_offsets`); ball and contact rows are left as the model made them."""
+def inertialize_seam(continuation: torch.Tensor, future: torch.Tensor, halflife: float) -> torch.Tensor:
+    """`future` [B, F, 160] with its root position and rotations eased out of the motion it replaces
+    (see `seam_offsets`; continuation [B, 2, 160]); ball and contact rows are left as the model
+    made them."""
     if halflife <= 0:
         return future
     out = future.clone()
     for rows in (Slices.ROOT_POS, Slices.ROTATIONS):
-        out[..., rows] = future[..., rows] + seam_offsets(previous[..., rows], future[..., rows], halflife)
+        out[..., rows] = future[..., rows] + seam_offsets(continuation[..., rows], future[..., rows], halflife)
     out[..., Slices.ROTATIONS] = _orthonormal_6d(out[..., Slices.ROTATIONS])
+    return out
+
+
+def _gaussian_kernel(sigma: float, like: torch.Tensor) -> torch.Tensor:
+    radius = max(1, int(np.ceil(3 * sigma)))
+    offsets = torch.arange(-radius, radius + 1, dtype=like.dtype, device=like.device)
+    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2)
+    return kernel / kernel.sum()
+
+
+def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Gaussian smoothing of [B, T, C] values along time where each frame counts by its weight
+    [B, T]; returns the smoothed values and the smoothed weight (0 where no frame near counts)."""
+    kernel = _gaussian_kernel(sigma, values)
+    radius = (kernel.shape[0] - 1) // 2
+    batch, frames, channels = values.shape
+    stacked = torch.cat([values * weights[..., None], weights[..., None]], dim=-1).transpose(1, 2)
+    padded = torch.nn.functional.pad(stacked.reshape(-1, 1, frames), (radius, radius))
+    smoothed = torch.nn.functional.conv1d(padded, kernel.view(1, 1, -1)).reshape(batch, channels + 1, frames)
+    total = smoothed[:, -1]
+    mean = smoothed[:, :-1].transpose(1, 2) / total.clamp_min(1e-9)[..., None]
+    return mean, total
+
+
+def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_weight: float) -> torch.Tensor:
+    """`future` [B, F, 160] with its ball smoothed over time (see the module docstring), the frames
+    `previous` [B, P, 160] shown before it included."""
+    if sigma <= 0:
+        return future
+    frames = torch.cat([previous, future], dim=1)
+    root = frames[..., Slices.ROOT_POS]
+    weight = frames[..., Slices.BALL_WEIGHT][..., 0].clamp(0.0, 1.0)
+    trusted = weight > min_weight
+    ball = root + frames[..., Slices.BALL_REL] / torch.where(trusted, weight, torch.ones_like(weight))[..., None]
+    smoothed, support = smooth_weighted(ball, torch.where(trusted, weight * weight, torch.zeros_like(weight)), sigma)
+    known = trusted & (support > 1e-6)
+    new_weight = torch.where(known, ball_control_weight(smoothed, root), torch.zeros_like(weight))
+    velocity = torch.cat([smoothed[:, 1:2] - smoothed[:, :1], smoothed[:, 1:] - smoothed[:, :-1]], dim=1) * FPS
+    model_velocity = frames[..., Slices.BALL_VEL]
+    out = future.clone()
+    tail = slice(previous.shape[1], None)
+    out[..., Slices.BALL_WEIGHT] = new_weight[:, tail, None]
+    out[..., Slices.BALL_REL] = ((smoothed - root) * new_weight[..., None])[:, tail]
+    out[..., Slices.BALL_VEL] = torch.where(known[..., None], velocity, model_velocity)[:, tail]
     return out
 
 
@@ -174,16 +244,20 @@ class MotionCleanup:
         self.skeleton = skeleton or Skeleton.default()
 
     def __call__(self, future: torch.Tensor, previous: torch.Tensor, trajectory: torch.Tensor | None = None,
-                 state: FootLockState | None = None) -> CleanupResult:
+                 state: FootLockState | None = None, continuation: torch.Tensor | None = None) -> CleanupResult:
         """future: [B, F, 160] world features of a new generation; previous: [B, >=2, 160] the
-        frames shown before it (the last two are used); trajectory: [B, F, 4] the world trajectory
-        it was generated for (None: the root is left where the model put it); state: the lock
-        state after the last frame shown (None: no toe locked)."""
+        frames shown before it (the ball smoothing uses them all); trajectory: [B, F, 4] the world
+        trajectory it was generated for (None: the root is left where the model put it); state: the
+        lock state after the last frame shown (None: no toe locked); continuation: [B, 2, 160] the
+        two cleaned frames the previous generation would have shown next (None: there is no
+        previous generation, and no seam to ease)."""
         config = self.config
         out = future
         if config.follow_trajectory and trajectory is not None:
             out = follow_trajectory(out, trajectory)
-        out = inertialize_seam(previous[:, -2:], out, config.seam_halflife)
+        if continuation is not None:
+            out = inertialize_seam(continuation, out, config.seam_halflife)
+        out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight)
         state = state or FootLockState.free(future.shape[0])
         if not config.foot_lock:
             return CleanupResult(out, [state] * (future.shape[1] + 1))
@@ -225,27 +299,30 @@ class MotionCleanup:
     def _targets(self, toes: np.ndarray, labels: np.ndarray, state: FootLockState):
         """Where each toe goes on each frame [B, F, 2, 3], and the lock state around every frame."""
         config = self.config
-        locked, anchor, weight = state.locked.copy(), state.anchor.copy(), state.weight.copy()
-        states = [FootLockState(locked.copy(), anchor.copy(), weight.copy())]
+        state = state.copy()
+        states = [state.copy()]
         targets = toes.copy()
         for frame in range(toes.shape[1]):
             free, label = toes[:, frame], labels[:, frame]
+            locked, anchor = state.locked, state.anchor
             away = np.linalg.norm((free - anchor)[..., [0, 2]], axis=-1) > config.release_distance
             height = free[..., 1]
             grounded = height < config.ground_height
             release = locked & (((label < config.contact_off) & ~grounded) | (height > config.lock_height) | away)
             touch = ~locked & ((label > config.contact_on) | grounded) & (height < config.lock_height)
             locked = (locked & ~release) | touch
-            anchor = np.where(touch[..., None], np.stack([free[..., 0], np.full_like(free[..., 0], config.toe_height),
-                                                          free[..., 2]], axis=-1), anchor)
-            weight = np.where(locked, np.minimum(weight + 1.0 / config.lock_in_frames, 1.0),
-                              np.maximum(weight - 1.0 / config.release_frames, 0.0))
-            target = free + weight[..., None] * (anchor - free)
-            # A released toe catches up with the model's foot through the air, in an arc at least
+            planted = np.stack([free[..., 0], np.full_like(free[..., 0], config.toe_height), free[..., 2]], axis=-1)
+            state.anchor = np.where(touch[..., None], planted, anchor)
+            state.weight = np.where(locked, np.minimum(state.weight + 1.0 / config.lock_in_frames, 1.0),
+                                    np.maximum(state.weight - 1.0 / config.release_frames, 0.0))
+            state.offset = np.where(locked[..., None], state.anchor - free, state.offset)
+            state.locked = locked
+            target = free + state.weight[..., None] * state.offset
+            # A released toe eases back onto the model's path through the air, in an arc at least
             # `step_height` high, so the catch-up is a step rather than a slide along the pitch.
-            arc = config.toe_height + config.step_height * np.sin(np.pi * weight)
-            target[..., 1] = np.where(locked, target[..., 1], np.maximum(free[..., 1], arc))
+            arc = config.toe_height + config.step_height * np.sin(np.pi * state.weight)
+            target[..., 1] = np.where(locked, target[..., 1], np.maximum(target[..., 1], arc))
             target[..., 1] = np.maximum(target[..., 1], config.toe_height)
             targets[:, frame] = target
-            states.append(FootLockState(locked.copy(), anchor.copy(), weight.copy()))
+            states.append(state.copy())
         return targets, states
