@@ -128,3 +128,25 @@ def test_events_need_the_predicted_foot_ball_contact_unless_the_paper_rule_is_as
     paper = ContactGuidance(stats)
     assert gated.events_and_distance(no_label)[0].sum() == 0
     assert paper.events_and_distance(no_label)[0].sum() == paper.events_and_distance(truth)[0].sum() > 0
+
+
+def test_events_on_the_smoothed_ball_ignore_jitter_and_keep_the_touch(missed_touch):
+    """event_sigma: events from the ball as the cleanup will show it. A ball jittering by a few
+    millimetres passes the paper's threshold on frames nowhere near a touch; smoothed, the events
+    left are at the touches (spread over a few frames by the smoothing)."""
+    stats, truth, _ = missed_touch
+    features = stats.denormalise(truth).clone()
+    generator = torch.Generator().manual_seed(2)
+    jitter = 0.003 * torch.randn(features.shape[:-1] + (3,), generator=generator)
+    features[..., Slices.BALL_REL] += jitter * features[..., Slices.BALL_WEIGHT]
+    jittery = stats.normalise(features)
+    touches = ContactGuidance(stats).events_and_distance(truth)[0][0].nonzero().flatten()
+    assert len(touches) > 0
+
+    def far_from_touches(config):
+        events = ContactGuidance(stats, config=config).events_and_distance(jittery)[0][0].nonzero().flatten()
+        near = [bool(((touches - frame).abs() <= 6).any()) for frame in events]
+        return len(events) - sum(near), sum(near)
+    assert far_from_touches(GuidanceConfig())[0] >= 5
+    far, near = far_from_touches(GuidanceConfig(event_sigma=2.0))
+    assert far == 0 and near > 0

@@ -168,3 +168,29 @@ def test_sample_by_skill_takes_a_test_players_clip_of_that_skill(tiny_model_dir,
     entry = next(entry for entry in manifest["clips"] if entry["name"] == name)
     assert entry["skill"] == "trick" and entry["player"] in test_players
     assert (tmp_path / "trick.png").stat().st_size > 0
+
+
+def test_the_tgm_trajectory_is_smoothed_on_from_the_past(tiny_payloads, tiny_clips):
+    """Pipeline.future_trajectory smooths the TGM's samples together with the past: less
+    frame-to-frame acceleration, and a start nearer where the past ends."""
+    from smgdiff.motion.trajectory import waypoints_from_trajectory
+    trajectory_payload, motion_payload = tiny_payloads
+    features, trajectory, skill = clip_inputs(tiny_clips[TEST_CLIP])
+    past, anchor = to_canonical(features[:, :PAST], ANCHOR_FRAME)
+    past_trajectory = trajectory_from_features(past)
+    true = to_canonical_trajectory(trajectory[:, PAST:PAST + FUTURE], anchor)
+
+    def future(smoothing):
+        pipeline = Pipeline(trajectory_payload, motion_payload, trajectory_smoothing=smoothing)
+        return pipeline.future_trajectory(skill, waypoints_from_trajectory(true), past_trajectory,
+                                          torch.Generator().manual_seed(0))
+
+    def acceleration(path):
+        return float((path[:, 2:, :2] - 2 * path[:, 1:-1, :2] + path[:, :-2, :2]).norm(dim=-1).mean())
+    raw, smooth = future(0.0), future(3.0)
+    assert acceleration(smooth) < 0.5 * acceleration(raw)
+    start = past_trajectory[:, -1, :2]
+    assert float((smooth[:, 0, :2] - start).norm()) < float((raw[:, 0, :2] - start).norm())
+    assert torch.allclose(smooth[..., 2:].norm(dim=-1), torch.ones(1, FUTURE), atol=1e-5)
+    with pytest.raises(ValueError, match="trajectory_smoothing"):
+        Pipeline(trajectory_payload, motion_payload, trajectory_smoothing=-1.0)

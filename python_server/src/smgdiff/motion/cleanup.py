@@ -171,13 +171,25 @@ def _gaussian_kernel(sigma: float, like: torch.Tensor) -> torch.Tensor:
 
 def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Gaussian smoothing of [B, T, C] values along time where each frame counts by its weight
-    [B, T]; returns the smoothed values and the smoothed weight (0 where no frame near counts)."""
+    [B, T]; returns the smoothed values and the smoothed weight (0 where no frame near counts).
+    Past each end the values are mirrored through the end frame (odd reflection), so motion at
+    constant velocity comes through unbent up to the ends (an end frame of weight 0 has nothing to
+    mirror through, and there the average is one-sided)."""
     kernel = _gaussian_kernel(sigma, values)
-    radius = (kernel.shape[0] - 1) // 2
     batch, frames, channels = values.shape
+    radius = min((kernel.shape[0] - 1) // 2, frames - 1)
+    if radius < (kernel.shape[0] - 1) // 2:
+        kernel = _gaussian_kernel(max(radius, 1) / 3.0, values) if radius > 0 else kernel[:1] / kernel[:1]
+    if radius > 0:
+        head, tail = values[:, :1], values[:, -1:]
+        mirrored = [2 * head - values[:, 1:radius + 1].flip(1), values, 2 * tail - values[:, -radius - 1:-1].flip(1)]
+        head_ok, tail_ok = (weights[:, :1] > 0).to(weights), (weights[:, -1:] > 0).to(weights)
+        mirrored_weights = [weights[:, 1:radius + 1].flip(1) * head_ok, weights,
+                            weights[:, -radius - 1:-1].flip(1) * tail_ok]
+        values, weights = torch.cat(mirrored, dim=1), torch.cat(mirrored_weights, dim=1)
     stacked = torch.cat([values * weights[..., None], weights[..., None]], dim=-1).transpose(1, 2)
-    padded = torch.nn.functional.pad(stacked.reshape(-1, 1, frames), (radius, radius))
-    smoothed = torch.nn.functional.conv1d(padded, kernel.view(1, 1, -1)).reshape(batch, channels + 1, frames)
+    smoothed = torch.nn.functional.conv1d(stacked.reshape(-1, 1, frames + 2 * radius), kernel.view(1, 1, -1))
+    smoothed = smoothed.reshape(batch, channels + 1, frames)
     total = smoothed[:, -1]
     mean = smoothed[:, :-1].transpose(1, 2) / total.clamp_min(1e-9)[..., None]
     return mean, total
