@@ -246,10 +246,12 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     for name, result in true["methods"].items():
         assert result["fid"] >= 0 and 0 <= result["skill_accuracy"] <= 1 and result["latency_p50_ms"] > 0
         assert (result["diversity"] > 0) == (name != "Motion matching")
+        assert set(result["skill_accuracy_per_skill"]) == set(result["foot_slide_per_skill"]) == {"trick", "celebrate"}
     assert report["machine"]["torch"] and report["machine"]["commit"] and report["seeds"]
     markdown = (out / "eval.md").read_text()
     assert "| Method | FID | Foot slide |" in markdown and "| Motion matching |" in markdown
     assert "| Steps | FID | ms p50 | ms p99 |" in markdown and "Protocol 2: recorded input streams" in markdown
+    assert "Skill accuracy per skill" in markdown and "| Method | trick | celebrate |" in markdown
 
 
 def test_eval_says_when_the_recordings_are_missing(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
@@ -267,7 +269,15 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
                  "--json", str(tmp_path / "contacts.json")]) == 0
     lines = capsys.readouterr().out.splitlines()
     variants = {f"{wrt} {rule} {events}" for wrt in ("x0", "x_t") for rule in ("polyak", "dsg") for events in ("label", "accel")}
+    variants |= {"x0 polyak smooth", "x_t polyak smooth"}
     for variant in variants | {"ground truth", "no CGM"}:
         assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())
     assert set(figures["variants"]) == variants | {"no CGM"}
+
+
+def test_per_skill_splits_a_metric_by_skill():
+    from smgdiff.eval.metrics import per_skill, skill_accuracy
+    logits = torch.tensor([[5.0, 0.0], [5.0, 0.0], [0.0, 5.0], [5.0, 0.0]])
+    skill = torch.tensor([0, 0, 1, 1])
+    assert per_skill(logits, skill, skill_accuracy) == {0: 1.0, 1: 0.5}

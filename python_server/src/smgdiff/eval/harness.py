@@ -171,6 +171,10 @@ def score(motion: torch.Tensor, conditions: Conditions, evaluator: Evaluator, re
         "orientation_error": metrics.orientation_error(trajectory, target),
         "root_error": metrics.root_position_error(trajectory, target),
         "skill_accuracy": metrics.skill_accuracy(windows.logits, windows.skill),
+        "skill_accuracy_per_skill": {SKILLS[s]: value for s, value in
+                                     metrics.per_skill(windows.logits, windows.skill, metrics.skill_accuracy).items()},
+        "foot_slide_per_skill": {SKILLS[s]: value for s, value in
+                                 metrics.per_skill(joints, conditions.skill, lambda j, _: metrics.foot_slide(j)).items()},
         "contact_error": contact_error,
         "contact_events": contact_events,
         "foot_penetration": metrics.foot_penetration(joints),

@@ -88,6 +88,10 @@ def true_trajectory_section(results: dict) -> list[str]:
     per_skill = ["| Method | " + " | ".join(skills) + " |", "|---|" + "---|" * len(skills)]
     per_skill += [f"| {name} | " + " | ".join(_show(result["fid_per_skill"].get(skill), "{:.3f}") for skill in skills)
                   + " |" for name, result in methods]
+    def per_skill_table(key, form):
+        lines = ["| Method | " + " | ".join(skills) + " |", "|---|" + "---|" * len(skills)]
+        return lines + [f"| {name} | " + " | ".join(_show(result.get(key, {}).get(skill), form) for skill in skills)
+                        + " |" for name, result in rows]
     runtime = ["| Steps | FID | ms p50 | ms p99 |", "|---|---|---|---|"]
     runtime += [f"| {row['steps']} | {row['fid']:.3f} | {row['p50_ms']:.1f} | {row['p99_ms']:.1f} |"
                 for row in results["runtime"]]
@@ -100,6 +104,9 @@ def true_trajectory_section(results: dict) -> list[str]:
         *table(rows, MAIN_COLUMNS, NOT_FOR_TRUTH), "",
         "Contacts and ground:", "", *table(rows, CONTACT_COLUMNS, NOT_FOR_TRUTH), "",
         "FID per skill:", "", *per_skill, "",
+        "Skill accuracy per skill (does each skill look like itself to the evaluator):", "",
+        *per_skill_table("skill_accuracy_per_skill", "percent"), "",
+        "Foot slide per skill:", "", *per_skill_table("foot_slide_per_skill", "{:.3f}"), "",
         "Denoising steps (SMGDiff with CGM):", "", *runtime, ""]
 
 
