@@ -11,7 +11,7 @@ from smgdiff.data.synth.players import sample_players
 from smgdiff.eval.metrics import foot_slide
 from smgdiff.motion.cleanup import (LEGS, PLANTED_TOE_HEIGHT, CleanupConfig, FootLockState, MotionCleanup,
                                     inertialize_seam, two_bone_ik)
-from smgdiff.motion.features import ball_control_weight, decode_features, encode_clip
+from smgdiff.motion.features import decode_features, encode_clip
 from smgdiff.motion.layout import Slices
 from smgdiff.motion.trajectory import trajectory_from_features
 from smgdiff.rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
@@ -183,7 +183,7 @@ def test_root_follows_the_trajectory(dribble):
     window = features[:, 40:85]
     trajectory = trajectory_from_features(window).clone()
     trajectory[..., 0] += 0.1
-    config = CleanupConfig(seam_halflife=0, foot_lock=False, ball_sigma=0)
+    config = CleanupConfig(follow_trajectory=True, seam_halflife=0, foot_lock=False, ball_sigma=0)
     result = MotionCleanup(config, skeleton)(window, window[:, :2], trajectory)
     assert torch.allclose(trajectory_from_features(result.features)[..., :2], trajectory[..., :2], atol=1e-6)
     assert torch.equal(result.features[..., Slices.ROTATIONS], window[..., Slices.ROTATIONS])
@@ -242,10 +242,11 @@ def test_ball_smoothing_calms_a_jittering_ball_and_gives_a_far_one_to_physics(dr
     true, raw, smooth = ball_of(window)[:28], ball_of(noisy)[:28], ball_of(cleaned)[:28]
     assert acceleration(smooth) < 0.25 * acceleration(raw)
     assert float((smooth - true).norm(dim=-1).mean()) < float((raw - true).norm(dim=-1).mean())
-    # Below ball_min_weight the model's ball is not trusted: w_b 0, physics moves it.
-    assert torch.all(cleaned[0, 30:, Slices.BALL_WEIGHT] == 0)
-    assert torch.all(cleaned[0, 30:, Slices.BALL_REL] == 0)
-    # The recomputed w_b and relative ball agree with each other, as encode makes them.
-    ball = ball_of(cleaned)[:30]
-    root = cleaned[0, :30, Slices.ROOT_POS]
-    assert torch.allclose(cleaned[0, :30, Slices.BALL_WEIGHT], ball_control_weight(ball, root)[:, None], atol=1e-5)
+    # Below ball_min_weight the model's ball is not trusted: w_b 0, physics moves it (from where
+    # the smoothing no longer reaches back to the frames before 30).
+    assert torch.all(cleaned[0, 34:, Slices.BALL_WEIGHT] == 0)
+    assert torch.all(cleaned[0, 34:, Slices.BALL_REL] == 0)
+    # The ball rows are the model's, smoothed: where the ball was steady they barely move.
+    steady = window.clone()
+    steady_cleaned = MotionCleanup(config, skeleton)(steady, features[:, 30:40]).features
+    assert torch.allclose(ball_of(steady_cleaned)[:28], true, atol=0.02)

@@ -16,10 +16,13 @@ mending (the dataset's own) comes through unchanged (tests/test_sample_bench.py)
    left as it is.
 3. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
    its ball is that row divided by a small number, and it jumps about (ball acceleration of
-   hundreds of m/s^2 where the data has a few). The ball is smoothed over time with a Gaussian
-   (`ball_sigma` frames) that trusts each frame in proportion to w_b^2, the shown frames before the
-   generation included; frames whose w_b is under `ball_min_weight` give the ball up to physics.
-   Its w_b, relative position and velocity are then recomputed from the smoothed position.
+   hundreds of m/s^2 where the data has a few). The ball rows (relative ball, velocity, w_b) are
+   smoothed over time with a Gaussian (`ball_sigma` frames), the shown frames before the
+   generation included, and frames whose w_b is under `ball_min_weight` (the ball about 1.8 m
+   from the pelvis) give the ball up to physics, where the division would blow the remaining
+   noise up. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
+   smoother ball but a much worse FID: the model's w_b and relative ball do not agree, and
+   recomputing one from the other compounds the error.)
 4. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
    joint) is planted, or the toe is on the ground, the toe is pinned where it touched down, at
    the planted height, by analytic two-bone IK on hip and knee (the ankle keeps its world
@@ -39,8 +42,6 @@ import torch
 
 from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
 from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
-from .clip import FPS
-from .features import ball_control_weight
 from .layout import Slices
 
 # The planted height of the foot joint (ball of the foot) in the built-in data.
@@ -55,10 +56,14 @@ _TOE_LABELS = (2, 3)
 class CleanupConfig:
     """What the cleanup does; every stage can be turned off on its own."""
 
-    follow_trajectory: bool = True   # root ground position := the trajectory generated for
+    follow_trajectory: bool = False  # root ground position := the trajectory generated for (see below)
     seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
+    # follow_trajectory is off by default: in protocol 1 (TGM trajectories from true waypoints) it
+    # halves the root's jitter, but the TGM's trajectories for keyboard-like input zigzag, and
+    # there the root pinned to them drifts 1.2 m from the wished path against 0.13 m for the
+    # denoiser's own root (tests/recordings/dribble-and-turns.jsonl, the 5000-step demo models).
     foot_lock: bool = True
     contact_on: float = 0.55         # a toe locks when its label rises above this ...
     contact_off: float = 0.35        # ... and unlocks when it falls below this (hysteresis)
@@ -196,25 +201,20 @@ def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -
 
 
 def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_weight: float) -> torch.Tensor:
-    """`future` [B, F, 160] with its ball smoothed over time (see the module docstring), the frames
-    `previous` [B, P, 160] shown before it included."""
+    """`future` [B, F, 160] with its ball rows smoothed over time (see the module docstring), the
+    frames `previous` [B, P, 160] shown before it included."""
     if sigma <= 0:
         return future
     frames = torch.cat([previous, future], dim=1)
-    root = frames[..., Slices.ROOT_POS]
-    weight = frames[..., Slices.BALL_WEIGHT][..., 0].clamp(0.0, 1.0)
-    trusted = weight > min_weight
-    ball = root + frames[..., Slices.BALL_REL] / torch.where(trusted, weight, torch.ones_like(weight))[..., None]
-    smoothed, support = smooth_weighted(ball, torch.where(trusted, weight * weight, torch.zeros_like(weight)), sigma)
-    known = trusted & (support > 1e-6)
-    new_weight = torch.where(known, ball_control_weight(smoothed, root), torch.zeros_like(weight))
-    velocity = torch.cat([smoothed[:, 1:2] - smoothed[:, :1], smoothed[:, 1:] - smoothed[:, :-1]], dim=1) * FPS
-    model_velocity = frames[..., Slices.BALL_VEL]
+    rows = slice(Slices.BALL_REL.start, Slices.BALL_WEIGHT.stop)      # relative ball, velocity, w_b
+    smoothed, _ = smooth_weighted(frames[..., rows], torch.ones(frames.shape[:2], dtype=frames.dtype), sigma)
     out = future.clone()
-    tail = slice(previous.shape[1], None)
-    out[..., Slices.BALL_WEIGHT] = new_weight[:, tail, None]
-    out[..., Slices.BALL_REL] = ((smoothed - root) * new_weight[..., None])[:, tail]
-    out[..., Slices.BALL_VEL] = torch.where(known[..., None], velocity, model_velocity)[:, tail]
+    tail = smoothed[:, previous.shape[1]:]
+    weight = tail[..., -1:].clamp(0.0, 1.0)
+    trusted = weight > min_weight
+    out[..., Slices.BALL_REL] = torch.where(trusted, tail[..., :3], torch.zeros_like(tail[..., :3]))
+    out[..., Slices.BALL_VEL] = tail[..., 3:6]
+    out[..., Slices.BALL_WEIGHT] = torch.where(trusted, weight, torch.zeros_like(weight))
     return out
 
 
