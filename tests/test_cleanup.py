@@ -19,7 +19,7 @@ from smgdiff.skeleton import JOINT_INDEX, NUM_JOINTS, Skeleton
 
 LEFT_HIP, LEFT_TOE = JOINT_INDEX["l_hip"], JOINT_INDEX["l_foot"]
 LEFT_LEG = set(LEGS[0][:3])
-ONLY_LOCK = CleanupConfig(follow_trajectory=False, seam_halflife=0, ball_sigma=0)
+ONLY_LOCK = CleanupConfig(follow_trajectory=False, seam_halflife=0, pose_sigma=0, ball_sigma=0)
 
 
 @pytest.fixture(scope="module")
@@ -183,7 +183,7 @@ def test_root_follows_the_trajectory(dribble):
     window = features[:, 40:85]
     trajectory = trajectory_from_features(window).clone()
     trajectory[..., 0] += 0.1
-    config = CleanupConfig(follow_trajectory=True, seam_halflife=0, foot_lock=False, ball_sigma=0)
+    config = CleanupConfig(follow_trajectory=True, seam_halflife=0, pose_sigma=0, foot_lock=False, ball_sigma=0)
     result = MotionCleanup(config, skeleton)(window, window[:, :2], trajectory)
     assert torch.allclose(trajectory_from_features(result.features)[..., :2], trajectory[..., :2], atol=1e-6)
     assert torch.equal(result.features[..., Slices.ROTATIONS], window[..., Slices.ROTATIONS])
@@ -231,7 +231,7 @@ def test_ball_smoothing_calms_a_jittering_ball_and_gives_a_far_one_to_physics(dr
     noisy = window.clone()
     noisy[..., Slices.BALL_REL] += 0.05 * torch.randn(1, 45, 3, generator=generator) * weight
     noisy[0, 30:, Slices.BALL_WEIGHT] = 0.05   # the model all but lets the ball go at frame 30
-    config = CleanupConfig(follow_trajectory=False, seam_halflife=0, foot_lock=False)
+    config = CleanupConfig(follow_trajectory=False, seam_halflife=0, pose_sigma=0, foot_lock=False)
     cleaned = MotionCleanup(config, skeleton)(noisy, features[:, 30:40]).features
 
     def ball_of(x):
@@ -250,3 +250,23 @@ def test_ball_smoothing_calms_a_jittering_ball_and_gives_a_far_one_to_physics(dr
     steady = window.clone()
     steady_cleaned = MotionCleanup(config, skeleton)(steady, features[:, 30:40]).features
     assert torch.allclose(ball_of(steady_cleaned)[:28], true, atol=0.02)
+
+
+def test_pose_smoothing_takes_out_shake_and_keeps_the_motion(dribble):
+    features, skeleton = dribble
+    window = features[:, 40:85]
+    generator = torch.Generator().manual_seed(4)
+    shaken = window.clone()
+    shaken[..., Slices.ROTATIONS] += 0.03 * torch.randn(shaken[..., Slices.ROTATIONS].shape, generator=generator)
+    config = CleanupConfig(seam_halflife=0, foot_lock=False, ball_sigma=0)
+    smoothed = MotionCleanup(config, skeleton)(shaken, features[:, 30:40]).features
+
+    def acceleration(x):
+        joints = joints_of(x, skeleton)[0]
+        return float((joints[2:] - 2 * joints[1:-1] + joints[:-2]).norm(dim=-1).mean())
+    assert acceleration(smoothed) < 0.5 * acceleration(shaken)
+    truth, cleaned = joints_of(window, skeleton), joints_of(smoothed, skeleton)
+    assert float((cleaned - truth).norm(dim=-1).mean()) < float((joints_of(shaken, skeleton) - truth).norm(dim=-1).mean())
+    # Rotations stay rotations.
+    rotations = rotation_6d_to_matrix(smoothed[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+    assert torch.allclose(rotations @ rotations.transpose(-1, -2), torch.eye(3).expand_as(rotations), atol=1e-4)

@@ -142,9 +142,9 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
 
 
 def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):
-    """The true future through the motion cleanup: the root is already on its trajectory, the
-    seams are continuous and the data's planted toes stay planted, so the clip comes back within
-    millimetres (the ball smoothing and the pinned toe height change it a little)."""
+    """The true future through the motion cleanup: the seams are continuous and the data's planted
+    toes stay planted, so the clip comes back close (the pose smoothing rounds off a fast foot;
+    the ball smoothing and the pinned toe height change a little more)."""
     from smgdiff.motion.cleanup import CleanupConfig
     from smgdiff.motion.features import decode_features
     clip = tiny_clips[TEST_CLIP]
@@ -153,8 +153,12 @@ def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):
                         frames=100, cleanup=CleanupConfig(), skeleton=clip.skeleton)
     joints = decode_features(generated, clip.skeleton).joints
     truth = decode_features(features[:, :100], clip.skeleton).joints
-    assert float((joints - truth).norm(dim=-1).mean()) < 0.003
-    assert float((joints - truth).norm(dim=-1).max()) < 0.05
+    assert float((joints - truth).norm(dim=-1).mean()) < 0.02
+    assert float((joints - truth).norm(dim=-1).max()) < 0.15
+    raw = rollout(TruthPipeline(features, keep=15, check=False), features[:, :PAST], trajectory, skill, frames=100,
+                  cleanup=CleanupConfig(pose_sigma=0.0), skeleton=clip.skeleton)
+    unsmoothed = (decode_features(raw, clip.skeleton).joints - truth).norm(dim=-1)
+    assert float(unsmoothed.mean()) < 0.002 and float(unsmoothed.max()) < 0.05
 
 
 def test_sample_by_skill_takes_a_test_players_clip_of_that_skill(tiny_model_dir, tiny_data, tmp_path, capsys):

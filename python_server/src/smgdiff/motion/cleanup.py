@@ -1,9 +1,11 @@
 """Motion cleanup: the stage a game puts between a motion model and the screen.
 
 A generation of 45 frames comes out of the denoiser in the world frame; before it is shown (and
-before its frames become the past of the next generation) four stages, each switchable, mend
+before its frames become the past of the next generation) five stages, each switchable, mend
 what an undertrained diffusion model gets wrong and a player sees at once. Motion that needs no
-mending (the dataset's own) comes through unchanged (tests/test_sample_bench.py).
+mending (the dataset's own) comes through unchanged but for the pose smoothing, which moves a
+test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 cm
+(tests/test_sample_bench.py).
 
 1. **Follow the trajectory.** The root's ground position is set to the trajectory the motion was
    generated for (the TGM's, smoothed and blended by HFTE). The denoiser was asked to follow it;
@@ -14,7 +16,12 @@ mending (the dataset's own) comes through unchanged (tests/test_sample_bench.py)
    critically damped spring (half-life `seam_halflife` frames), so the motion keeps its momentum
    across the seam instead of jumping, and a generation that continues the last one exactly is
    left as it is.
-3. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
+3. **Pose smoothing.** The denoiser's joints shake from frame to frame (joint acceleration about
+   four times the data's). Root position and joint rotations are smoothed over time with a
+   Gaussian of `pose_sigma` frames (1 frame: it takes the shake out and leaves a kick's swing),
+   the shown frames before the generation included, and the 6D rotations are made orthonormal
+   again.
+4. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
    its ball is that row divided by a small number, and it jumps about (ball acceleration of
    hundreds of m/s^2 where the data has a few). The ball rows (relative ball, velocity, w_b) are
    smoothed over time with a Gaussian (`ball_sigma` frames), the shown frames before the
@@ -23,7 +30,7 @@ mending (the dataset's own) comes through unchanged (tests/test_sample_bench.py)
    noise up. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
    smoother ball but a much worse FID: the model's w_b and relative ball do not agree, and
    recomputing one from the other compounds the error.)
-4. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
+5. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
    joint) is planted, or the toe is on the ground, the toe is pinned where it touched down, at
    the planted height, by analytic two-bone IK on hip and knee (the ankle keeps its world
    orientation, so the foot does not tilt). It lets go when the label drops, the model lifts the
@@ -58,6 +65,7 @@ class CleanupConfig:
 
     follow_trajectory: bool = False  # root ground position := the trajectory generated for (see below)
     seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
+    pose_sigma: float = 1.0          # frames; Gaussian smoothing of root and joint rotations (0: off)
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
     # follow_trajectory is off by default: in protocol 1 (TGM trajectories from true waypoints) it
@@ -200,6 +208,20 @@ def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -
     return mean, total
 
 
+def smooth_pose(previous: torch.Tensor, future: torch.Tensor, sigma: float) -> torch.Tensor:
+    """`future` [B, F, 160] with its root position and joint rotations smoothed over time, the
+    frames `previous` [B, P, 160] shown before it included."""
+    if sigma <= 0:
+        return future
+    frames = torch.cat([previous, future], dim=1)
+    rows = slice(Slices.ROOT_POS.start, Slices.ROTATIONS.stop)
+    smoothed, _ = smooth_weighted(frames[..., rows], torch.ones(frames.shape[:2], dtype=frames.dtype), sigma)
+    out = future.clone()
+    out[..., rows] = smoothed[:, previous.shape[1]:]
+    out[..., Slices.ROTATIONS] = _orthonormal_6d(out[..., Slices.ROTATIONS])
+    return out
+
+
 def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_weight: float) -> torch.Tensor:
     """`future` [B, F, 160] with its ball rows smoothed over time (see the module docstring), the
     frames `previous` [B, P, 160] shown before it included."""
@@ -269,6 +291,7 @@ class MotionCleanup:
             out = follow_trajectory(out, trajectory)
         if continuation is not None:
             out = inertialize_seam(continuation, out, config.seam_halflife)
+        out = smooth_pose(previous, out, config.pose_sigma)
         out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight)
         state = state or FootLockState.free(future.shape[0])
         if not config.foot_lock:
