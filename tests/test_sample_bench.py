@@ -135,6 +135,9 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
     expected |= {("fast", "eager", 8, batch) for batch in (1, 8, 32)}
     assert set(rows) == expected
     assert all(float(p50) <= float(p99) for measured in rows.values() for p50, p99, _ in measured)
+    cleanup_rows = [line.split() for line in lines if line.startswith("clean ")]
+    assert [int(fields[3]) for fields in cleanup_rows] == [1, 8, 32]
+    assert all(0 < float(fields[4]) <= float(fields[5]) for fields in cleanup_rows)
     assert any(line.startswith("ratio paper/fast, eager: p50 ") for line in lines)
     assert any(line.startswith("budget: fast, eager, 8 steps, batch 1: p99 ") for line in lines)
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)

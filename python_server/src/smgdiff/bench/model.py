@@ -18,6 +18,7 @@ from ..models.fastpath import EXECUTION_PATHS
 from ..models.motion import MotionConfig, build_motion_denoiser
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..models.trajectory import TrajectoryConfig, TrajectoryModel
+from ..motion.cleanup import FootLockState, MotionCleanup
 from ..motion.layout import FEATURE_DIM
 from ..motion.trajectory import TRAJECTORY_DIM
 from .latency import load_average, machine, percentile
@@ -80,6 +81,33 @@ def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -
     return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
 
 
+def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
+    """Latency of the motion cleanup (the server's, after each generation) of `batch` generations
+    the pipeline made from the data means, continuing a previous generation."""
+    config = pipeline.denoiser.config
+    skill = torch.arange(batch) % config.skills
+    past = pipeline.feature_stats.mean.expand(batch, config.past_frames, -1).clone()
+    past_trajectory = pipeline.trajectory_stats.mean.expand(batch, config.past_frames, -1)
+    waypoints = pipeline.trajectory_stats.mean.expand(batch, pipeline.trajectory_model.config.waypoints, -1)
+    generator = torch.Generator(pipeline.device).manual_seed(0)
+    with torch.no_grad():
+        trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator)
+        future = pipeline.future_motion(skill, past, trajectory, generator).cpu()
+    cleanup = MotionCleanup()
+    state, continuation = FootLockState.free(batch), future[:, :2].clone()
+
+    def clean() -> float:
+        start = time.perf_counter()
+        cleanup(future, past, trajectory.cpu(), state, continuation)
+        return time.perf_counter() - start
+
+    first = clean()
+    for _ in range(warmup):
+        clean()
+    times = sorted(1000 * clean() for _ in range(repeats))
+    return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
+
+
 def describe(config: MotionConfig) -> str:
     return f"{config.architecture}, width {config.width}, {config.layers} layers, ff {config.ff}"
 
@@ -132,6 +160,11 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     for batch in BATCHES:
         for path in paths:
             measure("fast", pipelines[path]["fast"], path, STEPS, batch)
+    out("\nmotion cleanup after each generation (smgdiff.motion.cleanup, CPU, eager; the server adds it)")
+    for batch in BATCHES:
+        latency = results["cleanup", "eager", 0, batch] = time_cleanup(pipelines[paths[0]]["fast"], batch, repeats,
+                                                                       warmup)
+        out(ROW.format("clean", "eager", "-", batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
     best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
     p99 = results["fast", best, STEPS, 1].p99
     verdict = "within" if p99 <= BUDGET_MS else "over"
