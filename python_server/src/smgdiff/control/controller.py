@@ -9,7 +9,7 @@ model as one batch.
 Per generation (all in the canonical frame of the last frame played):
   input -> wished path -> waypoints -> TGM trajectory -> HFTE blend with what the body is doing
   -> motion denoiser (+ contact guidance) -> 45 frames, back in the world -> motion cleanup
-  (smgdiff.motion.cleanup: root on the trajectory, seam inertialization, foot lock), whose state
+  (smgdiff.motion.cleanup: seam inertialization, pose and ball smoothing, foot lock), whose state
   (which toe is pinned where) carries on from the last frame played.
 A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
 on a sharp input change (a new skill, a large turn, a jump in intensity).
@@ -185,7 +185,8 @@ class Controller:
         return float(ball_control_weight(ball, self.history[-1:, Slices.ROOT_POS])[0])
 
     def _skill_for_generation(self) -> str:
-        if self.generation is not None and self.feel.skill_switch == "next" and self.generation.played < self.feel.apply_frames:
+        generation = self.generation
+        if generation is not None and self.feel.skill_switch == "next" and generation.played < self.feel.apply_frames:
             return self.playing_skill
         return self.control.skill
 

@@ -34,8 +34,8 @@ VARIANTS = (("no CGM", None),
             ("x0 dsg accel", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": False}),
             ("x_t polyak accel", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False}),
             ("x_t dsg accel", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": False}),
-            ("x0 polyak smooth", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": False, "event_sigma": 2.0}),
-            ("x_t polyak smooth", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False, "event_sigma": 2.0}))
+            ("x0 polyak smooth", {"wrt": "x0", "step_rule": "polyak", "event_sigma": 2.0}),
+            ("x_t polyak smooth", {"wrt": "x_t", "step_rule": "polyak", "event_sigma": 2.0}))
 ROW = "{:<18} {:>16} {:>8} {:>11} {:>10} {:>10}"
 
 

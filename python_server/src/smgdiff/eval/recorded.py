@@ -45,12 +45,14 @@ def controller_seed(seed: int, sample: int, recording_seed: int) -> int:
     return int(np.random.SeedSequence([seed, sample, recording_seed]).generate_state(1)[0] % 2**31)
 
 
-def play(method: Method, recording: Recording, seed: int, sample: int) -> tuple[torch.Tensor, torch.Tensor, list[str], list[int]]:
-    """Drive a controller whose engine runs the method's model and cleanup through the recording. Returns the frames played
-    as world features [T, 160], the wished root trajectory of each frame [T, 4] (the wish of the
-    generation that made it), the skill asked for at each frame and the frames where a reset
-    teleported the player."""
-    controller = Engine(method.model, cleanup=method.cleanup).new_controller(seed=controller_seed(seed, sample, recording.header.seed))
+def play(method: Method, recording: Recording, seed: int,
+         sample: int) -> tuple[torch.Tensor, torch.Tensor, list[str], list[int]]:
+    """Drive a controller whose engine runs the method's model and cleanup through the recording.
+    Returns the frames played as world features [T, 160], the wished root trajectory of each frame
+    [T, 4] (the wish of the generation that made it), the skill asked for at each frame and the
+    frames where a reset teleported the player."""
+    engine = Engine(method.model, cleanup=method.cleanup)
+    controller = engine.new_controller(seed=controller_seed(seed, sample, recording.header.seed))
     if recording.header.feel:
         controller.configure(recording.header.feel)
     roots, rotations, balls, wished, skills, resets = [], [], [], [], [], []

@@ -15,8 +15,8 @@ from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
 from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
                                  waypoints_from_trajectory)
-from ..skeleton import Skeleton
 from ..progress import Progress
+from ..skeleton import Skeleton
 from .pipeline import Pipeline
 
 

@@ -54,8 +54,8 @@ def register(commands):
     sample.add_argument("--no-guidance", action="store_true",
                         help="sample without contact guidance (default: with it, as the server does)")
     sample.add_argument("--no-cleanup", action="store_true",
-                        help="show the model's raw frames, without the motion cleanup (root on the trajectory, "
-                             "seam inertialization, foot lock) the server applies")
+                        help="show the model's raw frames, without the motion cleanup (seam inertialization, "
+                             "pose and ball smoothing, foot lock) the server applies")
     sample.add_argument("--steps", metavar="T", type=int, choices=ALLOWED_STEPS,
                         help="denoising steps (default: the model's, 8)")
     sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",
@@ -77,7 +77,8 @@ def available_clips(data: Path) -> list[str]:
 
 
 def clip_of_skill(data: Path, skill: str) -> str:
-    """The first test-player clip of `skill` that the dataset's manifest lists."""
+    """The first test-player clip of `skill` that the dataset's manifest lists (any player's when
+    no test player has one)."""
     manifest = data / MANIFEST
     if not manifest.is_file():
         raise UserError(f"--skill needs {manifest} (it names the test players and each clip's skill); "

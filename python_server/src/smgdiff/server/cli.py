@@ -55,8 +55,8 @@ def register_serve(commands):
                        help="model execution path (default eager; compile uses torch.compile)")
     serve.add_argument("--no-guidance", action="store_true", help="turn contact guidance (CGM) off")
     serve.add_argument("--no-cleanup", action="store_true",
-                       help="send the model's raw frames, without the motion cleanup (root on the trajectory, "
-                            "seam inertialization, foot lock)")
+                       help="send the model's raw frames, without the motion cleanup (seam inertialization, "
+                            "pose and ball smoothing, foot lock)")
     serve.add_argument("--threads", type=int, metavar="T",
                        help="torch intra-op threads (default: torch's choice, one per core)")
     serve.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
