@@ -66,7 +66,7 @@ check-data: data
 # processes on two cores; more torch threads than free cores slows training many times over).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500
-MOTION_STEPS ?= 5000
+MOTION_STEPS ?= 9000
 train: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
 		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
