@@ -71,7 +71,8 @@ class GuidanceConfig:
     require_contact_label: bool = False
     # Frames (Gaussian sigma) the predicted ball is smoothed over before events and distances are
     # taken from it, as the motion cleanup smooths the ball that is shown (smgdiff.motion.cleanup);
-    # 0 is the paper's rule on the raw prediction.
+    # 0 is the paper's rule on the raw prediction, and the default: with 2 frames the contact error
+    # at events was 12.2 cm against 9.6 (`smgdiff eval contacts`, 9000-step demo models, cleanup on).
     event_sigma: float = 0.0
 
     def to_dict(self) -> dict:
