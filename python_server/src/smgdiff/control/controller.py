@@ -33,7 +33,7 @@ from ..data.windows import ANCHOR_FRAME, FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
-from ..motion.cleanup import CleanupConfig, FootLockState, MotionCleanup
+from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, MotionCleanup
 from ..motion.clip import BALL_RADIUS, FPS
 from ..motion.features import ball_control_weight, decode_features
 from ..motion.layout import Slices
@@ -101,7 +101,7 @@ class _Generation:
     contacts: np.ndarray
     ball_in_reach: bool             # the ball was within reach when it was made
     trajectory: dict
-    lock_states: list               # 46 FootLockStates: before frame 0 and after each frame
+    cleanup: CleanupResult | None   # its cleanup (the foot lock before and after each frame)
     played: int = 0
 
 
@@ -169,7 +169,9 @@ class Controller:
     def lock_state(self) -> FootLockState:
         """The foot lock after the last frame played."""
         generation = self.generation
-        return FootLockState.free(1) if generation is None else generation.lock_states[generation.played]
+        if generation is None or generation.cleanup is None:
+            return FootLockState.free(1)
+        return generation.cleanup.state_after(generation.played)
 
     def continuation(self) -> torch.Tensor | None:
         """[2, 160] the frames the newest generation would show next (those a new generation
@@ -304,7 +306,7 @@ class Engine:
         predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
         blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
         future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
-        lock_states = [[FootLockState.free(1)] * (FUTURE + 1) for _ in controllers]
+        cleaned = None
         if self.cleanup is not None:
             # A controller with no generation to continue gets its own first frames: no seam offset.
             continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
@@ -312,7 +314,6 @@ class Engine:
                                    to_world_trajectory(blended, anchor),
                                    FootLockState.stack([c.lock_state() for c in controllers]), continuation)
             future = cleaned.features
-            lock_states = [[state.item(i) for state in cleaned.states] for i in range(len(controllers))]
         decoded = decode_features(future, self.skeleton)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()
         for i, controller in enumerate(controllers):
@@ -325,7 +326,8 @@ class Engine:
                 ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
                 contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
                 ball_in_reach=controller.ball_reach() > 0,
-                trajectory={"frame": controller.frame, **trajectories}, lock_states=lock_states[i])
+                trajectory={"frame": controller.frame, **trajectories},
+                cleanup=cleaned.item(i) if cleaned is not None else None)
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
 

@@ -42,7 +42,7 @@ The state that crosses generations (which toe is locked, where, how strongly) is
 `FootLockState`; every call returns the state after each frame, so a caller that plays only the
 first k frames of a generation continues from the state after frame k.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -127,12 +127,27 @@ class FootLockState:
 
 @dataclass
 class CleanupResult:
-    features: torch.Tensor                           # [B, F, 160] cleaned world features
-    states: list = field(default_factory=list)       # F + 1 FootLockStates: before frame 0, after each frame
+    features: torch.Tensor   # [B, F, 160] cleaned world features
+    history: FootLockState   # its arrays with a time dim after the batch: F + 1 states, before
+                             # frame 0 and after each frame
 
     def state_after(self, frames: int) -> FootLockState:
         """The lock state once the first `frames` frames have been played (0: the incoming one)."""
-        return self.states[frames]
+        return FootLockState(*(getattr(self.history, name)[:, frames].copy() for name in FootLockState.FIELDS))
+
+    @property
+    def states(self) -> list[FootLockState]:
+        return [self.state_after(frame) for frame in range(self.features.shape[1] + 1)]
+
+    def item(self, index: int) -> "CleanupResult":
+        """Batch item `index` alone."""
+        return CleanupResult(self.features[index:index + 1], self.history.item(index))
+
+
+def _unchanging(state: FootLockState, frames: int) -> FootLockState:
+    """A history in which `state` holds for all `frames` + 1 points."""
+    return FootLockState(*(np.repeat(getattr(state, name)[:, None], frames + 1, axis=1)
+                           for name in FootLockState.FIELDS))
 
 
 def follow_trajectory(features: torch.Tensor, trajectory: torch.Tensor) -> torch.Tensor:
@@ -295,7 +310,7 @@ class MotionCleanup:
         out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight)
         state = state or FootLockState.free(future.shape[0])
         if not config.foot_lock:
-            return CleanupResult(out, [state] * (future.shape[1] + 1))
+            return CleanupResult(out, _unchanging(state, future.shape[1]))
         return self._lock_feet(out, state)
 
     # -- foot lock -------------------------------------------------------------------------------
@@ -305,10 +320,10 @@ class MotionCleanup:
         joints, world_rotations = self.skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS])
         toes = joints[..., [leg[3] for leg in LEGS], :].double().numpy()            # [B, F, 2, 3]
         labels = features[..., Slices.FOOT_GROUND][..., list(_TOE_LABELS)].double().numpy()  # [B, F, 2]
-        targets, states = self._targets(toes, labels, state)
+        targets, history = self._targets(toes, labels, state)
         moved = np.abs(targets - toes).max(axis=-1) > 1e-6                          # [B, F, 2]
         if not moved.any():
-            return CleanupResult(features, states)
+            return CleanupResult(features, history)
         out = features.clone()
         local = rotations.clone()
         offsets = self.skeleton.offsets.to(features)
@@ -329,13 +344,13 @@ class MotionCleanup:
             local[b, f, knee] = hip_rotation.transpose(-1, -2) @ knee_rotation
             local[b, f, ankle] = knee_rotation.transpose(-1, -2) @ ankle_rotation
         out[..., Slices.ROTATIONS] = matrix_to_6d(local).flatten(-2)
-        return CleanupResult(out, states)
+        return CleanupResult(out, history)
 
     def _targets(self, toes: np.ndarray, labels: np.ndarray, state: FootLockState):
         """Where each toe goes on each frame [B, F, 2, 3], and the lock state around every frame."""
         config = self.config
         state = state.copy()
-        states = [state.copy()]
+        history = _unchanging(state, toes.shape[1])
         targets = toes.copy()
         for frame in range(toes.shape[1]):
             free, label = toes[:, frame], labels[:, frame]
@@ -359,5 +374,6 @@ class MotionCleanup:
             target[..., 1] = np.where(locked, target[..., 1], np.maximum(target[..., 1], arc))
             target[..., 1] = np.maximum(target[..., 1], config.toe_height)
             targets[:, frame] = target
-            states.append(state.copy())
-        return targets, states
+            for name in FootLockState.FIELDS:
+                getattr(history, name)[:, frame + 1] = getattr(state, name)
+        return targets, history
