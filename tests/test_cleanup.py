@@ -202,6 +202,7 @@ def test_lock_state_stacks_and_splits():
 
 @pytest.mark.parametrize("change, message", [
     ({"seam_halflife": -1.0}, "seam_halflife"),
+    ({"pose_sigma": -1.0}, "pose_sigma"),
     ({"contact_on": 0.2, "contact_off": 0.5}, "contact_off"),
     ({"release_frames": 0}, "release_frames"),
     ({"ground_height": 0.2}, "ground_height"),

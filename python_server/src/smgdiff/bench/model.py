@@ -55,14 +55,28 @@ class Latency:
     first: float      # s, the first call (includes compiling on the compiled path)
 
 
-def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
-    """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means."""
+def _mean_inputs(pipeline: Pipeline, batch: int):
+    """(skill, past frames, past trajectory, waypoints, generator) for `batch` players, at the data means."""
     config = pipeline.denoiser.config
     skill = torch.arange(batch) % config.skills
     past = pipeline.feature_stats.mean.expand(batch, config.past_frames, -1)
     past_trajectory = pipeline.trajectory_stats.mean.expand(batch, config.past_frames, -1)
     waypoints = pipeline.trajectory_stats.mean.expand(batch, pipeline.trajectory_model.config.waypoints, -1)
-    generator = torch.Generator(pipeline.device).manual_seed(0)
+    return skill, past, past_trajectory, waypoints, torch.Generator(pipeline.device).manual_seed(0)
+
+
+def _latency(run, repeats: int, warmup: int) -> Latency:
+    """p50 and p99 ms of `run` (returning its seconds) over `repeats` calls after `warmup`, and the first call's s."""
+    first = run()
+    for _ in range(warmup):
+        run()
+    times = sorted(1000 * run() for _ in range(repeats))
+    return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
+
+
+def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
+    """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means."""
+    skill, past, past_trajectory, waypoints, generator = _mean_inputs(pipeline, batch)
 
     def generate() -> float:
         start = time.perf_counter()
@@ -74,38 +88,26 @@ def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -
             torch.cuda.synchronize(pipeline.device)
         return time.perf_counter() - start
 
-    first = generate()
-    for _ in range(warmup):
-        generate()
-    times = sorted(1000 * generate() for _ in range(repeats))
-    return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
+    return _latency(generate, repeats, warmup)
 
 
 def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
     """Latency of the motion cleanup (the server's, after each generation) of `batch` generations
     the pipeline made from the data means, continuing a previous generation."""
-    config = pipeline.denoiser.config
-    skill = torch.arange(batch) % config.skills
-    past = pipeline.feature_stats.mean.expand(batch, config.past_frames, -1).clone()
-    past_trajectory = pipeline.trajectory_stats.mean.expand(batch, config.past_frames, -1)
-    waypoints = pipeline.trajectory_stats.mean.expand(batch, pipeline.trajectory_model.config.waypoints, -1)
-    generator = torch.Generator(pipeline.device).manual_seed(0)
+    skill, past, past_trajectory, waypoints, generator = _mean_inputs(pipeline, batch)
     with torch.no_grad():
-        trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator)
+        trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator).cpu()
         future = pipeline.future_motion(skill, past, trajectory, generator).cpu()
+    past = past.cpu()
     cleanup = MotionCleanup()
     state, continuation = FootLockState.free(batch), future[:, :2].clone()
 
     def clean() -> float:
         start = time.perf_counter()
-        cleanup(future, past, trajectory.cpu(), state, continuation)
+        cleanup(future, past, trajectory, state, continuation)
         return time.perf_counter() - start
 
-    first = clean()
-    for _ in range(warmup):
-        clean()
-    times = sorted(1000 * clean() for _ in range(repeats))
-    return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
+    return _latency(clean, repeats, warmup)
 
 
 def describe(config: MotionConfig) -> str:

@@ -297,7 +297,8 @@ class Engine:
     @torch.no_grad()
     def generate(self, controllers: list[Controller]) -> None:
         """One batched generation for `controllers`; each gets its new 45 frames."""
-        past, anchor = to_canonical(torch.stack([c.history for c in controllers]), ANCHOR_FRAME)
+        histories = torch.stack([c.history for c in controllers])
+        past, anchor = to_canonical(histories, ANCHOR_FRAME)
         skills = [c._skill_for_generation() for c in controllers]
         skill = torch.tensor([SKILLS.index(s) for s in skills])
         wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
@@ -310,7 +311,7 @@ class Engine:
         if self.cleanup is not None:
             # A controller with no generation to continue gets its own first frames: no seam offset.
             continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
-            cleaned = self.cleanup(future, torch.stack([c.history for c in controllers]),
+            cleaned = self.cleanup(future, histories,
                                    to_world_trajectory(blended, anchor),
                                    FootLockState.stack([c.lock_state() for c in controllers]), continuation)
             future = cleaned.features

@@ -50,6 +50,7 @@ import torch
 from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
 from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
 from .layout import Slices
+from .trajectory import gaussian_kernel
 
 # The planted height of the foot joint (ball of the foot) in the built-in data.
 PLANTED_TOE_HEIGHT = 0.025
@@ -86,6 +87,8 @@ class CleanupConfig:
     def __post_init__(self):
         if self.seam_halflife < 0:
             raise ValueError(f"seam_halflife must be >= 0 frames, got {self.seam_halflife}")
+        if self.pose_sigma < 0:
+            raise ValueError(f"pose_sigma must be >= 0 frames, got {self.pose_sigma}")
         if not 0.0 <= self.contact_off <= self.contact_on <= 1.0:
             raise ValueError(f"need 0 <= contact_off <= contact_on <= 1, got {self.contact_off}, {self.contact_on}")
         if self.ball_sigma < 0 or not 0 < self.ball_min_weight < 1:
@@ -190,24 +193,17 @@ def inertialize_seam(continuation: torch.Tensor, future: torch.Tensor, halflife:
     return out
 
 
-def _gaussian_kernel(sigma: float, like: torch.Tensor) -> torch.Tensor:
-    radius = max(1, int(np.ceil(3 * sigma)))
-    offsets = torch.arange(-radius, radius + 1, dtype=like.dtype, device=like.device)
-    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2)
-    return kernel / kernel.sum()
-
-
 def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Gaussian smoothing of [B, T, C] values along time where each frame counts by its weight
     [B, T]; returns the smoothed values and the smoothed weight (0 where no frame near counts).
     Past each end the values are mirrored through the end frame (odd reflection), so motion at
     constant velocity comes through unbent up to the ends (an end frame of weight 0 has nothing to
     mirror through, and there the average is one-sided)."""
-    kernel = _gaussian_kernel(sigma, values)
+    kernel = gaussian_kernel(sigma, values)
     batch, frames, channels = values.shape
     radius = min((kernel.shape[0] - 1) // 2, frames - 1)
     if radius < (kernel.shape[0] - 1) // 2:
-        kernel = _gaussian_kernel(max(radius, 1) / 3.0, values) if radius > 0 else kernel[:1] / kernel[:1]
+        kernel = gaussian_kernel(max(radius, 1) / 3.0, values) if radius > 0 else kernel[:1] / kernel[:1]
     if radius > 0:
         head, tail = values[:, :1], values[:, -1:]
         mirrored = [2 * head - values[:, 1:radius + 1].flip(1), values, 2 * tail - values[:, -radius - 1:-1].flip(1)]
@@ -223,16 +219,22 @@ def smooth_weighted(values: torch.Tensor, weights: torch.Tensor, sigma: float) -
     return mean, total
 
 
+def _smoothed_rows(previous: torch.Tensor, future: torch.Tensor, rows: slice, sigma: float) -> torch.Tensor:
+    """The feature `rows` of `future` [B, F, 160] smoothed over time with the frames `previous`
+    [B, P, 160] shown before it: [B, F, rows]."""
+    frames = torch.cat([previous, future], dim=1)
+    smoothed, _ = smooth_weighted(frames[..., rows], torch.ones(frames.shape[:2], dtype=frames.dtype), sigma)
+    return smoothed[:, previous.shape[1]:]
+
+
 def smooth_pose(previous: torch.Tensor, future: torch.Tensor, sigma: float) -> torch.Tensor:
     """`future` [B, F, 160] with its root position and joint rotations smoothed over time, the
     frames `previous` [B, P, 160] shown before it included."""
     if sigma <= 0:
         return future
-    frames = torch.cat([previous, future], dim=1)
     rows = slice(Slices.ROOT_POS.start, Slices.ROTATIONS.stop)
-    smoothed, _ = smooth_weighted(frames[..., rows], torch.ones(frames.shape[:2], dtype=frames.dtype), sigma)
     out = future.clone()
-    out[..., rows] = smoothed[:, previous.shape[1]:]
+    out[..., rows] = _smoothed_rows(previous, future, rows, sigma)
     out[..., Slices.ROTATIONS] = _orthonormal_6d(out[..., Slices.ROTATIONS])
     return out
 
@@ -242,11 +244,9 @@ def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_
     frames `previous` [B, P, 160] shown before it included."""
     if sigma <= 0:
         return future
-    frames = torch.cat([previous, future], dim=1)
     rows = slice(Slices.BALL_REL.start, Slices.BALL_WEIGHT.stop)      # relative ball, velocity, w_b
-    smoothed, _ = smooth_weighted(frames[..., rows], torch.ones(frames.shape[:2], dtype=frames.dtype), sigma)
+    tail = _smoothed_rows(previous, future, rows, sigma)
     out = future.clone()
-    tail = smoothed[:, previous.shape[1]:]
     weight = tail[..., -1:].clamp(0.0, 1.0)
     trusted = weight > min_weight
     out[..., Slices.BALL_REL] = torch.where(trusted, tail[..., :3], torch.zeros_like(tail[..., :3]))

@@ -53,6 +53,15 @@ def to_world_trajectory(trajectory: torch.Tensor, anchor: Anchor) -> torch.Tenso
                       _rotate_ground(trajectory[..., TrajectorySlices.HEADING], anchor.yaw)], dim=-1)
 
 
+def gaussian_kernel(sigma: float, like: torch.Tensor) -> torch.Tensor:
+    """A normalised Gaussian of `sigma` frames, radius ceil(3 sigma) (at least 1), in like's dtype
+    and device."""
+    radius = max(1, math.ceil(3 * sigma))
+    offsets = torch.arange(-radius, radius + 1, dtype=like.dtype, device=like.device)
+    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2)
+    return kernel / kernel.sum()
+
+
 def gaussian_smooth(trajectory: torch.Tensor, sigma: float) -> torch.Tensor:
     """Gaussian filter along time (dim -2), ends padded by repeating the end frames.
 
@@ -61,10 +70,8 @@ def gaussian_smooth(trajectory: torch.Tensor, sigma: float) -> torch.Tensor:
     """
     if sigma <= 0:
         return trajectory.clone()
-    radius = max(1, math.ceil(3 * sigma))
-    offsets = torch.arange(-radius, radius + 1, dtype=trajectory.dtype, device=trajectory.device)
-    kernel = torch.exp(-0.5 * (offsets / sigma) ** 2)
-    kernel = kernel / kernel.sum()
+    kernel = gaussian_kernel(sigma, trajectory)
+    radius = (kernel.shape[0] - 1) // 2
     lead, frames = trajectory.shape[:-2], trajectory.shape[-2]
     channels = trajectory.reshape((-1, frames, TRAJECTORY_DIM)).transpose(1, 2)  # [N, 4, T]
     padded = F.pad(channels, (radius, radius), mode="replicate")
