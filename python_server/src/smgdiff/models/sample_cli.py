@@ -64,13 +64,21 @@ def register(commands):
     sample.set_defaults(run=run_sample)
 
 
+def manifest_clips(data: Path) -> tuple[list[dict], set[str]] | None:
+    """(the clip entries, the test players) of a dataset's manifest; None without one."""
+    manifest = data / MANIFEST
+    if not manifest.is_file():
+        return None
+    content = json.loads(manifest.read_text())
+    return content.get("clips", []), set(content.get("split", {}).get("test", []))
+
+
 def available_clips(data: Path) -> list[str]:
     """Clip names in a Soccer-X folder: those of the test players its manifest names, else all."""
-    manifest = data / MANIFEST
-    if manifest.is_file():
-        content = json.loads(manifest.read_text())
-        test_players = set(content.get("split", {}).get("test", []))
-        names = [entry.get("name") for entry in content.get("clips", []) if entry.get("player") in test_players]
+    listed = manifest_clips(data)
+    if listed:
+        entries, test_players = listed
+        names = [entry.get("name") for entry in entries if entry.get("player") in test_players]
         if names:
             return names
     return sorted(path.stem for path in data.glob("clip/Part*/*.pt"))
@@ -80,12 +88,11 @@ def clip_of_skill(data: Path, skill: str) -> str:
     """The first test-player clip of `skill` that the dataset's manifest lists (any player's when
     no test player has one)."""
     manifest = data / MANIFEST
-    if not manifest.is_file():
+    listed = manifest_clips(data)
+    if listed is None:
         raise UserError(f"--skill needs {manifest} (it names the test players and each clip's skill); "
                         f"pass --clip NAME instead")
-    content = json.loads(manifest.read_text())
-    test_players = set(content.get("split", {}).get("test", []))
-    entries = content.get("clips", [])
+    entries, test_players = listed
     for players in (test_players, None):
         for entry in entries:
             if entry.get("skill") == skill and (players is None or entry.get("player") in players):
