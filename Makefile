@@ -64,16 +64,24 @@ check-data: data
 
 # Reproduces models/demo on the built-in dataset: each stage on one thread, side by side (two
 # processes on two cores; more torch threads than free cores slows training many times over).
+# The motion denoiser trains in two runs: MOTION_STEPS on the data's own mix of windows, then
+# TUNE_STEPS started from those weights with every skill drawn equally often (shots and tricks
+# are a fifth of the windows, and came out dribble-like without it; see models/demo/MODEL_CARD.md).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500
 MOTION_STEPS ?= 9000
+TUNE_STEPS ?= 3000
+SKILL_GUIDANCE ?= 1.5
 train: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
 		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT)/base --force \
 		--steps $(MOTION_STEPS) --batch-size 128 --save-every 250 --val-every 250 & motion=$$!; \
 	wait $$trajectory && wait $$motion
-	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo
+	OMP_NUM_THREADS=2 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
+		--init-from $(TRAIN_OUT)/base/motion.pt --balance-skills 1 --lr 2e-4 \
+		--steps $(TUNE_STEPS) --batch-size 128 --save-every 250 --val-every 250
+	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE)
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
 # players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes

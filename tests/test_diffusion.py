@@ -1,5 +1,6 @@
 """The diffusion schedule and sampler against closed forms; the denoisers' shapes and cache."""
 import math
+from dataclasses import replace
 
 import pytest
 import torch
@@ -186,3 +187,53 @@ def test_a_pipeline_sampled_with_other_steps_rescales_them(tiny_payloads):
     assert pipeline.step_denoiser is pipeline.denoiser
     pipeline.set_steps(4)
     assert isinstance(pipeline.step_denoiser, RescaledSteps) and pipeline.sampler.schedule.steps == 4
+
+
+def test_skill_guidance_adds_its_own_term_and_weight_one_skips_it():
+    """x0 = cond + (w_past - 1)(cond - no past) + (w_skill - 1)(cond - no skill)."""
+    denoiser = lambda x_t, t, condition: x_t * 0 + condition  # noqa: E731
+    x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
+    cond, no_past, no_skill = torch.tensor(2.0), torch.tensor(1.0), torch.tensor(0.5)
+    plain = Sampler(Schedule(8), skill_guidance=1.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    assert torch.allclose(plain, torch.full((2, 3), 2.0))
+    skill_only = Sampler(Schedule(8), skill_guidance=2.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    assert torch.allclose(skill_only, torch.full((2, 3), 2.0 + 1.0 * (2.0 - 0.5)))
+    both = Sampler(Schedule(8), guidance_weight=3.0, skill_guidance=2.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    assert torch.allclose(both, torch.full((2, 3), 2.0 + 2.0 * (2.0 - 1.0) + 1.0 * (2.0 - 0.5)))
+
+
+def with_random_skill_embeddings(model):
+    """A denoiser whose zero-initialised skill parameters have been trained away from zero."""
+    with torch.no_grad():
+        model.embed.noisy_skill.weight.normal_()
+        model.embed.null_skill.normal_()
+    return model
+
+
+@pytest.mark.parametrize("config", [MotionConfig(width=32, layers=2, ff=64),
+                                    MotionConfig(architecture="paper", width=32, layers=2, ff=64)], ids=["fast", "paper"])
+def test_dropping_the_skill_hides_which_skill_it_was(config):
+    torch.manual_seed(0)
+    model = with_random_skill_embeddings(build_motion_denoiser(config)).eval()
+    condition = motion_condition(2)
+    x_t, t = torch.randn(2, 45, 160), torch.tensor([5, 5])
+    other_skill = replace(condition, skill=(condition.skill + 3) % 6)
+    with torch.no_grad():
+        assert not torch.allclose(model(x_t, t, condition), model(x_t, t, other_skill))
+        dropped = model(x_t, t, condition.drop_skill())
+        assert torch.allclose(dropped, model(x_t, t, other_skill.drop_skill()))
+        assert not torch.allclose(dropped, model(x_t, t, condition))
+
+
+def test_the_added_skill_embedding_starts_at_zero_and_the_cache_carries_it():
+    """A fresh denoiser's noisy-token skill embedding is 0 (so older checkpoints compute what
+    they did); once it is not, the cached path still equals one masked sequence."""
+    torch.manual_seed(0)
+    model = build_motion_denoiser(MotionConfig(width=32, layers=2, ff=64)).eval()
+    assert torch.count_nonzero(model.embed.noisy_skill.weight) == 0
+    with_random_skill_embeddings(model)
+    condition = motion_condition(2)
+    x_t, t = torch.randn(2, 45, 160), torch.tensor([1, 6])
+    with torch.no_grad():
+        for each in (condition, condition.drop_skill()):
+            assert torch.allclose(model(x_t, t, model.encode(each)), model.forward_full_sequence(x_t, t, each), atol=1e-5)

@@ -8,7 +8,8 @@ from smgdiff.cli import main
 from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
 from smgdiff.models.motion import MotionCondition
-from smgdiff.models.pipeline import Pipeline
+from smgdiff.models.checkpoint import load_checkpoint
+from smgdiff.models.pipeline import MOTION_FILE, Pipeline
 from smgdiff.models.rollout import rollout
 from smgdiff.motion.canonical import to_canonical
 from smgdiff.motion.features import encode_clip
@@ -201,3 +202,20 @@ def test_the_tgm_trajectory_is_smoothed_on_from_the_past(tiny_payloads, tiny_cli
     assert torch.allclose(smooth[..., 2:].norm(dim=-1), torch.ones(1, FUTURE), atol=1e-5)
     with pytest.raises(ValueError, match="trajectory_smoothing"):
         Pipeline(trajectory_payload, motion_payload, trajectory_smoothing=-1.0)
+
+
+def test_a_shipped_skill_guidance_weight_is_what_the_pipeline_samples_with(tiny_model_dir, tmp_path, capsys):
+    assert main(["models", "ship", str(tiny_model_dir), str(tmp_path), "--skill-guidance", "2"]) == 0
+    payload = load_checkpoint(tmp_path / MOTION_FILE, "motion")
+    assert "model" not in payload and payload["config"]["skill_guidance"] == 2.0
+    assert "skill_guidance=2.0" in (tmp_path / "MODEL_CARD.md").read_text()
+    shipped, unguided = Pipeline.load(tmp_path), Pipeline.load(tmp_path, skill_guidance=1.0)
+    assert shipped.skill_guidance == 2.0 and unguided.skill_guidance == 1.0
+    skill, past, trajectory = torch.tensor([2, 1]), torch.randn(2, PAST, 160), torch.randn(2, FUTURE, 4)
+
+    def sample(pipeline):
+        return pipeline.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0))
+    assert torch.equal(sample(unguided), sample(Pipeline.load(tiny_model_dir)))
+    assert not torch.allclose(sample(shipped), sample(unguided))
+    assert main(["models", "ship", str(tiny_model_dir), str(tmp_path / "bad"), "--skill-guidance", "-1"]) == 2
+    assert "--skill-guidance must be >= 0" in capsys.readouterr().err

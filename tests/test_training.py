@@ -14,17 +14,18 @@ from smgdiff.data.soccerx import write_tree
 from smgdiff.data.synth.dataset import write_dataset
 from smgdiff.data.windows import FeatureStats, WindowDataset, compute_stats
 from smgdiff.errors import UserError
-from smgdiff.models.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from smgdiff.models.checkpoint import ADDED_LATER, load_checkpoint, model_from_checkpoint, save_checkpoint
 from smgdiff.models.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
-from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState, checkpoint_payload,
-                                  load_windows, train)
+from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
+                                  WeightedDistributedSampler, checkpoint_payload, load_windows, skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
 from smgdiff.motion.layout import FEATURE_DIM, Slices
 from smgdiff.rotations import matrix_to_6d
 from smgdiff.skeleton import NUM_JOINTS
+from smgdiff.skills import SKILL_INDEX
 
 TINY = {"motion": "tiny", "trajectory": "tiny"}
 
@@ -202,3 +203,70 @@ def test_two_process_torchrun_training_finishes_and_saves(dataset, tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     payload = load_checkpoint(tmp_path / TRAJECTORY_FILE, "trajectory")
     assert payload["model"]["step"] == 3 and payload["meta"]["processes"] == 2
+
+
+def test_balanced_sampling_draws_every_skill_about_equally_and_splits_one_draw(windows):
+    train_set = windows[0]
+    skills = torch.tensor([SKILL_INDEX[train_set.clips[clip].skill] for clip, _ in train_set.windows])
+    present = torch.unique(skills)
+    natural = torch.bincount(skills, minlength=6)[present].double()
+    weights = skill_weights(train_set, 1.0)
+    per_skill = torch.stack([weights[skills == s].sum() for s in present])
+    assert torch.allclose(per_skill, per_skill[0].expand_as(per_skill))
+    assert torch.equal(skill_weights(train_set, 0.0), torch.ones(len(train_set), dtype=torch.float64))
+    sampler = WeightedDistributedSampler(weights, seed=3)
+    drawn = torch.cat([torch.tensor(list(sampler)) for sampler.epoch in range(40)])
+    shares = torch.bincount(skills[drawn], minlength=6)[present].double() / len(drawn)
+    assert (shares - 1 / len(present)).abs().max() < 0.03
+    assert natural.max() / natural.min() > 1.5  # the data's own mix is not balanced
+    # Two processes split one epoch's draw between them, and the next epoch draws afresh.
+    ranks = [WeightedDistributedSampler(weights, 2, rank, seed=3) for rank in (0, 1)]
+    halves = [list(rank) for rank in ranks]
+    whole = torch.multinomial(weights, 2 * len(ranks[0]), replacement=True, generator=torch.Generator().manual_seed(3))
+    assert halves[0] == whole[0::2].tolist() and halves[1] == whole[1::2].tolist()
+    ranks[0].set_epoch(1)
+    assert list(ranks[0]) != halves[0]
+
+
+def test_init_from_starts_a_new_run_from_another_checkpoints_weights(dataset, tmp_path):
+    first = tmp_path / "first"
+    train(settings(dataset, first, "motion", steps=3))
+    source = load_checkpoint(first / MOTION_FILE, "motion")
+    meta = train(settings(dataset, tmp_path / "tuned", "motion", steps=2, config=None, lr=1e-9,
+                          init_from=first / MOTION_FILE, balance_skills=1.0))
+    tuned = load_checkpoint(tmp_path / "tuned" / MOTION_FILE, "motion")
+    assert tuned["model"]["step"] == 2 and meta["init_from"]["steps"] == 3 and meta["balance_skills"] == 1.0
+    assert tuned["config"] == source["config"]
+    assert torch.equal(tuned["feature_stats"]["mean"], source["feature_stats"]["mean"])
+    # A learning rate of 1e-9 leaves the weights where the source's EMA had them.
+    for name, value in source["ema"].items():
+        assert torch.allclose(tuned["ema"][name], value, atol=1e-5), name
+    with pytest.raises(UserError, match="pass one of them"):
+        train(settings(dataset, tmp_path / "tuned", "motion", config=None, init_from=first / MOTION_FILE, resume=True))
+    with pytest.raises(UserError, match="leave --config out"):
+        train(settings(dataset, tmp_path / "other", "motion", init_from=first / MOTION_FILE))
+    with pytest.raises(UserError, match="holds a motion model, but a trajectory model is needed"):
+        train(settings(dataset, tmp_path / "other", "trajectory", config=None, init_from=first / MOTION_FILE))
+    with pytest.raises(UserError, match="must be in"):
+        train(settings(dataset, tmp_path / "other", "motion", balance_skills=2.0))
+
+
+def test_a_checkpoint_from_before_the_skill_embedding_loads_and_fine_tunes(dataset, tmp_path):
+    """Shipped checkpoints predate the noisy-token skill embedding and the null skill: they load
+    with those at their initial values; a resume cannot restore its optimiser, --init-from can."""
+    train(settings(dataset, tmp_path / "new", "motion", steps=2))
+    payload = load_checkpoint(tmp_path / "new" / MOTION_FILE, "motion")
+    for state in (payload["ema"], payload["model"]["weights"]):
+        for name in ADDED_LATER["motion"]:
+            del state[name]
+    old = tmp_path / "old" / MOTION_FILE
+    old.parent.mkdir()
+    save_checkpoint(old, payload)
+    model = model_from_checkpoint(load_checkpoint(old, "motion"))
+    assert torch.count_nonzero(model.embed.noisy_skill.weight) == 0
+    with pytest.raises(UserError, match="--init-from instead of --resume"):
+        train(settings(dataset, tmp_path / "old", "motion", steps=4, resume=True, config=None))
+    train(settings(dataset, tmp_path / "tuned", "motion", steps=2, config=None, init_from=old))
+    broken = dict(payload, ema={name: value for name, value in payload["ema"].items() if name != "head.bias"})
+    with pytest.raises(UserError, match="missing or unexpected head.bias"):
+        model_from_checkpoint(broken)

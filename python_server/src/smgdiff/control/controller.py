@@ -251,10 +251,11 @@ class Engine:
 
     @staticmethod
     def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig(),
-             cleanup: CleanupConfig | None = CleanupConfig()) -> "Engine":
+             cleanup: CleanupConfig | None = CleanupConfig(), skill_guidance: float | None = None) -> "Engine":
         """The engine of a model directory (trajectory.pt + motion.pt); contact guidance and motion
-        cleanup on by default."""
-        pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance)
+        cleanup on by default, skill guidance as the model's config says (`skill_guidance` overrides)."""
+        pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance,
+                                 skill_guidance=skill_guidance)
         model_dir = Path(model_dir)
         ids = {kind: _model_id(model_dir / file, pipeline.meta[kind])
                for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}

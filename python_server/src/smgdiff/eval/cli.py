@@ -5,6 +5,7 @@ from pathlib import Path
 import torch
 
 from ..errors import UserError
+from ..models.pipeline import add_skill_guidance_option
 from .contacts import compare_contacts
 from .features import EVALUATOR_FILE
 from .harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
@@ -35,6 +36,7 @@ def add_condition_options(parser, subset: int | None):
     parser.add_argument("--seed", metavar="S", type=int, default=EVAL_DEFAULTS.seed, help="random seed (default 0)")
     parser.add_argument("--batch", metavar="B", type=int, default=EVAL_DEFAULTS.batch,
                         help=f"conditions per model call (default {EVAL_DEFAULTS.batch})")
+    add_skill_guidance_option(parser)
     parser.add_argument("--threads", metavar="T", type=int, default=1,
                         help="torch threads (default 1: timings are per thread, and on a busy 2-core "
                              "machine a second thread slows torch down)")
@@ -86,7 +88,8 @@ def settings_of(args) -> EvalSettings:
         raise UserError(f"--subset must be 0 (all) or more, got {args.subset}")
     torch.set_num_threads(args.threads)
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
-                        split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch)
+                        split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
+                        skill_guidance=args.skill_guidance)
 
 
 def run_eval(args) -> int:

@@ -247,6 +247,7 @@ class EvalSettings:
     segment_frames: int = SEGMENT_FRAMES
     timing_repeats: int = TIMING_REPEATS
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    skill_guidance: float | None = None       # None: the model's own
     progress: bool = True
 
 
@@ -296,7 +297,8 @@ def prepare(settings: EvalSettings) -> Setup:
     unknown = [steps for steps in settings.steps if steps not in ALLOWED_STEPS]
     if unknown:
         raise UserError(f"diffusion steps must be among {ALLOWED_STEPS}, got {unknown}")
-    pipeline, evaluator = Pipeline.load(settings.model), Evaluator.load(settings.evaluator)
+    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
+    evaluator = Evaluator.load(settings.evaluator)
     train_clips, test_clips = load_split(settings)
     if settings.progress:
         print(f"building the motion matching database from {len(train_clips)} training clips")

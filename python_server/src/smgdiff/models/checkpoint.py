@@ -62,6 +62,25 @@ def stats_of(payload: dict, key: str) -> FeatureStats:
     return FeatureStats(payload[key]["mean"], payload[key]["std"])
 
 
+# Parameters added to a model after checkpoints of it were shipped. Each is initialised so that
+# the model computes what it did without it (the motion denoiser's noisy-token skill embedding
+# starts at zero; the null skill token is used only where training drops the skill), so a
+# checkpoint without them loads with their initial values.
+ADDED_LATER = {"motion": ("embed.null_skill", "embed.noisy_skill.weight")}
+
+
+def load_weights(model: torch.nn.Module, state: dict, kind: str) -> tuple[str, ...]:
+    """Load `state` into `model`; parameters in ADDED_LATER[kind] that `state` lacks keep their
+    initial values. Returns the names it filled that way; any other mismatch raises."""
+    filled = tuple(name for name in ADDED_LATER.get(kind, ()) if name not in state)
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    wrong = sorted(set(missing) - set(filled)) + sorted(unexpected)
+    if wrong:
+        raise UserError(f"the checkpoint's {kind} weights do not fit its config: "
+                        f"missing or unexpected {', '.join(wrong[:6])}")
+    return filled
+
+
 def model_from_checkpoint(payload: dict, weights: str = "ema") -> torch.nn.Module:
     """The model of a checkpoint, with its EMA (default) or raw weights, in eval mode."""
     if payload["kind"] == "trajectory":
@@ -69,5 +88,5 @@ def model_from_checkpoint(payload: dict, weights: str = "ema") -> torch.nn.Modul
     else:
         model = build_motion_denoiser(MotionConfig(**payload["config"]))
     state = payload["ema"] if weights == "ema" else payload["model"]["weights"]
-    model.load_state_dict(state)
+    load_weights(model, state, payload["kind"])
     return model.eval()

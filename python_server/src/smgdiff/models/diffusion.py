@@ -96,12 +96,15 @@ class Sampler:
 
     Classifier-free guidance on past motion: x0 = x0_uncond + w * (x0_cond - x0_uncond), where
     the unconditional pass drops the past motion (the denoiser's `drop_past(condition)`); w = 1
-    is the plain conditional output and skips the extra pass.
+    is the plain conditional output and skips the extra pass. Guidance on the skill works the same
+    way with its own weight and a pass without the skill (`drop_skill`); with both, each adds its
+    (w - 1) * (x0_cond - x0_without) to the conditional output.
     """
 
-    def __init__(self, schedule: Schedule, guidance_weight: float = 1.0):
+    def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0):
         self.schedule = schedule
         self.guidance_weight = guidance_weight
+        self.skill_guidance = skill_guidance
         self.hooks: dict[int, GuidanceHook] = {}
 
     def attach(self, steps, hook: GuidanceHook):
@@ -109,21 +112,23 @@ class Sampler:
         for step in steps:
             self.hooks[int(step)] = hook
 
-    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, uncondition=None) -> torch.Tensor:
+    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, uncondition=None,
+                no_skill=None) -> torch.Tensor:
         x0 = denoiser(x_t, t, condition)
-        if self.guidance_weight != 1.0 and uncondition is not None:
-            x0_uncond = denoiser(x_t, t, uncondition)
-            x0 = x0_uncond + self.guidance_weight * (x0 - x0_uncond)
-        return x0
+        guided = x0
+        for weight, other in ((self.guidance_weight, uncondition), (self.skill_guidance, no_skill)):
+            if weight != 1.0 and other is not None:
+                guided = guided + (weight - 1.0) * (x0 - denoiser(x_t, t, other))
+        return guided
 
     def sample(self, denoiser, shape, condition, uncondition=None, generator: Generators = None,
-               device=None, dtype=torch.float32) -> torch.Tensor:
+               device=None, dtype=torch.float32, no_skill=None) -> torch.Tensor:
         x_t = standard_normal(shape, generator, device, dtype)
         for step in reversed(range(self.schedule.steps)):
             t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
             hook = self.hooks.get(step)
             with torch.no_grad():
-                x0 = self.predict(denoiser, x_t, t, condition, uncondition)
+                x0 = self.predict(denoiser, x_t, t, condition, uncondition, no_skill)
             if step == 0:
                 mean, variance = x0, x0.new_zeros(x0.shape[:1] + (1,) * (x0.dim() - 1))
                 noise = torch.zeros_like(x0)
@@ -134,7 +139,7 @@ class Sampler:
                 x_t = mean + variance.sqrt() * noise
             else:
                 x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
-                                           lambda x: self.predict(denoiser, x, t, condition, uncondition))).detach()
+                                           lambda x: self.predict(denoiser, x, t, condition, uncondition, no_skill))).detach()
         return x_t.detach()
 
 

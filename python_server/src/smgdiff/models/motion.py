@@ -7,9 +7,15 @@ architectures behind one interface:
   a mask that keeps the 56 condition tokens from attending to noisy ones. The condition tokens
   then do not depend on the noisy input or the step, so their keys and values are computed once
   per generation and cached; each denoising step runs only the 45 noisy tokens. The step
-  embedding is added to the noisy tokens.
+  embedding and a second skill embedding are added to the noisy tokens.
 - `paper`: one encoder over 147 tokens [t][skill][45 trajectory positions][45 trajectory
   headings][10 past][45 noisy], post-LN, as the authors built it; kept for comparison.
+
+The skill reaches the noisy tokens twice: as a condition token they attend to, and as an
+embedding added to each of them (`noisy_skill`; zero-initialised, so a checkpoint from before it
+existed loads with it at zero and computes what it did). Training drops the skill for
+`skill_drop` of the items (the skill token becomes `null_skill`, the added embedding 0), so the
+sampler can guide on the skill as it does on the past.
 
 All inputs are normalised features (see smgdiff.data.windows.FeatureStats).
 """
@@ -29,6 +35,13 @@ class MotionConfig(TransformerConfig):
     skills: int = 6
     steps: int = 8                 # diffusion steps in training and sampling
     past_drop: float = 0.15        # share of training samples without past motion (for CFG)
+    # Share of training samples without the skill, for guidance on it. Short rare events (a
+    # shot's strike, a trick's feint) came out dribble-like when the skill only steered by
+    # attention; guidance amplifies what the skill changes.
+    skill_drop: float = 0.1
+    # The sampler's guidance weight on the skill for this model (1: none). A sampling setting kept
+    # with the model, like `steps`, because the weight that works depends on how it was trained.
+    skill_guidance: float = 1.0
     # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
     # weights bring them to the size of L_simple once training has settled, and none dominates.
     # Measured on the built-in set (fast config, batch 64, 800 steps): L_simple 0.27, velocity
@@ -52,6 +65,7 @@ class MotionCondition:
     past: torch.Tensor         # [B, 10, 160] normalised
     trajectory: torch.Tensor   # [B, 45, 4] normalised
     keep_past: torch.Tensor    # [B] bool; False = past motion dropped
+    keep_skill: torch.Tensor | None = None   # [B] bool; False = skill dropped; None = all kept
 
     @staticmethod
     def of(skill, past, trajectory) -> "MotionCondition":
@@ -60,6 +74,12 @@ class MotionCondition:
     def drop_past(self) -> "MotionCondition":
         return replace(self, keep_past=torch.zeros_like(self.keep_past))
 
+    def drop_skill(self) -> "MotionCondition":
+        return replace(self, keep_skill=torch.zeros_like(self.keep_past))
+
+    def skill_kept(self) -> torch.Tensor:
+        return self.keep_skill if self.keep_skill is not None else torch.ones_like(self.keep_past)
+
 
 @dataclass
 class EncodedCondition:
@@ -67,6 +87,7 @@ class EncodedCondition:
 
     condition: MotionCondition
     cache: object
+    skill_bias: torch.Tensor   # [B, 1, d] added to every noisy token
 
 
 class _Embeddings(nn.Module):
@@ -74,11 +95,24 @@ class _Embeddings(nn.Module):
         super().__init__()
         d = config.width
         self.skill = nn.Embedding(config.skills, d)
+        self.null_skill = nn.Parameter(torch.zeros(d))
+        self.noisy_skill = nn.Embedding(config.skills, d)
+        nn.init.zeros_(self.noisy_skill.weight)
         self.past = nn.Linear(config.feature_dim, d)
         self.past_position = nn.Parameter(torch.randn(config.past_frames, d) * 0.02)
         self.null_past = nn.Parameter(torch.zeros(config.past_frames, d))
         self.future_position = nn.Parameter(torch.randn(config.future_frames, d) * 0.02)
         self.noisy = nn.Linear(config.feature_dim, d)
+
+    def skill_token(self, condition: MotionCondition) -> torch.Tensor:
+        """[B, 1, d]: the skill's condition token, `null_skill` where the skill is dropped."""
+        token = torch.where(condition.skill_kept()[:, None], self.skill(condition.skill), self.null_skill)
+        return token[:, None]
+
+    def skill_bias(self, condition: MotionCondition) -> torch.Tensor:
+        """[B, 1, d]: the skill embedding added to the noisy tokens (0 where dropped)."""
+        bias = self.noisy_skill(condition.skill) * condition.skill_kept()[:, None]
+        return bias[:, None]
 
     def past_tokens(self, condition: MotionCondition) -> torch.Tensor:
         tokens = self.past(condition.past) + self.past_position
@@ -99,8 +133,7 @@ class FastMotionDenoiser(nn.Module):
 
     def condition_tokens(self, condition: MotionCondition) -> torch.Tensor:
         trajectory = self.trajectory(condition.trajectory) + self.embed.future_position
-        skill = self.embed.skill(condition.skill)[:, None]
-        return torch.cat([skill, trajectory, self.embed.past_tokens(condition)], dim=1)
+        return torch.cat([self.embed.skill_token(condition), trajectory, self.embed.past_tokens(condition)], dim=1)
 
     def encode(self, condition: MotionCondition) -> EncodedCondition:
         """Run the condition tokens through the layers once; keep each layer's keys and values."""
@@ -109,15 +142,15 @@ class FastMotionDenoiser(nn.Module):
         for block in self.blocks:
             cache.append(block.keys_values(h))
             h = block(h)
-        return EncodedCondition(condition, cache)
+        return EncodedCondition(condition, cache, self.embed.skill_bias(condition))
 
-    def noisy_tokens(self, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        return self.embed.noisy(x_t) + self.embed.future_position + self.time(t)[:, None]
+    def noisy_tokens(self, x_t: torch.Tensor, t: torch.Tensor, skill_bias: torch.Tensor) -> torch.Tensor:
+        return self.embed.noisy(x_t) + self.embed.future_position + self.time(t)[:, None] + skill_bias
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
         if isinstance(condition, MotionCondition):
             condition = self.encode(condition)
-        h = self.noisy_tokens(x_t, t)
+        h = self.noisy_tokens(x_t, t, condition.skill_bias)
         for block, context in zip(self.blocks, condition.cache):
             h = block(h, context=context)
         return self.head(self.norm(h))
@@ -127,7 +160,7 @@ class FastMotionDenoiser(nn.Module):
         attention mask (condition rows may not see noisy columns). Slower; it shows the cache is
         exact."""
         c = self.condition_tokens(condition)
-        h = torch.cat([c, self.noisy_tokens(x_t, t)], dim=1)
+        h = torch.cat([c, self.noisy_tokens(x_t, t, self.embed.skill_bias(condition))], dim=1)
         n_c, n = c.shape[1], h.shape[1]
         allowed = torch.ones(n, n, dtype=torch.bool, device=h.device)
         allowed[:n_c, n_c:] = False
@@ -153,16 +186,16 @@ class PaperMotionDenoiser(nn.Module):
     def encode(self, condition: MotionCondition) -> EncodedCondition:
         """Only the condition embeddings can be kept: every layer mixes them with noisy tokens."""
         trajectory = condition.trajectory
-        tokens = torch.cat([self.embed.skill(condition.skill)[:, None],
+        tokens = torch.cat([self.embed.skill_token(condition),
                             self.trajectory_position(trajectory[..., :2]) + self.embed.future_position,
                             self.trajectory_heading(trajectory[..., 2:]) + self.embed.future_position,
                             self.embed.past_tokens(condition)], dim=1)
-        return EncodedCondition(condition, tokens)
+        return EncodedCondition(condition, tokens, self.embed.skill_bias(condition))
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
         if isinstance(condition, MotionCondition):
             condition = self.encode(condition)
-        noisy = self.embed.noisy(x_t) + self.embed.future_position
+        noisy = self.embed.noisy(x_t) + self.embed.future_position + condition.skill_bias
         h = torch.cat([self.time(t)[:, None], condition.cache, noisy], dim=1) + self.position
         for block in self.blocks:
             h = block(h)

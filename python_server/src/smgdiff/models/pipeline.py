@@ -3,6 +3,7 @@
 Everything here is batched and in the canonical frame of each item (the last past frame's root
 on the ground, facing +Z), in real units; normalisation happens inside.
 """
+import argparse
 from pathlib import Path
 
 import torch
@@ -22,13 +23,31 @@ MOTION_FILE = "motion.pt"
 TRAJECTORY_SMOOTHING = 3.0
 
 
+def add_skill_guidance_option(parser) -> None:
+    """`--skill-guidance W` for the commands that sample (serve, sample, eval)."""
+    def weight(text: str) -> float:
+        value = float(text)
+        if not value >= 0:
+            raise argparse.ArgumentTypeError(f"must be a number >= 0 (1: no guidance), got {text}")
+        return value
+    parser.add_argument("--skill-guidance", metavar="W", type=weight,
+                        help="classifier-free guidance weight on the skill: 1 turns it off, more makes each "
+                             "skill more itself and costs one more denoiser pass per step (default: the "
+                             "model's own, in its card)")
+
+
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
                  guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None,
-                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING):
+                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: float | None = None):
         """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
         `contact_guidance`: CGM settings; None (the default) samples without it.
-        `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none)."""
+        `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none).
+        `guidance_weight`, `skill_guidance`: classifier-free guidance weights on the past motion and
+        on the skill (1: none; each other value costs one more denoiser pass per step); None takes
+        the motion model's own `skill_guidance`."""
+        if skill_guidance is not None and not skill_guidance >= 0:
+            raise ValueError(f"skill_guidance must be >= 0 (1: none), got {skill_guidance}")
         if trajectory_smoothing < 0:
             raise ValueError(f"trajectory_smoothing must be >= 0 frames, got {trajectory_smoothing}")
         if execution not in EXECUTION_PATHS:
@@ -45,13 +64,14 @@ class Pipeline:
         self.contact_guidance = contact_guidance
         self.trajectory_smoothing = trajectory_smoothing
         self.guidance_weight = guidance_weight
+        self.skill_guidance = self.denoiser.config.skill_guidance if skill_guidance is None else skill_guidance
         self.set_steps(steps or motion_payload["config"]["steps"])
         self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
 
     def set_steps(self, steps: int) -> None:
         """Sample with `steps` denoising steps from now on (the denoiser is told the noise level it
         was trained with at each); contact guidance keeps its last steps."""
-        self.sampler = Sampler(Schedule(steps), self.guidance_weight)
+        self.sampler = Sampler(Schedule(steps), self.guidance_weight, self.skill_guidance)
         trained = self.denoiser.config.steps
         self.step_denoiser = self.denoiser if steps == trained else RescaledSteps(self.denoiser, trained, steps)
         if self.contact_guidance is not None:
@@ -92,6 +112,8 @@ class Pipeline:
         with torch.no_grad():
             encoded = self.denoiser.encode(condition)
             unconditioned = self.denoiser.encode(condition.drop_past()) if self.guidance_weight != 1.0 else None
+            no_skill = self.denoiser.encode(condition.drop_skill()) if self.skill_guidance != 1.0 else None
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
-        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, unconditioned, generator, device=self.device)
+        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, unconditioned, generator, device=self.device,
+                                 no_skill=no_skill)
         return self.feature_stats.denormalise(x0)

@@ -17,7 +17,7 @@ from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
 from .diffusion import ALLOWED_STEPS
 from .guidance import GuidanceConfig
-from .pipeline import Pipeline
+from .pipeline import Pipeline, add_skill_guidance_option
 from .rollout import rollout
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
@@ -53,6 +53,7 @@ def register(commands):
     sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
     sample.add_argument("--no-guidance", action="store_true",
                         help="sample without contact guidance (default: with it, as the server does)")
+    add_skill_guidance_option(sample)
     sample.add_argument("--no-cleanup", action="store_true",
                         help="show the model's raw frames, without the motion cleanup (seam inertialization, "
                              "pose and ball smoothing, foot lock) the server applies")
@@ -142,7 +143,8 @@ def generated_track(features: torch.Tensor, clip: Clip) -> Track:
 def run_sample(args) -> int:
     check_options(args)
     pipeline = Pipeline.load(args.model, steps=args.steps,
-                             contact_guidance=None if args.no_guidance else GuidanceConfig())
+                             contact_guidance=None if args.no_guidance else GuidanceConfig(),
+                             skill_guidance=args.skill_guidance)
     if not args.data.is_dir():
         raise UserError(f"--data {args.data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
     clip = find_clip(args.data, args.clip or clip_of_skill(args.data, args.skill))
@@ -158,6 +160,7 @@ def run_sample(args) -> int:
                         cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton)[0]
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
              f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
+             f"skill guidance {pipeline.skill_guidance:g}, "
              f"cleanup {'off' if args.no_cleanup else 'on'}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)

@@ -7,6 +7,7 @@ writes DST/MODEL_CARD.md from what the checkpoints record.
 from pathlib import Path
 
 from ..atomic import atomic_path, atomic_torch_save
+from ..errors import UserError
 from .checkpoint import load_checkpoint
 from .pipeline import MOTION_FILE, TRAJECTORY_FILE
 
@@ -45,12 +46,18 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
     return "\n".join(lines)
 
 
-def ship(source, target, notes: str = "") -> Path:
+def ship(source, target, notes: str = "", skill_guidance: float | None = None) -> Path:
+    """Copy the pair to `target` and write its card; `skill_guidance` sets the motion model's
+    default guidance weight on the skill (None: as trained)."""
     source, target = Path(source), Path(target)
+    if skill_guidance is not None and skill_guidance < 0:
+        raise UserError(f"--skill-guidance must be >= 0 (1: none), got {skill_guidance}")
     sections = []
     for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
         payload = load_checkpoint(source / file, "trajectory" if file == TRAJECTORY_FILE else "motion")
         payload.pop("model", None)
+        if file == MOTION_FILE and skill_guidance is not None:
+            payload["config"] = {**payload["config"], "skill_guidance": skill_guidance}
         atomic_torch_save(payload, target / file)
         sections.append(_section(name, payload, (target / file).stat().st_size / 1e6))
     card = "\n".join([
@@ -76,4 +83,7 @@ def register(commands):
     command.add_argument("source", metavar="SRC", help="folder that `smgdiff train` wrote")
     command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/demo")
     command.add_argument("--notes", default="", help="text for the card's Speed section (e.g. bench figures)")
-    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes)}"))
+    command.add_argument("--skill-guidance", metavar="W", type=float,
+                         help="the motion model's default classifier-free guidance weight on the skill, kept in "
+                              "its config (1: none; default: as trained)")
+    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, args.skill_guidance)}"))

@@ -19,13 +19,14 @@ from pathlib import Path
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
-from torch.utils.data import DataLoader, DistributedSampler, Subset
+from torch.utils.data import DataLoader, DistributedSampler, Sampler, Subset
 
 from ..data.soccerx import MANIFEST, read_tree
 from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
 from ..errors import UserError
 from ..progress import Progress
-from .checkpoint import load_checkpoint, make_payload, save_checkpoint, stats_of
+from ..skills import SKILL_INDEX
+from .checkpoint import load_checkpoint, load_weights, make_payload, save_checkpoint, stats_of
 from .diffusion import Schedule
 from .losses import motion_losses, trajectory_losses
 from .motion import MotionCondition, MotionConfig, build_motion_denoiser
@@ -51,9 +52,9 @@ class Task:
 
 
 class MotionTask(Task):
-    """x0 of the 45 future frames from a noised copy at a random step, given skill, past
-    frames (dropped for `past_drop` of the items, for classifier-free guidance) and the true
-    future trajectory."""
+    """x0 of the 45 future frames from a noised copy at a random step, given skill and past
+    frames (dropped for `skill_drop` and `past_drop` of the items, for classifier-free guidance)
+    and the true future trajectory."""
 
     kind, title, file, learning_rate = "motion", "the motion denoiser", MOTION_FILE, 5e-4
     default_config = "fast"
@@ -79,8 +80,9 @@ class MotionTask(Task):
         t = torch.randint(self.schedule.steps, (items,), generator=generator, device=device)
         noise = torch.randn(target.shape, generator=generator, device=device)
         keep_past = torch.rand(items, generator=generator, device=device) >= self.config.past_drop
+        keep_skill = torch.rand(items, generator=generator, device=device) >= self.config.skill_drop
         condition = MotionCondition(batch["skill"], past, self.trajectory_stats.normalise(batch["future_trajectory"]),
-                                    keep_past)
+                                    keep_past, keep_skill)
         predicted = model(self.schedule.q_sample(target, t, noise), t, condition)
         return motion_losses(predicted, target, self.feature_stats, self.config)
 
@@ -128,6 +130,8 @@ class TrainSettings:
     save_every: int = 1000
     resume: bool = False
     force: bool = False            # start over even if OUT already holds a checkpoint of this kind
+    init_from: Path | None = None  # start from this checkpoint's EMA weights, config and statistics
+    balance_skills: float = 0.0    # 0: windows as they come; 1: each skill drawn equally often
     progress: bool = True
 
 
@@ -215,6 +219,43 @@ def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset
     return train_set, WindowDataset(test_clips, stride=VALIDATION_STRIDE)
 
 
+def skill_weights(dataset: WindowDataset, balance: float) -> torch.Tensor:
+    """Sampling weight per window: its skill's window count to the power -`balance`, so 0 keeps
+    the data's mix and 1 draws every skill equally often (the built-in set has three times as
+    many dribble windows as shot windows)."""
+    skills = torch.tensor([SKILL_INDEX[dataset.clips[clip].skill] for clip, _ in dataset.windows])
+    counts = torch.bincount(skills).double()
+    return counts[skills].pow(-balance)
+
+
+class WeightedDistributedSampler(Sampler):
+    """Each epoch, len(weights) windows drawn with replacement in proportion to `weights` (the
+    same draw in every process for a seed and epoch), split between processes as
+    DistributedSampler splits: process r takes every world_size-th from the r-th."""
+
+    def __init__(self, weights: torch.Tensor, num_replicas: int = 1, rank: int = 0, seed: int = 0):
+        self.weights, self.num_replicas, self.rank, self.seed, self.epoch = weights, num_replicas, rank, seed, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return math.ceil(len(self.weights) / self.num_replicas)
+
+    def __iter__(self):
+        generator = torch.Generator().manual_seed(self.seed + self.epoch)
+        drawn = torch.multinomial(self.weights, len(self) * self.num_replicas, replacement=True, generator=generator)
+        return iter(drawn[self.rank::self.num_replicas].tolist())
+
+
+def make_sampler(dataset: WindowDataset, settings: TrainSettings, distributed: Distributed):
+    if settings.balance_skills == 0:
+        return DistributedSampler(dataset, num_replicas=distributed.world_size, rank=distributed.rank,
+                                  shuffle=True, seed=settings.seed)
+    return WeightedDistributedSampler(skill_weights(dataset, settings.balance_skills), distributed.world_size,
+                                      distributed.rank, settings.seed)
+
+
 def batches(loader: DataLoader, sampler: DistributedSampler, dataset: WindowDataset, seed: int, epoch: int):
     """Endless batches, a fresh shuffle and fresh trajectory smoothing choices each epoch."""
     while True:
@@ -281,11 +322,27 @@ def check_settings(settings: TrainSettings):
             raise UserError(f"{option} must be at least {least}, got {value}")
     if settings.lr is not None and settings.lr <= 0:
         raise UserError(f"--lr must be positive, got {settings.lr}")
+    if not 0 <= settings.balance_skills <= 1:
+        raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
+    if settings.init_from is not None:
+        if settings.resume:
+            raise UserError("--init-from starts a new run from another checkpoint and --resume continues "
+                            "this one; pass one of them")
+        if settings.config is not None:
+            raise UserError("--init-from keeps the config of the checkpoint it starts from; leave --config out")
+
+
+def init_payload(settings: TrainSettings) -> dict | None:
+    """The checkpoint --init-from names (its kind checked), or None."""
+    if settings.init_from is None:
+        return None
+    return load_checkpoint(settings.init_from, kind=settings.kind)
 
 
 def make_task(settings: TrainSettings, resumed: dict | None, train_set: WindowDataset):
-    """(task, config name): a resumed run keeps its checkpoint's config and statistics; a new
-    one takes the named config and the statistics of its training windows."""
+    """(task, config name): a resumed run, or one started from another checkpoint, keeps that
+    checkpoint's config and statistics; a new one takes the named config and the statistics of
+    its training windows."""
     task_type = TASKS[settings.kind]
     if resumed:
         return task_type(task_type.config_type(**resumed["config"]), stats_of(resumed, "feature_stats"),
@@ -304,13 +361,20 @@ class TrainingState:
     step: int = 0
 
 
-def start_state(task, learning_rate: float, device: torch.device, resumed: dict | None) -> TrainingState:
+def start_state(task, learning_rate: float, device: torch.device, resumed: dict | None,
+                initial: dict | None = None) -> TrainingState:
+    """A fresh state; with `resumed`, that run's weights, optimiser, EMA and step; with `initial`
+    (--init-from), that checkpoint's EMA weights as the start of a new run."""
     network = task.build().to(device)
+    if initial:
+        load_weights(network, initial["ema"], task.kind)
     state = TrainingState(network, EMA(network),
                           torch.optim.AdamW(network.parameters(), lr=learning_rate, weight_decay=WEIGHT_DECAY))
     if resumed:
         saved = resumed["model"]
-        network.load_state_dict(saved["weights"])
+        if load_weights(network, saved["weights"], task.kind):
+            raise UserError("this checkpoint predates parameters the model has now, so its optimiser state "
+                            "does not fit; start a new run from it with --init-from instead of --resume")
         state.optimizer.load_state_dict(saved["optimizer"])
         state.ema.model.load_state_dict(resumed["ema"])
         state.ema.updates, state.step = saved["ema_updates"], saved["step"]
@@ -349,13 +413,14 @@ def train(settings: TrainSettings) -> dict:
     check_settings(settings)
     path = Path(settings.out) / TASKS[settings.kind].file
     resumed = resume_payload(settings, path) if settings.resume else None
+    initial = init_payload(settings)
     if resumed is None and path.exists() and not settings.force:
         raise UserError(f"{path} exists; pass --resume to continue it or --force to start over")
     distributed = distributed_from_environment()
     device = choose_device(settings.device, distributed)
     show = settings.progress and distributed.is_main
     train_set, val_set = load_windows(Path(settings.data), settings.stride, show)
-    task, config_name = make_task(settings, resumed, train_set)
+    task, config_name = make_task(settings, resumed or initial, train_set)
 
     if distributed.enabled:
         if device.type == "cuda":
@@ -365,14 +430,13 @@ def train(settings: TrainSettings) -> dict:
     # Each process draws its own noise; a resumed run draws fresh noise rather than replaying
     # (its first process continues the saved random state).
     torch.manual_seed(settings.seed + 1009 * distributed.rank + (resumed["model"]["step"] if resumed else 0))
-    state = start_state(task, learning_rate, device, resumed)
+    state = start_state(task, learning_rate, device, resumed, initial)
     if resumed and distributed.is_main:
         torch.set_rng_state(resumed["model"]["rng"])
     model = DistributedDataParallel(state.network, device_ids=[device.index] if device.type == "cuda" else None) \
         if distributed.enabled else state.network
 
-    sampler = DistributedSampler(train_set, num_replicas=distributed.world_size, rank=distributed.rank,
-                                 shuffle=True, seed=settings.seed)
+    sampler = make_sampler(train_set, settings, distributed)
     loader = DataLoader(train_set, batch_size=settings.batch_size, sampler=sampler, num_workers=settings.workers,
                         pin_memory=device.type == "cuda")
     stream = batches(loader, sampler, train_set, settings.seed, epoch=state.step // max(1, len(loader)))
@@ -380,7 +444,13 @@ def train(settings: TrainSettings) -> dict:
     meta = {"data": str(settings.data), "train": dataset_meta(train_set), "test": dataset_meta(val_set),
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
-            "hardware": hardware(device, distributed), "torch": str(torch.__version__)}
+            "hardware": hardware(device, distributed), "torch": str(torch.__version__),
+            "balance_skills": settings.balance_skills}
+    if initial:
+        meta["init_from"] = {key: initial["meta"].get(key) for key in ("steps", "wall_seconds", "val_loss", "init_from")}
+        meta["init_from"]["path"] = str(settings.init_from)
+    elif resumed and "init_from" in resumed["meta"]:
+        meta["init_from"] = resumed["meta"]["init_from"]
     previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
     recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
     bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None

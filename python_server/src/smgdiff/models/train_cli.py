@@ -56,6 +56,12 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--resume", action="store_true",
                          help=f"continue OUT/{task.file}: its config, weights, optimiser, EMA and step")
     command.add_argument("--force", action="store_true", help=f"start over even if OUT/{task.file} exists")
+    command.add_argument("--init-from", metavar="CKPT", type=Path,
+                         help="start a new run (fresh optimiser and learning-rate schedule, step 0) from this "
+                              f"{kind} checkpoint's EMA weights, config and statistics: fine-tuning")
+    command.add_argument("--balance-skills", metavar="B", type=float, default=DEFAULTS.balance_skills,
+                         help="draw windows with weight (windows of their skill)^-B: 0 keeps the data's mix, "
+                              f"1 draws every skill equally often (default {DEFAULTS.balance_skills:g})")
     command.set_defaults(run=run_train)
 
 
@@ -63,7 +69,8 @@ def run_train(args) -> int:
     settings = TrainSettings(kind=args.kind, data=args.data, out=args.out, config=args.config, steps=args.steps,
                              batch_size=args.batch_size, lr=args.lr, seed=args.seed, device=args.device,
                              workers=args.workers, stride=args.stride, val_every=args.val_every,
-                             save_every=args.save_every, resume=args.resume, force=args.force)
+                             save_every=args.save_every, resume=args.resume, force=args.force,
+                             init_from=args.init_from, balance_skills=args.balance_skills)
     meta = train(settings)
     if "train_loss" in meta:  # under torchrun only the first process saves and reports
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""

@@ -12,6 +12,7 @@ from ..atomic import atomic_path
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.guidance import GuidanceConfig
+from ..models.pipeline import add_skill_guidance_option
 from ..motion.cleanup import CleanupConfig
 from ..progress import Progress
 from .client import Client, ClientError
@@ -54,6 +55,7 @@ def register_serve(commands):
     serve.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
                        help="model execution path (default eager; compile uses torch.compile)")
     serve.add_argument("--no-guidance", action="store_true", help="turn contact guidance (CGM) off")
+    add_skill_guidance_option(serve)
     serve.add_argument("--no-cleanup", action="store_true",
                        help="send the model's raw frames, without the motion cleanup (seam inertialization, "
                             "pose and ball smoothing, foot lock)")
@@ -83,7 +85,7 @@ def run_serve(args) -> int:
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
     engine = Engine.load(args.model, execution=args.execution, guidance=None if args.no_guidance else GuidanceConfig(),
-                         cleanup=None if args.no_cleanup else CleanupConfig())
+                         cleanup=None if args.no_cleanup else CleanupConfig(), skill_guidance=args.skill_guidance)
     # The first generation pays for lazy initialisation; pay it before the first client does.
     engine.new_controller().step(Control((0.0, 1.0), 0.5, "dribble"))
     log.info("model %s loaded and warmed up in %.1f s", args.model, time.perf_counter() - began)
