@@ -5,7 +5,7 @@ from dataclasses import replace
 import pytest
 import torch
 
-from smgdiff.models.diffusion import ALLOWED_STEPS, RescaledSteps, Sampler, Schedule
+from smgdiff.models.diffusion import ALLOWED_STEPS, GuidanceBatch, RescaledSteps, Sampler, Schedule
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
@@ -237,3 +237,23 @@ def test_the_added_skill_embedding_starts_at_zero_and_the_cache_carries_it():
     with torch.no_grad():
         for each in (condition, condition.drop_skill()):
             assert torch.allclose(model(x_t, t, model.encode(each)), model.forward_full_sequence(x_t, t, each), atol=1e-5)
+
+
+@pytest.mark.parametrize("weights", [(1.0, 2.0), (1.5, 1.0), (1.5, 2.5)], ids=["skill", "past", "both"])
+def test_a_stacked_guidance_batch_gives_what_separate_passes_give(weights):
+    torch.manual_seed(0)
+    model = with_random_skill_embeddings(build_motion_denoiser(MotionConfig(width=32, layers=2, ff=64))).eval()
+    condition = motion_condition(3)
+    sampler = Sampler(Schedule(8), *weights)
+    terms = tuple(term for term, weight in sampler.weights.items() if weight != 1.0)
+    variants = {"past": condition.drop_past(), "skill": condition.drop_skill()}
+    stacked = GuidanceBatch(model.encode(MotionCondition.cat([condition] + [variants[t] for t in terms])), terms)
+    separate = {"uncondition": model.encode(variants["past"]), "no_skill": model.encode(variants["skill"])}
+    x_t, t = torch.randn(3, 45, 160), torch.tensor([4, 4, 4])
+    with torch.no_grad():
+        one_call = sampler.predict(model, x_t, t, stacked)
+        passes = sampler.predict(model, x_t, t, model.encode(condition), **separate)
+        assert not torch.allclose(passes, model(x_t, t, condition), atol=1e-3)
+        assert torch.allclose(one_call, passes, atol=1e-5)
+        run = lambda c, **kw: sampler.sample(model, (3, 45, 160), c, generator=torch.Generator().manual_seed(2), **kw)  # noqa: E731
+        assert torch.allclose(run(stacked), run(model.encode(condition), **separate), atol=1e-4)

@@ -91,6 +91,15 @@ class GuidanceContext:
 GuidanceHook = Callable[[GuidanceContext], torch.Tensor]
 
 
+@dataclass
+class GuidanceBatch:
+    """A condition batch of B items stacked with its guidance counterparts: [conditional; one
+    group of B per name in `terms` ("past": without past motion, "skill": without the skill)]."""
+
+    stacked: object
+    terms: tuple[str, ...]
+
+
 class Sampler:
     """DDPM ancestral sampling with x0 prediction.
 
@@ -99,6 +108,10 @@ class Sampler:
     is the plain conditional output and skips the extra pass. Guidance on the skill works the same
     way with its own weight and a pass without the skill (`drop_skill`); with both, each adds its
     (w - 1) * (x0_cond - x0_without) to the conditional output.
+
+    The passes can be one call: a `GuidanceBatch` condition stacks the conditional batch and the
+    guided ones along the batch, and `predict` runs the denoiser once on x_t repeated to match. At
+    batch 1 a pass is mostly dispatch overhead, so the stacked call costs little more than one.
     """
 
     def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0):
@@ -114,12 +127,24 @@ class Sampler:
 
     def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, uncondition=None,
                 no_skill=None) -> torch.Tensor:
-        x0 = denoiser(x_t, t, condition)
+        if isinstance(condition, GuidanceBatch):
+            groups = 1 + len(condition.terms)
+            outputs = denoiser(x_t.repeat(groups, *(1,) * (x_t.dim() - 1)), t.repeat(groups), condition.stacked)
+            x0, *others = outputs.chunk(groups)
+            weights = [self.weights[term] for term in condition.terms]
+        else:
+            x0 = denoiser(x_t, t, condition)
+            pairs = [(w, other) for w, other in ((self.guidance_weight, uncondition), (self.skill_guidance, no_skill))
+                     if w != 1.0 and other is not None]
+            weights, others = [w for w, _ in pairs], [denoiser(x_t, t, other) for _, other in pairs]
         guided = x0
-        for weight, other in ((self.guidance_weight, uncondition), (self.skill_guidance, no_skill)):
-            if weight != 1.0 and other is not None:
-                guided = guided + (weight - 1.0) * (x0 - denoiser(x_t, t, other))
+        for weight, other in zip(weights, others):
+            guided = guided + (weight - 1.0) * (x0 - other)
         return guided
+
+    @property
+    def weights(self) -> dict[str, float]:
+        return {"past": self.guidance_weight, "skill": self.skill_guidance}
 
     def sample(self, denoiser, shape, condition, uncondition=None, generator: Generators = None,
                device=None, dtype=torch.float32, no_skill=None) -> torch.Tensor:

@@ -80,6 +80,12 @@ class MotionCondition:
     def skill_kept(self) -> torch.Tensor:
         return self.keep_skill if self.keep_skill is not None else torch.ones_like(self.keep_past)
 
+    @staticmethod
+    def cat(conditions: list["MotionCondition"]) -> "MotionCondition":
+        """The conditions stacked along the batch, in order."""
+        return MotionCondition(*(torch.cat([getattr(c, name) for c in conditions]) for name in ("skill", "past", "trajectory", "keep_past")),
+                               torch.cat([c.skill_kept() for c in conditions]))
+
 
 @dataclass
 class EncodedCondition:

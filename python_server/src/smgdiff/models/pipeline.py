@@ -10,7 +10,7 @@ import torch
 
 from ..motion.trajectory import TrajectorySlices, gaussian_smooth
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
-from .diffusion import Generators, RescaledSteps, Sampler, Schedule
+from .diffusion import GuidanceBatch, Generators, RescaledSteps, Sampler, Schedule
 from .fastpath import EXECUTION_PATHS, compiled
 from .guidance import ContactGuidance, GuidanceConfig
 from .motion import MotionCondition
@@ -109,11 +109,14 @@ class Pipeline:
         """[B] skills, [B, 10, 160] past frames, [B, 45, 4] trajectory -> [B, 45, 160] frames."""
         condition = MotionCondition.of(skill.to(self.device), self.feature_stats.normalise(past_features.to(self.device)),
                                        self.motion_trajectory_stats.normalise(future_trajectory.to(self.device)))
+        guided = {"past": condition.drop_past, "skill": condition.drop_skill}
+        terms = tuple(term for term, weight in self.sampler.weights.items() if weight != 1.0)
         with torch.no_grad():
-            encoded = self.denoiser.encode(condition)
-            unconditioned = self.denoiser.encode(condition.drop_past()) if self.guidance_weight != 1.0 else None
-            no_skill = self.denoiser.encode(condition.drop_skill()) if self.skill_guidance != 1.0 else None
+            if terms:  # one stacked batch: the conditional items and each guided variant
+                encoded = GuidanceBatch(self.denoiser.encode(MotionCondition.cat([condition] + [guided[t]() for t in terms])),
+                                        terms)
+            else:
+                encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
-        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, unconditioned, generator, device=self.device,
-                                 no_skill=no_skill)
+        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device)
         return self.feature_stats.denormalise(x0)
