@@ -225,6 +225,15 @@ def test_a_condition_gets_the_same_motion_in_any_batch(tiny_model_dir, tiny_clip
     assert (other_seed - alone).abs().amax() > 100 * (together - alone).abs().amax()
 
 
+def test_the_skill_guidance_ablation_is_there_when_the_pipeline_guides_on_the_skill(tiny_model_dir, database):
+    plain = comparison_methods(Pipeline.load(tiny_model_dir), database)
+    assert "w/o skill guidance" not in [method.name for method in plain]
+    guided = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir, skill_guidance=2.0), database)}
+    assert guided["SMGDiff"].model.skill_guidance == guided["SMGDiff"].model.sampler.skill_guidance == 2.0
+    assert guided["w/o skill guidance"].model.sampler.skill_guidance == 1.0
+    assert guided["w/o skill guidance"].model.denoiser is guided["SMGDiff"].model.denoiser
+
+
 def tiny_recording(path, frames: int = 75):
     controls = [Event((i + 1) / FPS, Control(seq=0, time=(i + 1) / FPS, direction=(0.0, 1.0), intensity=0.6,
                                              skill="dribble" if i < 40 else "trick")) for i in range(frames)]
@@ -236,11 +245,11 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     tiny_recording(recordings / "tiny.jsonl")
     out = tmp_path / "reports"
     assert main(["eval", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator", str(evaluator_dir),
-                 "--subset", "2", "--out", str(out), "--recordings", str(recordings)]) == 0
+                 "--subset", "2", "--out", str(out), "--recordings", str(recordings), "--skill-guidance", "2"]) == 0
     report = json.loads((out / "eval.json").read_text())
     true = report["true_trajectories"]
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
-    methods = ["SMGDiff", "w/o cleanup", "w/o TGM", "w/o CGM", "CM", "Motion matching"]
+    methods = ["SMGDiff", "w/o skill guidance", "w/o cleanup", "w/o TGM", "w/o CGM", "CM", "Motion matching"]
     assert list(true["methods"]) == methods and list(report["recorded_inputs"]["methods"]) == methods
     assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
     for name, result in true["methods"].items():

@@ -143,6 +143,7 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
     assert any(line.startswith("budget: fast, eager, 8 steps, batch 1: p99 ") for line in lines)
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)
     assert any(str(tiny_model_dir) in line for line in lines if line.startswith("fast "))
+    assert "skill guidance weight 1 for both (off)" in lines
 
 
 def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):

@@ -147,8 +147,13 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
+    # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
+    guidance = MotionConfig(**motion["config"]).skill_guidance
     pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path),
-                        "paper": Pipeline(trajectory, paper_motion, device, execution=path)} for path in paths}
+                        "paper": Pipeline(trajectory, paper_motion, device, execution=path, skill_guidance=guidance)}
+                 for path in paths}
+    out(f"skill guidance weight {guidance:g} for both" + (" (one stacked pass of twice the batch a step)"
+                                                           if guidance != 1.0 else " (off)"))
     out("\n" + ROW.format("model", "path", "steps", "batch", "p50 ms", "p99 ms", "first s"))
     for path in paths:
         fast = measure("fast", pipelines[path]["fast"], path, STEPS, 1)

@@ -88,11 +88,15 @@ class PlannedTrajectory:
         return self.motion.future_motion(skill, past, future_trajectory, generator)
 
 
-def sampling_view(pipeline: Pipeline, steps: int, guidance: GuidanceConfig | None) -> Pipeline:
-    """The pipeline's models with their own sampler: `steps` denoising steps and the given contact
-    guidance (None: none). The models are shared, not copied."""
+def sampling_view(pipeline: Pipeline, steps: int, guidance: GuidanceConfig | None,
+                  skill_guidance: float | None = None) -> Pipeline:
+    """The pipeline's models with their own sampler: `steps` denoising steps, the given contact
+    guidance (None: none) and skill guidance weight (None: the pipeline's). The models are shared,
+    not copied."""
     view = copy.copy(pipeline)
     view.contact_guidance = guidance
+    if skill_guidance is not None:
+        view.skill_guidance = skill_guidance
     view.set_steps(steps)
     return view
 
@@ -118,10 +122,13 @@ class Method:
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
                        guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
     """SMGDiff first, then its ablations and the baselines. (`smgdiff eval contacts` compares the
-    guidance's own variants.)"""
+    guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill."""
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
+    skill_ablation = [Method("w/o skill guidance", sampling_view(pipeline, steps, guidance, 1.0), steps=steps)] \
+        if pipeline.skill_guidance != 1.0 else []
     return [Method("SMGDiff", guided, steps=steps),
+            *skill_ablation,
             Method("w/o cleanup", guided, steps=steps, cleanup=None),
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
             Method("w/o CGM", unguided, steps=steps),
