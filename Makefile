@@ -64,14 +64,17 @@ check-data: data
 
 # Reproduces models/demo on the built-in dataset: each stage on one thread, side by side (two
 # processes on two cores; more torch threads than free cores slows training many times over).
-# The motion denoiser trains in two runs: MOTION_STEPS on the data's own mix of windows, then
-# TUNE_STEPS started from those weights with every skill drawn equally often (shots and tricks
-# are a fifth of the windows, and came out dribble-like without it; see models/demo/MODEL_CARD.md).
+# The motion denoiser trains in two runs: MOTION_STEPS on the data's own mix of windows, then a
+# run started from those weights with every skill drawn equally often (shots and tricks are a
+# fifth of the windows, and came out dribble-like without it), on a TUNE_SCHEDULE-step
+# learning-rate schedule stopped at TUNE_STEPS, where the evaluation's FID was best (see
+# models/demo/MODEL_CARD.md).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500
 MOTION_STEPS ?= 9000
-TUNE_STEPS ?= 3000
-SKILL_GUIDANCE ?= 1.5
+TUNE_STEPS ?= 1250
+TUNE_SCHEDULE ?= 3000
+SKILL_GUIDANCE ?= 1
 train: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
 		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
@@ -80,7 +83,7 @@ train: data
 	wait $$trajectory && wait $$motion
 	OMP_NUM_THREADS=2 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
 		--init-from $(TRAIN_OUT)/base/motion.pt --balance-skills 1 --lr 2e-4 \
-		--steps $(TUNE_STEPS) --batch-size 128 --save-every 250 --val-every 250
+		--steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE)
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test

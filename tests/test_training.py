@@ -19,7 +19,8 @@ from smgdiff.models.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
-                                  WeightedDistributedSampler, checkpoint_payload, load_windows, skill_weights, train)
+                                  WeightedDistributedSampler, checkpoint_payload, learning_rate_factor, load_windows,
+                                  skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
 from smgdiff.motion.layout import FEATURE_DIM, Slices
@@ -270,3 +271,13 @@ def test_a_checkpoint_from_before_the_skill_embedding_loads_and_fine_tunes(datas
     broken = dict(payload, ema={name: value for name, value in payload["ema"].items() if name != "head.bias"})
     with pytest.raises(UserError, match="missing or unexpected head.bias"):
         model_from_checkpoint(broken)
+
+
+def test_a_run_can_stop_early_on_a_longer_learning_rate_schedule(dataset, tmp_path):
+    meta = train(settings(dataset, tmp_path, "motion", steps=2, schedule_steps=100, lr=1e-3))
+    optimizer = load_checkpoint(tmp_path / MOTION_FILE, "motion")["model"]["optimizer"]
+    # The last step (index 1) ran at the rate of step 1 of a 100-step schedule, still warming up.
+    assert optimizer["param_groups"][0]["lr"] == pytest.approx(1e-3 * learning_rate_factor(1, 100))
+    assert learning_rate_factor(1, 100) != learning_rate_factor(1, 2) and meta["schedule_steps"] == 100
+    with pytest.raises(UserError, match="must be at least --steps"):
+        train(settings(dataset, tmp_path / "other", "motion", steps=5, schedule_steps=4))

@@ -30,6 +30,24 @@ def _fmt(value) -> str:
     return f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
+def _history(meta: dict) -> list[str]:
+    """Card lines for how the run was made beyond its own steps: the checkpoint it started from
+    (--init-from), skill balancing and a schedule longer than the run (--schedule-steps)."""
+    lines = []
+    start = meta.get("init_from")
+    if start:
+        lines.append(f"- Started from `{start.get('path')}` (--init-from): {start.get('steps')} steps, "
+                     f"{(start.get('wall_seconds') or 0.0) / 60:.1f} min, validation loss {_fmt(start.get('val_loss'))}; "
+                     "the training time below is this run's own.")
+    if meta.get("balance_skills"):
+        lines.append(f"- Windows drawn with --balance-skills {meta['balance_skills']:g} "
+                     "(1: every skill equally often).")
+    schedule = meta.get("schedule_steps")
+    if schedule and schedule != meta.get("steps"):
+        lines.append(f"- Learning-rate schedule of {schedule} steps (--schedule-steps), stopped at step {meta.get('steps')}.")
+    return lines
+
+
 def _section(name: str, payload: dict, size_mb: float) -> str:
     meta, config = payload.get("meta", {}), payload["config"]
     minutes = meta.get("wall_seconds", 0.0) / 60
@@ -39,6 +57,7 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
              f"- Data: `{meta.get('data', '?')}`; train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
              f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
+             *_history(meta),
              f"- Training time: {minutes:.1f} min on {meta.get('hardware', '?')} (torch {meta.get('torch', '?')}).",
              f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (held-out players, EMA "
              f"weights) {_fmt(meta.get('val_loss'))}: " +

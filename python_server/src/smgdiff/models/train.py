@@ -119,6 +119,7 @@ class TrainSettings:
     out: Path
     config: str | None = None      # a name in the task's configs; None: the kind's default
     steps: int = 5000              # total optimiser steps (a resumed run trains up to this)
+    schedule_steps: int | None = None   # the learning-rate schedule's length; None: `steps`
     batch_size: int = 256          # per process; under torchrun the effective batch is N times this
     lr: float | None = None        # peak learning rate; None: the task's
     seed: int = 0
@@ -322,6 +323,8 @@ def check_settings(settings: TrainSettings):
             raise UserError(f"{option} must be at least {least}, got {value}")
     if settings.lr is not None and settings.lr <= 0:
         raise UserError(f"--lr must be positive, got {settings.lr}")
+    if settings.schedule_steps is not None and settings.schedule_steps < settings.steps:
+        raise UserError(f"--schedule-steps ({settings.schedule_steps}) must be at least --steps ({settings.steps})")
     if not 0 <= settings.balance_skills <= 1:
         raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
     if settings.init_from is not None:
@@ -445,7 +448,7 @@ def train(settings: TrainSettings) -> dict:
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
             "hardware": hardware(device, distributed), "torch": str(torch.__version__),
-            "balance_skills": settings.balance_skills}
+            "balance_skills": settings.balance_skills, "schedule_steps": settings.schedule_steps or settings.steps}
     if initial:
         meta["init_from"] = {key: initial["meta"].get(key) for key in ("steps", "wall_seconds", "val_loss", "init_from")}
         meta["init_from"]["path"] = str(settings.init_from)
@@ -453,10 +456,11 @@ def train(settings: TrainSettings) -> dict:
         meta["init_from"] = resumed["meta"]["init_from"]
     previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
     recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
+    schedule_steps = settings.schedule_steps or settings.steps
     bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None
     state.network.train()
     while state.step < settings.steps:
-        recent.append(train_step(task, model, state, to_device(next(stream), device), learning_rate, settings.steps))
+        recent.append(train_step(task, model, state, to_device(next(stream), device), learning_rate, schedule_steps))
         if not distributed.is_main:
             continue
         last = state.step == settings.steps

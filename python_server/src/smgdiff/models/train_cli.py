@@ -38,6 +38,9 @@ def register_kind(kinds, kind: str, task):
                          help=f"named model config: {names} (default {task.default_config})")
     command.add_argument("--steps", metavar="N", type=int, default=DEFAULTS.steps,
                          help=f"total optimiser steps; a resumed run trains up to N (default {DEFAULTS.steps})")
+    command.add_argument("--schedule-steps", metavar="N", type=int,
+                         help="length of the learning-rate schedule (warmup, cosine decay), when the run is to "
+                              "stop before its end at --steps (default: --steps)")
     command.add_argument("--batch-size", metavar="B", type=int, default=DEFAULTS.batch_size,
                          help=f"windows per step and process (default {DEFAULTS.batch_size})")
     command.add_argument("--lr", metavar="LR", type=float,
@@ -70,7 +73,8 @@ def run_train(args) -> int:
                              batch_size=args.batch_size, lr=args.lr, seed=args.seed, device=args.device,
                              workers=args.workers, stride=args.stride, val_every=args.val_every,
                              save_every=args.save_every, resume=args.resume, force=args.force,
-                             init_from=args.init_from, balance_skills=args.balance_skills)
+                             init_from=args.init_from, balance_skills=args.balance_skills,
+                             schedule_steps=args.schedule_steps)
     meta = train(settings)
     if "train_loss" in meta:  # under torchrun only the first process saves and reports
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
