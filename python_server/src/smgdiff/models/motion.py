@@ -83,7 +83,8 @@ class MotionCondition:
     @staticmethod
     def cat(conditions: list["MotionCondition"]) -> "MotionCondition":
         """The conditions stacked along the batch, in order."""
-        return MotionCondition(*(torch.cat([getattr(c, name) for c in conditions]) for name in ("skill", "past", "trajectory", "keep_past")),
+        fields = ("skill", "past", "trajectory", "keep_past")
+        return MotionCondition(*(torch.cat([getattr(c, name) for c in conditions]) for name in fields),
                                torch.cat([c.skill_kept() for c in conditions]))
 
 

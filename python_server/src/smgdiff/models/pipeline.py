@@ -113,8 +113,8 @@ class Pipeline:
         terms = tuple(term for term, weight in self.sampler.weights.items() if weight != 1.0)
         with torch.no_grad():
             if terms:  # one stacked batch: the conditional items and each guided variant
-                encoded = GuidanceBatch(self.denoiser.encode(MotionCondition.cat([condition] + [guided[t]() for t in terms])),
-                                        terms)
+                stacked = MotionCondition.cat([condition] + [guided[term]() for term in terms])
+                encoded = GuidanceBatch(self.denoiser.encode(stacked), terms)
             else:
                 encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
