@@ -12,15 +12,15 @@ from torch.utils.data import DataLoader
 from smgdiff.cli import main
 from smgdiff.data.soccerx import write_tree
 from smgdiff.data.synth.dataset import write_dataset
-from smgdiff.data.windows import FeatureStats, WindowDataset, compute_stats
+from smgdiff.data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
 from smgdiff.errors import UserError
 from smgdiff.models.checkpoint import ADDED_LATER, load_checkpoint, model_from_checkpoint, save_checkpoint
 from smgdiff.models.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
-                                  WeightedDistributedSampler, checkpoint_payload, learning_rate_factor, load_windows,
-                                  skill_weights, train)
+                                  WeightedDistributedSampler, checkpoint_payload, kick_windows, learning_rate_factor,
+                                  load_windows, sampling_weights, skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
 from smgdiff.motion.layout import FEATURE_DIM, Slices
@@ -281,3 +281,25 @@ def test_a_run_can_stop_early_on_a_longer_learning_rate_schedule(dataset, tmp_pa
     assert learning_rate_factor(1, 100) != learning_rate_factor(1, 2) and meta["schedule_steps"] == 100
     with pytest.raises(UserError, match="must be at least --steps"):
         train(settings(dataset, tmp_path / "other", "motion", steps=5, schedule_steps=4))
+
+
+def kicked_clip(frames: int, kick: int, skill: str = "shoot") -> Clip:
+    """A standing player beside a ball at rest that is kicked away at 20 m/s from frame `kick`."""
+    root = torch.tensor([0.0, 0.95, 0.0]).repeat(frames, 1)
+    ball = torch.tensor([0.0, 0.11, 0.4]).repeat(frames, 1)
+    after = torch.arange(frames) >= kick
+    ball[after, 2] += 20.0 / 30 * (torch.arange(frames)[after] - kick + 1)
+    return Clip(f"kick_{kick}", skill, root, torch.zeros(frames, NUM_JOINTS, 3), ball, torch.zeros(frames, 3))
+
+
+def test_kick_weight_draws_the_windows_with_a_kick_ahead_more_often():
+    dataset = WindowDataset([kicked_clip(100, kick=60), kicked_clip(100, kick=60, skill="dribble")], stride=1)
+    kicks = kick_windows(dataset)
+    starts = torch.tensor([start for _, start in dataset.windows])
+    # A window holds the kick when frame 60 is among its future frames (start + 10 .. start + 54).
+    assert torch.equal(kicks, (starts + PAST <= 60) & (60 < starts + WINDOW))
+    weights = sampling_weights(dataset, balance=0.0, kick_weight=3.0)
+    assert torch.equal(weights, torch.where(kicks, 3.0, 1.0).double())
+    assert torch.equal(sampling_weights(dataset, 0.0, 1.0), torch.ones(len(dataset), dtype=torch.float64))
+    with pytest.raises(UserError, match="--kick-weight must be positive"):
+        train(TrainSettings(kind="motion", data=Path("unused"), out=Path("unused"), kick_weight=0.0))

@@ -42,6 +42,8 @@ def _history(meta: dict) -> list[str]:
     if meta.get("balance_skills"):
         lines.append(f"- Windows drawn with --balance-skills {meta['balance_skills']:g} "
                      "(1: every skill equally often).")
+    if meta.get("kick_weight", 1.0) != 1.0:
+        lines.append(f"- Windows whose future holds a kick drawn {meta['kick_weight']:g} times as often (--kick-weight).")
     schedule = meta.get("schedule_steps")
     if schedule and schedule != meta.get("steps"):
         lines.append(f"- Learning-rate schedule of {schedule} steps (--schedule-steps), stopped at step {meta.get('steps')}.")

@@ -23,6 +23,7 @@ from torch.utils.data import DataLoader, DistributedSampler, Sampler, Subset
 
 from ..data.soccerx import MANIFEST, read_tree
 from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
+from ..motion.layout import Slices
 from ..errors import UserError
 from ..progress import Progress
 from ..skills import SKILL_INDEX
@@ -133,6 +134,7 @@ class TrainSettings:
     force: bool = False            # start over even if OUT already holds a checkpoint of this kind
     init_from: Path | None = None  # start from this checkpoint's EMA weights, config and statistics
     balance_skills: float = 0.0    # 0: windows as they come; 1: each skill drawn equally often
+    kick_weight: float = 1.0       # windows whose future holds a kick are drawn this many times as often
     progress: bool = True
 
 
@@ -229,6 +231,28 @@ def skill_weights(dataset: WindowDataset, balance: float) -> torch.Tensor:
     return counts[skills].pow(-balance)
 
 
+# A kick: the ball's speed changes by more than this between two frames (m/s). Dribble touches
+# and trick cuts change it by 1.5-2.6 m/s in the built-in set, shots by 15-29.
+KICK_SPEED_CHANGE = 6.0
+
+
+def kick_windows(dataset: WindowDataset, threshold: float = KICK_SPEED_CHANGE) -> torch.Tensor:
+    """[windows] bool: the window's future frames hold a kick (see KICK_SPEED_CHANGE)."""
+    flags = []
+    for clip_index, start in dataset.windows:
+        speed = dataset.features[clip_index][start + PAST - 1:start + WINDOW, Slices.BALL_VEL].norm(dim=-1)
+        flags.append(bool(((speed[1:] - speed[:-1]).abs() > threshold).any()))
+    return torch.tensor(flags, dtype=torch.bool)
+
+
+def sampling_weights(dataset: WindowDataset, balance: float, kick_weight: float) -> torch.Tensor:
+    """skill_weights, times `kick_weight` for the windows whose future holds a kick."""
+    weights = skill_weights(dataset, balance)
+    if kick_weight != 1.0:
+        weights = torch.where(kick_windows(dataset), weights * kick_weight, weights)
+    return weights
+
+
 class WeightedDistributedSampler(Sampler):
     """Each epoch, len(weights) windows drawn with replacement in proportion to `weights` (the
     same draw in every process for a seed and epoch), split between processes as
@@ -250,11 +274,11 @@ class WeightedDistributedSampler(Sampler):
 
 
 def make_sampler(dataset: WindowDataset, settings: TrainSettings, distributed: Distributed):
-    if settings.balance_skills == 0:
+    if settings.balance_skills == 0 and settings.kick_weight == 1.0:
         return DistributedSampler(dataset, num_replicas=distributed.world_size, rank=distributed.rank,
                                   shuffle=True, seed=settings.seed)
-    return WeightedDistributedSampler(skill_weights(dataset, settings.balance_skills), distributed.world_size,
-                                      distributed.rank, settings.seed)
+    weights = sampling_weights(dataset, settings.balance_skills, settings.kick_weight)
+    return WeightedDistributedSampler(weights, distributed.world_size, distributed.rank, settings.seed)
 
 
 def batches(loader: DataLoader, sampler: DistributedSampler, dataset: WindowDataset, seed: int, epoch: int):
@@ -325,6 +349,8 @@ def check_settings(settings: TrainSettings):
         raise UserError(f"--lr must be positive, got {settings.lr}")
     if settings.schedule_steps is not None and settings.schedule_steps < settings.steps:
         raise UserError(f"--schedule-steps ({settings.schedule_steps}) must be at least --steps ({settings.steps})")
+    if not settings.kick_weight > 0:
+        raise UserError(f"--kick-weight must be positive, got {settings.kick_weight}")
     if not 0 <= settings.balance_skills <= 1:
         raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
     if settings.init_from is not None:
@@ -448,7 +474,7 @@ def train(settings: TrainSettings) -> dict:
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
             "hardware": hardware(device, distributed), "torch": str(torch.__version__),
-            "balance_skills": settings.balance_skills, "schedule_steps": settings.schedule_steps or settings.steps}
+            "balance_skills": settings.balance_skills, "kick_weight": settings.kick_weight, "schedule_steps": settings.schedule_steps or settings.steps}
     if initial:
         meta["init_from"] = {key: initial["meta"].get(key) for key in ("steps", "wall_seconds", "val_loss", "init_from")}
         meta["init_from"]["path"] = str(settings.init_from)

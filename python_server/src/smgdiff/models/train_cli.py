@@ -38,6 +38,9 @@ def register_kind(kinds, kind: str, task):
                          help=f"named model config: {names} (default {task.default_config})")
     command.add_argument("--steps", metavar="N", type=int, default=DEFAULTS.steps,
                          help=f"total optimiser steps; a resumed run trains up to N (default {DEFAULTS.steps})")
+    command.add_argument("--kick-weight", metavar="K", type=float, default=DEFAULTS.kick_weight,
+                         help="draw windows whose future frames hold a kick (the ball's speed changing by more "
+                              f"than 6 m/s in a frame: shots) K times as often (default {DEFAULTS.kick_weight:g})")
     command.add_argument("--schedule-steps", metavar="N", type=int,
                          help="length of the learning-rate schedule (warmup, cosine decay), when the run is to "
                               "stop before its end at --steps (default: --steps)")
@@ -74,7 +77,7 @@ def run_train(args) -> int:
                              workers=args.workers, stride=args.stride, val_every=args.val_every,
                              save_every=args.save_every, resume=args.resume, force=args.force,
                              init_from=args.init_from, balance_skills=args.balance_skills,
-                             schedule_steps=args.schedule_steps)
+                             schedule_steps=args.schedule_steps, kick_weight=args.kick_weight)
     meta = train(settings)
     if "train_loss" in meta:  # under torchrun only the first process saves and reports
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
