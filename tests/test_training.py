@@ -242,6 +242,9 @@ def test_init_from_starts_a_new_run_from_another_checkpoints_weights(dataset, tm
     # A learning rate of 1e-9 leaves the weights where the source's EMA had them.
     for name, value in source["ema"].items():
         assert torch.allclose(tuned["ema"][name], value, atol=1e-5), name
+    # A resumed run draws windows as the run it continues did, unless told otherwise.
+    resumed = train(settings(dataset, tmp_path / "tuned", "motion", steps=3, config=None, resume=True))
+    assert resumed["balance_skills"] == 1.0 and resumed["kick_weight"] == 1.0 and resumed["init_from"]["steps"] == 3
     with pytest.raises(UserError, match="pass one of them"):
         train(settings(dataset, tmp_path / "tuned", "motion", config=None, init_from=first / MOTION_FILE, resume=True))
     with pytest.raises(UserError, match="leave --config out"):

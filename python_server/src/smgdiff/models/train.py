@@ -13,7 +13,7 @@ import os
 import platform
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -133,8 +133,9 @@ class TrainSettings:
     resume: bool = False
     force: bool = False            # start over even if OUT already holds a checkpoint of this kind
     init_from: Path | None = None  # start from this checkpoint's EMA weights, config and statistics
-    balance_skills: float = 0.0    # 0: windows as they come; 1: each skill drawn equally often
-    kick_weight: float = 1.0       # windows whose future holds a kick are drawn this many times as often
+    # How windows are drawn; None: as the resumed run drew them, else 0 and 1 (the data's own mix).
+    balance_skills: float | None = None   # 0: windows as they come; 1: each skill drawn equally often
+    kick_weight: float | None = None      # windows whose future holds a kick are drawn this many times as often
     progress: bool = True
 
 
@@ -349,9 +350,9 @@ def check_settings(settings: TrainSettings):
         raise UserError(f"--lr must be positive, got {settings.lr}")
     if settings.schedule_steps is not None and settings.schedule_steps < settings.steps:
         raise UserError(f"--schedule-steps ({settings.schedule_steps}) must be at least --steps ({settings.steps})")
-    if not settings.kick_weight > 0:
+    if settings.kick_weight is not None and not settings.kick_weight > 0:
         raise UserError(f"--kick-weight must be positive, got {settings.kick_weight}")
-    if not 0 <= settings.balance_skills <= 1:
+    if settings.balance_skills is not None and not 0 <= settings.balance_skills <= 1:
         raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
     if settings.init_from is not None:
         if settings.resume:
@@ -359,6 +360,10 @@ def check_settings(settings: TrainSettings):
                             "this one; pass one of them")
         if settings.config is not None:
             raise UserError("--init-from keeps the config of the checkpoint it starts from; leave --config out")
+
+
+def first_given(*values):
+    return next(value for value in values if value is not None)
 
 
 def init_payload(settings: TrainSettings) -> dict | None:
@@ -443,6 +448,9 @@ def train(settings: TrainSettings) -> dict:
     path = Path(settings.out) / TASKS[settings.kind].file
     resumed = resume_payload(settings, path) if settings.resume else None
     initial = init_payload(settings)
+    drawn = resumed["meta"] if resumed else {}
+    settings = replace(settings, balance_skills=first_given(settings.balance_skills, drawn.get("balance_skills"), 0.0),
+                       kick_weight=first_given(settings.kick_weight, drawn.get("kick_weight"), 1.0))
     if resumed is None and path.exists() and not settings.force:
         raise UserError(f"{path} exists; pass --resume to continue it or --force to start over")
     distributed = distributed_from_environment()

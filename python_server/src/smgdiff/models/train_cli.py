@@ -38,9 +38,9 @@ def register_kind(kinds, kind: str, task):
                          help=f"named model config: {names} (default {task.default_config})")
     command.add_argument("--steps", metavar="N", type=int, default=DEFAULTS.steps,
                          help=f"total optimiser steps; a resumed run trains up to N (default {DEFAULTS.steps})")
-    command.add_argument("--kick-weight", metavar="K", type=float, default=DEFAULTS.kick_weight,
+    command.add_argument("--kick-weight", metavar="K", type=float,
                          help="draw windows whose future frames hold a kick (the ball's speed changing by more "
-                              f"than 6 m/s in a frame: shots) K times as often (default {DEFAULTS.kick_weight:g})")
+                              "than 6 m/s in a frame: shots) K times as often (default: a resumed run's, else 1)")
     command.add_argument("--schedule-steps", metavar="N", type=int,
                          help="length of the learning-rate schedule (warmup, cosine decay), when the run is to "
                               "stop before its end at --steps (default: --steps)")
@@ -65,9 +65,9 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--init-from", metavar="CKPT", type=Path,
                          help="start a new run (fresh optimiser and learning-rate schedule, step 0) from this "
                               f"{kind} checkpoint's EMA weights, config and statistics: fine-tuning")
-    command.add_argument("--balance-skills", metavar="B", type=float, default=DEFAULTS.balance_skills,
+    command.add_argument("--balance-skills", metavar="B", type=float,
                          help="draw windows with weight (windows of their skill)^-B: 0 keeps the data's mix, "
-                              f"1 draws every skill equally often (default {DEFAULTS.balance_skills:g})")
+                              "1 draws every skill equally often (default: a resumed run's, else 0)")
     command.set_defaults(run=run_train)
 
 
