@@ -75,12 +75,18 @@ def test_sampler_is_seeded_per_call():
     assert not torch.equal(run(3), run(4))
 
 
+def row_values(x_t, t, condition):
+    """A denoiser whose output row i is condition[i]: each stacked group returns its own value."""
+    return x_t * 0 + condition[:, None]
+
+
 def test_guidance_weight_one_equals_the_conditional_output_and_other_weights_extrapolate():
-    conditional = lambda x_t, t, condition: x_t * 0 + condition  # noqa: E731
     x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
-    plain = Sampler(Schedule(8), guidance_weight=1.0).predict(conditional, x_t, t, torch.tensor(2.0), torch.tensor(1.0))
+    stacked = GuidanceBatch(torch.tensor([2.0, 2.0, 1.0, 1.0]), ("past",))   # [conditional; without past]
+    plain = Sampler(Schedule(8), guidance_weight=1.0).predict(row_values, x_t, t, stacked)
     assert torch.allclose(plain, torch.full((2, 3), 2.0))
-    guided = Sampler(Schedule(8), guidance_weight=3.0).predict(conditional, x_t, t, torch.tensor(2.0), torch.tensor(1.0))
+    assert torch.equal(plain, Sampler(Schedule(8)).predict(row_values, x_t, t, torch.tensor([2.0, 2.0])))
+    guided = Sampler(Schedule(8), guidance_weight=3.0).predict(row_values, x_t, t, stacked)
     assert torch.allclose(guided, torch.full((2, 3), 1.0 + 3.0 * (2.0 - 1.0)))
 
 
@@ -191,14 +197,14 @@ def test_a_pipeline_sampled_with_other_steps_rescales_them(tiny_payloads):
 
 def test_skill_guidance_adds_its_own_term_and_weight_one_skips_it():
     """x0 = cond + (w_past - 1)(cond - no past) + (w_skill - 1)(cond - no skill)."""
-    denoiser = lambda x_t, t, condition: x_t * 0 + condition  # noqa: E731
     x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
-    cond, no_past, no_skill = torch.tensor(2.0), torch.tensor(1.0), torch.tensor(0.5)
-    plain = Sampler(Schedule(8), skill_guidance=1.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    # [conditional 2.0; without past 1.0; without skill 0.5], two items each
+    stacked = GuidanceBatch(torch.tensor([2.0, 2.0, 1.0, 1.0, 0.5, 0.5]), ("past", "skill"))
+    plain = Sampler(Schedule(8), skill_guidance=1.0).predict(row_values, x_t, t, stacked)
     assert torch.allclose(plain, torch.full((2, 3), 2.0))
-    skill_only = Sampler(Schedule(8), skill_guidance=2.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    skill_only = Sampler(Schedule(8), skill_guidance=2.0).predict(row_values, x_t, t, stacked)
     assert torch.allclose(skill_only, torch.full((2, 3), 2.0 + 1.0 * (2.0 - 0.5)))
-    both = Sampler(Schedule(8), guidance_weight=3.0, skill_guidance=2.0).predict(denoiser, x_t, t, cond, no_past, no_skill)
+    both = Sampler(Schedule(8), guidance_weight=3.0, skill_guidance=2.0).predict(row_values, x_t, t, stacked)
     assert torch.allclose(both, torch.full((2, 3), 2.0 + 2.0 * (2.0 - 1.0) + 1.0 * (2.0 - 0.5)))
 
 
@@ -248,12 +254,17 @@ def test_a_stacked_guidance_batch_gives_what_separate_passes_give(weights):
     terms = tuple(term for term, weight in sampler.weights.items() if weight != 1.0)
     variants = {"past": condition.drop_past(), "skill": condition.drop_skill()}
     stacked = GuidanceBatch(model.encode(MotionCondition.cat([condition] + [variants[t] for t in terms])), terms)
-    separate = {"uncondition": model.encode(variants["past"]), "no_skill": model.encode(variants["skill"])}
+    encoded = {term: model.encode(variants[term]) for term in terms}
+
+    def separate_passes(x, step, _):
+        """The guided x0 the long way: one denoiser call per variant, combined by hand."""
+        x0 = model(x, step, model.encode(condition))
+        return x0 + sum((sampler.weights[term] - 1.0) * (x0 - model(x, step, encoded[term])) for term in terms)
     x_t, t = torch.randn(3, 45, 160), torch.tensor([4, 4, 4])
     with torch.no_grad():
         one_call = sampler.predict(model, x_t, t, stacked)
-        passes = sampler.predict(model, x_t, t, model.encode(condition), **separate)
+        passes = separate_passes(x_t, t, None)
         assert not torch.allclose(passes, model(x_t, t, condition), atol=1e-3)
         assert torch.allclose(one_call, passes, atol=1e-5)
-        run = lambda c, **kw: sampler.sample(model, (3, 45, 160), c, generator=torch.Generator().manual_seed(2), **kw)  # noqa: E731
-        assert torch.allclose(run(stacked), run(model.encode(condition), **separate), atol=1e-4)
+        run = lambda d, c: sampler.sample(d, (3, 45, 160), c, generator=torch.Generator().manual_seed(2))  # noqa: E731
+        assert torch.allclose(run(model, stacked), run(separate_passes, None), atol=1e-4)

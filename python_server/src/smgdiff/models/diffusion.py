@@ -105,13 +105,15 @@ class Sampler:
 
     Classifier-free guidance on past motion: x0 = x0_uncond + w * (x0_cond - x0_uncond), where
     the unconditional pass drops the past motion (the denoiser's `drop_past(condition)`); w = 1
-    is the plain conditional output and skips the extra pass. Guidance on the skill works the same
-    way with its own weight and a pass without the skill (`drop_skill`); with both, each adds its
+    is the plain conditional output. Guidance on the skill works the same way with its own weight
+    and a pass without the skill (`drop_skill`); with both, each adds its
     (w - 1) * (x0_cond - x0_without) to the conditional output.
 
-    The passes can be one call: a `GuidanceBatch` condition stacks the conditional batch and the
-    guided ones along the batch, and `predict` runs the denoiser once on x_t repeated to match. At
-    batch 1 a pass is mostly dispatch overhead, so the stacked call costs little more than one.
+    The passes are one call: a `GuidanceBatch` condition stacks the conditional batch and the
+    guided ones along the batch, and `predict` runs the denoiser once on x_t repeated to match (at
+    batch 1 a pass is mostly dispatch overhead, so the stacked call costs little more than one).
+    Any other condition is passed to the denoiser as it is, unguided; the caller leaves out the
+    variants whose weight is 1, which would add nothing.
     """
 
     def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0):
@@ -125,35 +127,29 @@ class Sampler:
         for step in steps:
             self.hooks[int(step)] = hook
 
-    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, uncondition=None,
-                no_skill=None) -> torch.Tensor:
-        if isinstance(condition, GuidanceBatch):
-            groups = 1 + len(condition.terms)
-            outputs = denoiser(x_t.repeat(groups, *(1,) * (x_t.dim() - 1)), t.repeat(groups), condition.stacked)
-            x0, *others = outputs.chunk(groups)
-            weights = [self.weights[term] for term in condition.terms]
-        else:
-            x0 = denoiser(x_t, t, condition)
-            pairs = [(w, other) for w, other in ((self.guidance_weight, uncondition), (self.skill_guidance, no_skill))
-                     if w != 1.0 and other is not None]
-            weights, others = [w for w, _ in pairs], [denoiser(x_t, t, other) for _, other in pairs]
+    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        if not isinstance(condition, GuidanceBatch):
+            return denoiser(x_t, t, condition)
+        groups = 1 + len(condition.terms)
+        outputs = denoiser(x_t.repeat(groups, *(1,) * (x_t.dim() - 1)), t.repeat(groups), condition.stacked)
+        x0, *others = outputs.chunk(groups)
         guided = x0
-        for weight, other in zip(weights, others):
-            guided = guided + (weight - 1.0) * (x0 - other)
+        for term, other in zip(condition.terms, others):
+            guided = guided + (self.weights[term] - 1.0) * (x0 - other)
         return guided
 
     @property
     def weights(self) -> dict[str, float]:
         return {"past": self.guidance_weight, "skill": self.skill_guidance}
 
-    def sample(self, denoiser, shape, condition, uncondition=None, generator: Generators = None,
-               device=None, dtype=torch.float32, no_skill=None) -> torch.Tensor:
+    def sample(self, denoiser, shape, condition, generator: Generators = None, device=None,
+               dtype=torch.float32) -> torch.Tensor:
         x_t = standard_normal(shape, generator, device, dtype)
         for step in reversed(range(self.schedule.steps)):
             t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
             hook = self.hooks.get(step)
             with torch.no_grad():
-                x0 = self.predict(denoiser, x_t, t, condition, uncondition, no_skill)
+                x0 = self.predict(denoiser, x_t, t, condition)
             if step == 0:
                 mean, variance = x0, x0.new_zeros(x0.shape[:1] + (1,) * (x0.dim() - 1))
                 noise = torch.zeros_like(x0)
@@ -164,7 +160,7 @@ class Sampler:
                 x_t = mean + variance.sqrt() * noise
             else:
                 x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
-                                           lambda x: self.predict(denoiser, x, t, condition, uncondition, no_skill))).detach()
+                                           lambda x: self.predict(denoiser, x, t, condition))).detach()
         return x_t.detach()
 
 
