@@ -85,13 +85,11 @@ def true_trajectory_section(results: dict) -> list[str]:
     rows = [("Ground truth", results["ground_truth"]), *methods]
     conditions = results["conditions"]
     skills = [skill for skill in SKILLS if conditions["per_skill"].get(skill)]
-    per_skill = ["| Method | " + " | ".join(skills) + " |", "|---|" + "---|" * len(skills)]
-    per_skill += [f"| {name} | " + " | ".join(_show(result["fid_per_skill"].get(skill), "{:.3f}") for skill in skills)
-                  + " |" for name, result in methods]
-    def per_skill_table(key, form):
+
+    def per_skill_table(key, form, named_results):
         lines = ["| Method | " + " | ".join(skills) + " |", "|---|" + "---|" * len(skills)]
         return lines + [f"| {name} | " + " | ".join(_show(result.get(key, {}).get(skill), form) for skill in skills)
-                        + " |" for name, result in rows]
+                        + " |" for name, result in named_results]
     runtime = ["| Steps | FID | ms p50 | ms p99 |", "|---|---|---|---|"]
     runtime += [f"| {row['steps']} | {row['fid']:.3f} | {row['p50_ms']:.1f} | {row['p99_ms']:.1f} |"
                 for row in results["runtime"]]
@@ -103,10 +101,10 @@ def true_trajectory_section(results: dict) -> list[str]:
         f"{results['wall_seconds'] / 60:.1f} min.", "",
         *table(rows, MAIN_COLUMNS, NOT_FOR_TRUTH), "",
         "Contacts and ground:", "", *table(rows, CONTACT_COLUMNS, NOT_FOR_TRUTH), "",
-        "FID per skill:", "", *per_skill, "",
+        "FID per skill:", "", *per_skill_table("fid_per_skill", "{:.3f}", methods), "",
         "Skill accuracy per skill (does each skill look like itself to the evaluator):", "",
-        *per_skill_table("skill_accuracy_per_skill", "percent"), "",
-        "Foot slide per skill:", "", *per_skill_table("foot_slide_per_skill", "{:.3f}"), "",
+        *per_skill_table("skill_accuracy_per_skill", "percent", rows), "",
+        "Foot slide per skill:", "", *per_skill_table("foot_slide_per_skill", "{:.3f}", rows), "",
         "Denoising steps (SMGDiff with CGM):", "", *runtime, ""]
 
 
