@@ -147,11 +147,11 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path)} for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
-    guidance = MotionConfig(**motion["config"]).skill_guidance
-    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path),
-                        "paper": Pipeline(trajectory, paper_motion, device, execution=path, skill_guidance=guidance)}
-                 for path in paths}
+    guidance = pipelines[paths[0]]["fast"].skill_guidance
+    for path in paths:
+        pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path, skill_guidance=guidance)
     out(f"skill guidance weight {guidance:g} for both" + (" (one stacked pass of twice the batch a step)"
                                                            if guidance != 1.0 else " (off)"))
     out("\n" + ROW.format("model", "path", "steps", "batch", "p50 ms", "p99 ms", "first s"))
