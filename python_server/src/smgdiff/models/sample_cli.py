@@ -102,8 +102,7 @@ def clip_of_skill(data: Path, skill: str) -> str:
 
 
 def find_clip(data: Path, name: str) -> Clip:
-    if not data.is_dir():
-        raise UserError(f"--data {data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
+    """The clip `name` of the Soccer-X folder `data` (run_sample has checked it is a folder)."""
     files = sorted(data.glob(f"clip/Part*/{escape(name)}.pt"))
     if not files:
         names = available_clips(data)
