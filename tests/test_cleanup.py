@@ -253,6 +253,37 @@ def test_ball_smoothing_calms_a_jittering_ball_and_gives_a_far_one_to_physics(dr
     assert torch.allclose(ball_of(steady_cleaned)[:28], true, atol=0.02)
 
 
+def test_ball_smoothing_keeps_a_shot_a_one_frame_jump_and_calms_the_rest():
+    player = sample_players(1, np.random.default_rng(5))[0]
+    clip, _ = build_clip("shot", "shoot", player, np.random.default_rng(7))
+    features = encode_clip(clip)[None]
+    speed = features[0, :, Slices.BALL_VEL].norm(dim=-1)
+    strike = int(speed.diff().argmax()) + 1
+    assert float(speed.diff().max()) > 15          # the dataset's shot: 0 to about 20 m/s in a frame
+    window = features[:, strike - 20:strike + 25].clone()
+    noisy = window.clone()
+    noisy[..., Slices.BALL_VEL] += 0.4 * torch.randn(1, 45, 3, generator=torch.Generator().manual_seed(2))
+    previous = features[:, strike - 30:strike - 20]
+    plain_config = CleanupConfig(follow_trajectory=False, seam_halflife=0, pose_sigma=0, foot_lock=False,
+                                 ball_edge_speed=0.0)
+    edge_config = dataclasses.replace(plain_config, ball_edge_speed=3.0)
+    plain = MotionCleanup(plain_config, clip.skeleton)(noisy, previous).features
+    edged = MotionCleanup(edge_config, clip.skeleton)(noisy, previous).features
+
+    def jump(x):
+        return float(x[0, :, Slices.BALL_VEL].norm(dim=-1).diff().max())
+
+    def jitter(x):  # frame-to-frame velocity change while the ball is at rest before the strike
+        return float(x[0, :19, Slices.BALL_VEL].diff(dim=0).norm(dim=-1).mean())
+    assert jump(edged) > 0.8 * jump(window) and jump(plain) < 0.5 * jump(window)
+    assert jitter(edged) < 0.5 * jitter(noisy) and jitter(plain) < 0.5 * jitter(noisy)
+    # The ball leaves reach within frames of the strike either way, sooner with the edge kept.
+    released = [int((x[0, 20:, Slices.BALL_WEIGHT][:, 0] == 0).nonzero()[0]) for x in (edged, plain)]
+    assert released[0] <= released[1] <= 6
+    with pytest.raises(ValueError, match="ball_edge_speed"):
+        CleanupConfig(ball_edge_speed=-1.0)
+
+
 def test_pose_smoothing_takes_out_shake_and_keeps_the_motion(dribble):
     features, skeleton = dribble
     window = features[:, 40:85]

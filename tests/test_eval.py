@@ -123,6 +123,25 @@ def test_contact_error_is_the_foot_to_ball_gap_at_the_kick_and_penetration_the_d
     assert metrics.ball_penetration(ball, known) == pytest.approx(0.03, rel=1e-5)
 
 
+def test_ball_acceleration_and_strike_jump_measure_a_steady_ball_and_a_sharp_kick():
+    frames = 20
+    ball = torch.zeros(1, frames, 3)
+    ball[0, :, 2] = 0.1 * torch.arange(frames)              # 3 m/s, steady
+    known = torch.ones(1, frames, dtype=torch.bool)
+    assert metrics.ball_acceleration(ball, known) == pytest.approx(0.0, abs=1e-3)
+    ball[0, 10, 1] = 0.01                                     # one frame 1 cm up: 9 m/s^2 over 3 of 18 frames
+    assert metrics.ball_acceleration(ball, known) == pytest.approx((9 + 18 + 9) / 18, rel=1e-3)
+    known[0, 9:12] = False                                     # ... unknown there: not counted
+    assert metrics.ball_acceleration(ball, known) == pytest.approx(0.0, abs=1e-3)
+    assert math.isnan(metrics.ball_acceleration(ball, torch.zeros_like(known)))
+    sharp, ramp = torch.zeros(2, frames, 3), torch.zeros(frames, 3)
+    sharp[0, 12:, 0], sharp[1, 5:, 2] = 20.0, -10.0           # strikes from rest: 20 and 10 m/s in a frame
+    ramp[10:, 0] = torch.linspace(4.0, 20.0, 5).repeat_interleave(2)[:10]   # 20 m/s over several frames
+    assert metrics.strike_speed_jump(sharp) == pytest.approx(15.0)
+    assert metrics.strike_speed_jump(ramp) == pytest.approx(4.0)
+    assert math.isnan(metrics.strike_speed_jump(torch.zeros(0, frames, 3)))
+
+
 def test_evaluator_input_does_not_depend_on_where_or_facing_which_way(tiny_clips):
     clip = tiny_clips["synth_000001_trick"]
     window = encode_clip(clip)[None, :60]

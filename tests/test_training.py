@@ -23,7 +23,7 @@ from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask
                                   load_windows, sampling_weights, skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
-from smgdiff.motion.layout import FEATURE_DIM, Slices
+from smgdiff.motion.layout import BALL_ROWS, FEATURE_DIM, Slices
 from smgdiff.rotations import matrix_to_6d
 from smgdiff.skeleton import NUM_JOINTS
 from smgdiff.skills import SKILL_INDEX
@@ -85,6 +85,22 @@ def test_foot_loss_counts_only_sliding_on_planted_frames():
     assert motion_losses(sliding, standing_features(planted=0.0), identity, config)["foot"] == 0
     exact = motion_losses(sliding, sliding, identity, config)
     assert exact["simple"] == exact["velocity"] == exact["position"] == 0
+
+
+def test_ball_loss_counts_only_the_ball_rows():
+    identity = FeatureStats(torch.zeros(FEATURE_DIM), torch.ones(FEATURE_DIM))
+    target = standing_features()
+    kicked = target.clone()
+    kicked[..., Slices.BALL_VEL] = 9.0     # 3 of the 9 ball rows off by 9
+    kicked[..., Slices.FOOT_BALL] = 1.0    # 2 more off by 1
+    posed = target.clone()
+    posed[..., Slices.ROOT_POS.start + 1] += 0.3
+    plain, weighted = MotionConfig(), MotionConfig(loss_ball=2.0)
+    assert motion_losses(kicked, target, identity, weighted)["ball"] == pytest.approx((3 * 81 + 2) / 9)
+    assert motion_losses(posed, target, identity, weighted)["ball"] == 0
+    off = motion_losses(kicked, target, identity, plain)
+    assert motion_losses(kicked, target, identity, weighted)["total"] == pytest.approx(off["total"] + 2 * off["ball"])
+    assert sorted(BALL_ROWS) == [147, 148, 149, 150, 151, 152, 153, 158, 159]
 
 
 def fixed_loss(task, model, batch) -> float:
@@ -253,6 +269,26 @@ def test_init_from_starts_a_new_run_from_another_checkpoints_weights(dataset, tm
         train(settings(dataset, tmp_path / "other", "trajectory", config=None, init_from=first / MOTION_FILE))
     with pytest.raises(UserError, match="must be in"):
         train(settings(dataset, tmp_path / "other", "motion", balance_skills=2.0))
+
+
+def test_loss_ball_overrides_the_config_a_run_starts_from(dataset, tmp_path):
+    first = tmp_path / "first"
+    train(settings(dataset, first, "motion", steps=2))
+    assert load_checkpoint(first / MOTION_FILE, "motion")["config"]["loss_ball"] == 0.0
+    code = main(["train", "motion", "--data", str(dataset), "--out", str(tmp_path / "tuned"), "--steps", "2",
+                 "--batch-size", "8", "--init-from", str(first / MOTION_FILE), "--loss-ball", "0.5"])
+    tuned = load_checkpoint(tmp_path / "tuned" / MOTION_FILE, "motion")
+    assert code == 0 and tuned["config"]["loss_ball"] == 0.5
+    assert {**tuned["config"], "loss_ball": 0.0} == load_checkpoint(first / MOTION_FILE, "motion")["config"]
+    # A resumed run keeps the weight it was trained with unless told otherwise.
+    train(settings(dataset, tmp_path / "tuned", "motion", steps=3, config=None, resume=True))
+    assert load_checkpoint(tmp_path / "tuned" / MOTION_FILE, "motion")["config"]["loss_ball"] == 0.5
+    with pytest.raises(UserError, match="the trajectory model has none"):
+        train(settings(dataset, tmp_path / "other", "trajectory", loss_ball=1.0))
+    with pytest.raises(UserError, match="--loss-ball must be at least 0"):
+        train(settings(dataset, tmp_path / "other", "motion", loss_ball=-1.0))
+    with pytest.raises(SystemExit):
+        main(["train", "trajectory", "--data", str(dataset), "--out", str(tmp_path / "t"), "--loss-ball", "1"])
 
 
 def test_a_checkpoint_from_before_the_skill_embedding_loads_and_fine_tunes(dataset, tmp_path):

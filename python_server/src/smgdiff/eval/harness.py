@@ -32,6 +32,7 @@ from ..models.rollout import generations_needed
 from ..models.train import manifest_test_players
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip
+from ..motion.layout import Slices
 from ..motion.trajectory import trajectory_from_features
 from ..progress import Progress
 from ..skeleton import Skeleton
@@ -179,6 +180,9 @@ def score(motion: torch.Tensor, conditions: Conditions, evaluator: Evaluator, re
         "contact_events": contact_events,
         "foot_penetration": metrics.foot_penetration(joints),
         "ball_penetration": metrics.ball_penetration(ball, known),
+        "ball_acceleration": metrics.ball_acceleration(ball, known),
+        "strike_speed_jump": metrics.strike_speed_jump(motion[conditions.skill == SKILL_INDEX["shoot"], given:,
+                                                              Slices.BALL_VEL]),
     }
 
 

@@ -179,3 +179,24 @@ def ball_penetration(ball: torch.Tensor, ball_known: torch.Tensor, radius: float
     if not bool(ball_known.any()):
         return 0.0
     return float((radius - ball[..., 1][ball_known]).clamp_min(0).mean())
+
+
+def ball_acceleration(ball: torch.Tensor, ball_known: torch.Tensor, fps: int = FPS) -> float:
+    """Mean acceleration of the ball, m/s^2, |b[t+1] - 2 b[t] + b[t-1]| * fps^2 over the frames
+    where it is known (w_b > 0) on all three frames: how steadily the ball moves under control.
+    ball [..., T, 3] (anything where unknown), ball_known [..., T] bool; NaN with no such frame."""
+    known = ball_known[..., 2:] & ball_known[..., 1:-1] & ball_known[..., :-2]
+    if not bool(known.any()):
+        return math.nan
+    ball = torch.where(ball_known[..., None], ball, torch.zeros_like(ball))
+    second = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]).norm(dim=-1) * fps**2
+    return float(second[known].mean())
+
+
+def strike_speed_jump(ball_velocity: torch.Tensor) -> float:
+    """Mean over items of the largest rise of ball speed from one frame to the next, m/s: how
+    sharp a shot's strike is (a real one takes the ball from rest to 20 m/s or so in one frame; a
+    blurred one ramps up over several). ball_velocity [..., T, 3]; NaN with no items."""
+    if ball_velocity.numel() == 0:
+        return math.nan
+    return float(ball_velocity.norm(dim=-1).diff(dim=-1).amax(dim=-1).mean())

@@ -19,7 +19,8 @@ MAIN_COLUMNS = (("FID", "fid", "{:.3f}"), ("Foot slide", "foot_slide", "{:.3f}")
                 ("Skill acc ↑", "skill_accuracy", "percent"), ("ms", "latency_p50_ms", "{:.1f}"))
 CONTACT_COLUMNS = (("Contact err (cm)", "contact_error", "cm"), ("Contact events", "contact_events", "{:d}"),
                    ("Foot penetration (cm)", "foot_penetration", "cm2"),
-                   ("Ball penetration (cm)", "ball_penetration", "cm2"), ("Root drift (m)", "root_error", "{:.2f}"))
+                   ("Ball penetration (cm)", "ball_penetration", "cm2"), ("Ball accel (m/s²)", "ball_acceleration", "{:.1f}"),
+                   ("Strike jump (m/s) ↑", "strike_speed_jump", "{:.1f}"), ("Root drift (m)", "root_error", "{:.2f}"))
 # What the ground truth has no figure for: it is what the others are measured against.
 NOT_FOR_TRUTH = {"fid", "diversity", "trajectory_error", "orientation_error", "root_error", "latency_p50_ms"}
 DEFINITIONS = """\
@@ -34,8 +35,10 @@ difference. Skill acc = the evaluator's prediction matches the skill asked for. 
 generation (45 frames) for one player, p50, one thread, eager. Contact err = distance from the
 nearest foot joint to the ball's surface at contact events (something other than gravity
 accelerates the ball by more than 2 m/s^2 while it is under control); penetration = mean depth
-below the ground over all frames (feet) or the frames the ball is under control (ball); root
-drift = mean distance from the wished root."""
+below the ground over all frames (feet) or the frames the ball is under control (ball); ball
+accel = mean ball acceleration while it is under control; strike jump = the largest one-frame
+rise of ball speed in a shoot segment, averaged over them (a sharp strike is one jump, a blurred
+one a ramp); root drift = mean distance from the wished root."""
 
 
 def _show(value, form: str) -> str:

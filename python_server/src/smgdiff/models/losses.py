@@ -12,6 +12,7 @@ import torch.nn.functional as F
 
 from ..data.windows import FeatureStats
 from ..motion.features import decode_features
+from ..motion.layout import BALL_ROWS
 from ..skeleton import FOOT_JOINTS, Skeleton
 from .motion import MotionConfig
 from .trajectory import TrajectoryCondition, TrajectoryConfig
@@ -46,9 +47,10 @@ def motion_losses(predicted: torch.Tensor, target: torch.Tensor, feature_stats: 
         "velocity": F.mse_loss(predicted.diff(dim=1), target.diff(dim=1)),
         "position": F.mse_loss(predicted_motion.joints, true_motion.joints),
         "foot": foot_contact_velocity(predicted_motion.joints, true_motion.foot_ground),
+        "ball": F.mse_loss(predicted[..., BALL_ROWS], target[..., BALL_ROWS]),
     }
     weights = {"simple": config.loss_simple, "velocity": config.loss_velocity,
-               "position": config.loss_position, "foot": config.loss_foot}
+               "position": config.loss_position, "foot": config.loss_foot, "ball": config.loss_ball}
     terms["total"] = sum(weights[name] * terms[name] for name in weights)
     return terms
 

@@ -52,6 +52,11 @@ class MotionConfig(TransformerConfig):
     loss_velocity: float = 1.0     # MSE of frame-to-frame differences of normalised features
     loss_position: float = 10.0    # MSE of FK joint positions, m^2
     loss_foot: float = 20.0        # squared foot joint velocity (m/frame) where the foot is planted
+    # MSE on the ball rows alone (relative ball, velocity, w_b, foot-ball labels: 9 of the 160),
+    # on top of their share of L_simple: a weight of 1 counts them about 19 times as much. A
+    # shot's strike is a one-frame jump in ball speed that L_simple, averaged over every row,
+    # lets the model blur over several frames.
+    loss_ball: float = 0.0
 
     @staticmethod
     def paper() -> "MotionConfig":

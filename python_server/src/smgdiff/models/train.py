@@ -136,6 +136,7 @@ class TrainSettings:
     # How windows are drawn; None: as the resumed run drew them, else 0 and 1 (the data's own mix).
     balance_skills: float | None = None   # 0: windows as they come; 1: each skill drawn equally often
     kick_weight: float | None = None      # windows whose future holds a kick are drawn this many times as often
+    loss_ball: float | None = None        # motion only: the config's loss_ball instead of the one it has
     progress: bool = True
 
 
@@ -354,6 +355,11 @@ def check_settings(settings: TrainSettings):
         raise UserError(f"--kick-weight must be positive, got {settings.kick_weight}")
     if settings.balance_skills is not None and not 0 <= settings.balance_skills <= 1:
         raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
+    if settings.loss_ball is not None:
+        if settings.kind != "motion":
+            raise UserError("--loss-ball weighs the motion denoiser's ball rows; the trajectory model has none")
+        if not settings.loss_ball >= 0:
+            raise UserError(f"--loss-ball must be at least 0, got {settings.loss_ball}")
     if settings.init_from is not None:
         if settings.resume:
             raise UserError("--init-from starts a new run from another checkpoint and --resume continues "
@@ -379,12 +385,17 @@ def make_task(settings: TrainSettings, resumed: dict | None, train_set: WindowDa
     its training windows."""
     task_type = TASKS[settings.kind]
     if resumed:
-        return task_type(task_type.config_type(**resumed["config"]), stats_of(resumed, "feature_stats"),
-                         stats_of(resumed, "trajectory_stats")), resumed["meta"]["config_name"]
-    name = settings.config or task_type.default_config
-    if name not in task_type.configs:
-        raise UserError(f"unknown {settings.kind} config {name!r}; choose from {', '.join(task_type.configs)}")
-    return task_type(task_type.configs[name](), *compute_stats(train_set)), name
+        config, stats = task_type.config_type(**resumed["config"]), (stats_of(resumed, "feature_stats"),
+                                                                      stats_of(resumed, "trajectory_stats"))
+        name = resumed["meta"]["config_name"]
+    else:
+        name = settings.config or task_type.default_config
+        if name not in task_type.configs:
+            raise UserError(f"unknown {settings.kind} config {name!r}; choose from {', '.join(task_type.configs)}")
+        config, stats = task_type.configs[name](), compute_stats(train_set)
+    if settings.loss_ball is not None:
+        config = replace(config, loss_ball=settings.loss_ball)
+    return task_type(config, *stats), name
 
 
 @dataclass

@@ -68,6 +68,11 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--balance-skills", metavar="B", type=float,
                          help="draw windows with weight (windows of their skill)^-B: 0 keeps the data's mix, "
                               "1 draws every skill equally often (default: a resumed run's, else 0)")
+    if kind == "motion":
+        command.add_argument("--loss-ball", metavar="W", type=float,
+                             help="weight of the extra MSE on the ball rows (relative ball, velocity, w_b, foot-ball "
+                                  "labels), which sharpens kicks; it sets the config's loss_ball (default: the "
+                                  "config's, or the checkpoint's with --resume or --init-from)")
     command.set_defaults(run=run_train)
 
 
@@ -77,7 +82,8 @@ def run_train(args) -> int:
                              workers=args.workers, stride=args.stride, val_every=args.val_every,
                              save_every=args.save_every, resume=args.resume, force=args.force,
                              init_from=args.init_from, balance_skills=args.balance_skills,
-                             schedule_steps=args.schedule_steps, kick_weight=args.kick_weight)
+                             schedule_steps=args.schedule_steps, kick_weight=args.kick_weight,
+                             loss_ball=getattr(args, "loss_ball", None))
     meta = train(settings)
     if "train_loss" in meta:  # under torchrun only the first process saves and reports
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""

@@ -24,10 +24,12 @@ test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 
 4. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
    its ball is that row divided by a small number, and it jumps about (ball acceleration of
    hundreds of m/s^2 where the data has a few). The ball rows (relative ball, velocity, w_b) are
-   smoothed over time with a Gaussian (`ball_sigma` frames), the shown frames before the
-   generation included, and frames whose w_b is under `ball_min_weight` (the ball about 1.8 m
-   from the pelvis) give the ball up to physics, where the division would blow the remaining
-   noise up. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
+   smoothed over time (`ball_sigma` frames), the shown frames before the generation included,
+   and frames whose w_b is under `ball_min_weight` (the ball about 1.8 m from the pelvis) give
+   the ball up to physics, where the division would blow the remaining noise up. The smoothing
+   keeps edges: frames whose ball velocities differ by much more than `ball_edge_speed` barely
+   average together, so a shot stays a one-frame jump in ball speed instead of a ramp over
+   five frames. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
    smoother ball but a much worse FID: the model's w_b and relative ball do not agree, and
    recomputing one from the other compounds the error.)
 5. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
@@ -42,6 +44,7 @@ The state that crosses generations (which toe is locked, where, how strongly) is
 `FootLockState`; every call returns the state after each frame, so a caller that plays only the
 first k frames of a generation continues from the state after frame k.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +72,12 @@ class CleanupConfig:
     pose_sigma: float = 1.0          # frames; Gaussian smoothing of root and joint rotations (0: off)
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
+    # m/s: frames whose ball velocities differ by a few times this hardly average into each other,
+    # so a kick stays a jump instead of a ramp (0: plain Gaussian smoothing). Measured on the demo
+    # models (protocol 1, 144 test segments, seeds 0 / 1): the largest one-frame change of ball
+    # speed in a shot is 9.0 / 9.2 m/s against 3.7 / 3.6 with plain smoothing (data: 22.9), at the
+    # same FID (2.93 / 2.61 against 2.79 / 2.66); the ball's mean acceleration 13.6 against 11.5 m/s^2.
+    ball_edge_speed: float = 3.0
     # follow_trajectory is off by default: in protocol 1 (TGM trajectories from true waypoints) it
     # halves the root's jitter, but the TGM's trajectories for keyboard-like input zigzag, and
     # there the root pinned to them drifts 1.2 m from the wished path against 0.13 m for the
@@ -91,6 +100,8 @@ class CleanupConfig:
             raise ValueError(f"pose_sigma must be >= 0 frames, got {self.pose_sigma}")
         if not 0.0 <= self.contact_off <= self.contact_on <= 1.0:
             raise ValueError(f"need 0 <= contact_off <= contact_on <= 1, got {self.contact_off}, {self.contact_on}")
+        if self.ball_edge_speed < 0:
+            raise ValueError(f"ball_edge_speed must be >= 0 m/s, got {self.ball_edge_speed}")
         if self.ball_sigma < 0 or not 0 < self.ball_min_weight < 1:
             raise ValueError(f"need ball_sigma >= 0 and 0 < ball_min_weight < 1, got {self.ball_sigma}, "
                              f"{self.ball_min_weight}")
@@ -239,13 +250,34 @@ def smooth_pose(previous: torch.Tensor, future: torch.Tensor, sigma: float) -> t
     return out
 
 
-def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_weight: float) -> torch.Tensor:
+def edge_preserving_smooth(values: torch.Tensor, signal: torch.Tensor, sigma: float, edge: float) -> torch.Tensor:
+    """Bilateral smoothing of [B, T, C] values along time: frame j counts towards frame i by a
+    Gaussian of their distance in time (`sigma` frames, radius 3 sigma) times a Gaussian of the
+    distance between their `signal` [B, T, S] vectors (scale `edge`), so values either side of a
+    jump in the signal are not averaged into each other. Near the ends the average is one-sided."""
+    frames = values.shape[1]
+    t = torch.arange(frames, dtype=values.dtype, device=values.device)
+    gap = t[:, None] - t[None, :]
+    in_time = torch.exp(-0.5 * (gap / sigma) ** 2) * (gap.abs() <= max(1, math.ceil(3 * sigma)))
+    apart = (signal[:, :, None] - signal[:, None, :]).square().sum(-1) / edge**2
+    weights = in_time * torch.exp(-0.5 * apart)                       # [B, T, T]; the diagonal is 1
+    return weights @ values / weights.sum(-1, keepdim=True)
+
+
+def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_weight: float,
+                edge_speed: float = 0.0) -> torch.Tensor:
     """`future` [B, F, 160] with its ball rows smoothed over time (see the module docstring), the
-    frames `previous` [B, P, 160] shown before it included."""
+    frames `previous` [B, P, 160] shown before it included; with `edge_speed` > 0, only frames
+    whose ball velocities are close average together (`edge_preserving_smooth`)."""
     if sigma <= 0:
         return future
     rows = slice(Slices.BALL_REL.start, Slices.BALL_WEIGHT.stop)      # relative ball, velocity, w_b
-    tail = _smoothed_rows(previous, future, rows, sigma)
+    if edge_speed > 0:
+        frames = torch.cat([previous, future], dim=1)
+        tail = edge_preserving_smooth(frames[..., rows], frames[..., Slices.BALL_VEL], sigma,
+                                      edge_speed)[:, previous.shape[1]:]
+    else:
+        tail = _smoothed_rows(previous, future, rows, sigma)
     out = future.clone()
     weight = tail[..., -1:].clamp(0.0, 1.0)
     trusted = weight > min_weight
@@ -307,7 +339,7 @@ class MotionCleanup:
         if continuation is not None:
             out = inertialize_seam(continuation, out, config.seam_halflife)
         out = smooth_pose(previous, out, config.pose_sigma)
-        out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight)
+        out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight, config.ball_edge_speed)
         state = state or FootLockState.free(future.shape[0])
         if not config.foot_lock:
             return CleanupResult(out, _unchanging(state, future.shape[1]))

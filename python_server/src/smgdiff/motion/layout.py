@@ -14,4 +14,6 @@ class Slices:
 
 
 FEATURE_DIM = 160
+# The rows that describe the ball: relative ball, its velocity, w_b and the foot-ball labels.
+BALL_ROWS = [*range(Slices.BALL_REL.start, Slices.BALL_WEIGHT.stop), *range(Slices.FOOT_BALL.start, FEATURE_DIM)]
 assert Slices.ROTATIONS.stop == Slices.BALL_REL.start and Slices.FOOT_BALL.stop == FEATURE_DIM
