@@ -2,13 +2,16 @@
 all-or-nothing writing and `smgdiff data synth`. One small set is generated per module."""
 import json
 
+import numpy as np
 import pytest
 import torch
 
 from smgdiff.cli import main
 from smgdiff.data.soccerx import MANIFEST, read_tree
 from smgdiff.data.synth import generate
-from smgdiff.data.synth.dataset import write_dataset
+from smgdiff.data.synth.dataset import GENERATOR, stale_note, write_dataset
+from smgdiff.models.train import manifest_test_players
+from smgdiff.data.synth.players import sample_players
 from smgdiff.errors import UserError
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import ball_control_weight, foot_ground_contacts, frame_displacement
@@ -137,6 +140,52 @@ def test_shots_leave_the_control_radius(dataset):
         free = (weight == 0).nonzero().flatten()
         assert len(free), f"{clip.name} ({entry['kind']}): the ball stays within 2 m after the strike at {strike}"
         assert (weight[int(free[0]):] == 0).all(), f"{clip.name}: the ball comes back within 2 m after leaving"
+
+
+def ball_speed(clip) -> torch.Tensor:
+    """m/s into each frame (frame 0: 0)."""
+    return torch.cat([torch.zeros(1), clip.ball_position.diff(dim=0).norm(dim=-1) * FPS])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_shot_out_of_a_dribble_is_dribbled_up_to_the_strike_and_a_run_up_is_to_a_still_ball(seed):
+    """The scripted strike's touch is placed before the dribble touches; they still come (the
+    first dataset had none: every shot was a run-up to a ball lying out of reach)."""
+    player = sample_players(1, np.random.default_rng(seed))[0]
+    clip, info = generate.build_clip("shot", "shoot", player, np.random.default_rng(seed))
+    strike = dict(info.events)["strike"]
+    weight = ball_control_weight(clip.ball_position, clip.root_translation)[:strike]
+    speed = ball_speed(clip)[:strike]
+    if info.variant == "dribble":
+        assert info.touches >= 2, f"seed {seed}: no dribble touch before the strike"
+        assert float(weight.min()) > 0.3, f"seed {seed}: the ball leaves the dribbler before the strike"
+        assert float(speed.max()) > 1.0, f"seed {seed}: the ball never moves before the strike"
+    else:
+        assert info.variant == "run_up" and info.touches == 1
+        assert float(speed.max()) < 1e-6 and float(weight[0]) == 0   # a still ball, out of reach at first
+
+
+def test_a_set_made_by_an_older_generator_is_pointed_out(dataset, tmp_path, capsys):
+    folder, manifest, _, _ = dataset
+    assert stale_note(folder, manifest) is None and manifest["generator"] == GENERATOR
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / MANIFEST).write_text(json.dumps({**manifest, "generator": "smgdiff-synth 1"}))
+    assert manifest_test_players(old) == manifest["split"]["test"]
+    assert "was made by smgdiff-synth 1" in capsys.readouterr().err
+    assert stale_note(old, {"generator": "mocap"}) is None        # someone else's Soccer-X folder
+
+
+def test_a_trick_is_dribbled_into(dataset):
+    _, manifest, _, clips = dataset
+    tricks = [entry for entry in manifest["clips"] if entry["kind"] == "trick"]
+    assert tricks
+    for entry in tricks:
+        clip = clips[entry["name"]]
+        (_, trick_frame), = entry["events"]
+        approach = ball_control_weight(clip.ball_position, clip.root_translation)[:trick_frame - 30]
+        speed = ball_speed(clip)[:trick_frame - 30]
+        assert float(approach.min()) > 0.3 and float(speed.max()) > 1.0, entry["name"]
 
 
 @pytest.mark.parametrize("failure", [RuntimeError("generator broke"), KeyboardInterrupt()], ids=["error", "ctrl_c"])

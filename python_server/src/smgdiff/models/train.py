@@ -11,6 +11,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass, replace
@@ -22,6 +23,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler, Sampler, Subset
 
 from ..data.soccerx import MANIFEST, read_tree
+from ..data.synth.dataset import stale_note
 from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
 from ..motion.layout import Slices
 from ..errors import UserError
@@ -207,7 +209,11 @@ def manifest_test_players(data: Path) -> list[str] | None:
     path = data / MANIFEST
     if not path.is_file():
         return None
-    return json.loads(path.read_text()).get("split", {}).get("test")
+    manifest = json.loads(path.read_text())
+    note = stale_note(data, manifest)
+    if note:
+        print(note, file=sys.stderr)
+    return manifest.get("split", {}).get("test")
 
 
 def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:

@@ -26,7 +26,19 @@ from ..soccerx import MANIFEST, write_clip
 from . import generate
 from .players import Player, sample_players
 
-GENERATOR = "smgdiff-synth 1"
+# Bumped whenever the same seed would give different clips. 2: shots out of a dribble and the
+# approach to a trick are dribbled (in 1 the scripted touch kept every dribble touch out).
+GENERATOR = "smgdiff-synth 2"
+
+
+def stale_note(folder: Path, manifest: dict) -> str | None:
+    """What to tell the user when `manifest` was written by an older version of this generator
+    (its numbers do not compare with the current set's), else None."""
+    made_by = str(manifest.get("generator", ""))
+    if not made_by.startswith(GENERATOR.split()[0] + " ") or made_by == GENERATOR:
+        return None
+    return (f"warning: {folder} was made by {made_by}, and this version makes {GENERATOR} (different clips); "
+            f"`make clean-data data` or `smgdiff data synth --out {folder} --force` remakes it")
 CLIPS_PER_PART = 100
 DEFAULT_CLIPS = 380      # about 100k frames: the default kind mix averages about 265 frames a clip
 DEFAULT_PLAYERS = 24

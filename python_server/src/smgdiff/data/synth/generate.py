@@ -111,9 +111,10 @@ def build_clip(name: str, kind: str, player: Player, rng: np.random.Generator) -
         builder.locomote(phase.end)
     builder.locomote(path.frames + FPS)
 
+    def dribbling(phase: Phase) -> bool:
+        return phase.skill in ("dribble", "trick") or (phase.skill == "shoot" and phase.variant == "dribble")
     for phase in phases:
-        dribbling = phase.skill in ("dribble", "trick") or (phase.skill == "shoot" and phase.variant == "dribble")
-        if dribbling:
+        if dribbling(phase):
             scripts.do_dribble_touches(builder, phase.start, phase.end, exclude=windows)
     touches = sorted(builder.touches, key=lambda t: t.frame)
     deceleration = float(rng.uniform(*ROLLING_DECELERATION))
@@ -125,7 +126,7 @@ def build_clip(name: str, kind: str, player: Player, rng: np.random.Generator) -
         speed = 0.6 if ends_standing else path.speed[last.frame] + 0.8
         touches[-1].velocity = speed * np.array([np.sin(heading), 0.0, np.cos(heading)])
     incoming = None
-    if touches and phases[0].skill in ("dribble", "trick"):
+    if touches and dribbling(phases[0]):  # the clip starts mid-dribble: the ball rolls into the first touch
         incoming = np.append(path.velocity[touches[0].frame], 0.0)[[0, 2, 1]] * 1.05
     if ball_phase:
         rest = path.ground(0) + 0.4 * path.forward(0) + 0.08 * path.left(0)

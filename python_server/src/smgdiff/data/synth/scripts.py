@@ -247,7 +247,9 @@ def do_weight_shifts(b: Builder, start: int, end: int):
 def do_dribble_touches(b: Builder, start: float, end: float, exclude=()):
     """Pick touches among the swing steps lifting in [start, end): more often at speed and in
     turns, more with the preferred foot."""
-    last = max([t.frame for t in b.touches], default=start - 60)
+    # The scripted moves (a trick, a shot) put their touches in first, so touches later than this
+    # range are already there: only the ones before it set the rhythm.
+    last = max([t.frame for t in b.touches if t.frame < start], default=start - 60)
     candidates = sorted((s for s in b.steps if start <= s.lift < end and not s.via and id(s) not in b.touch_steps),
                         key=lambda s: s.lift)
     for step in candidates:
