@@ -11,13 +11,14 @@ from torch.utils.data import DataLoader
 
 from smgdiff.cli import main
 from smgdiff.data.soccerx import write_tree
-from smgdiff.data.synth.dataset import write_dataset
+from smgdiff.data.synth.dataset import GENERATOR, write_dataset
 from smgdiff.data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
 from smgdiff.errors import UserError
 from smgdiff.models.checkpoint import ADDED_LATER, load_checkpoint, model_from_checkpoint, save_checkpoint
 from smgdiff.models.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from smgdiff.models.ship import _history, _section
 from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
                                   WeightedDistributedSampler, checkpoint_payload, kick_windows, learning_rate_factor,
                                   load_windows, sampling_weights, skill_weights, train)
@@ -253,6 +254,12 @@ def test_init_from_starts_a_new_run_from_another_checkpoints_weights(dataset, tm
                           init_from=first / MOTION_FILE, balance_skills=1.0))
     tuned = load_checkpoint(tmp_path / "tuned" / MOTION_FILE, "motion")
     assert tuned["model"]["step"] == 2 and meta["init_from"]["steps"] == 3 and meta["balance_skills"] == 1.0
+    # Which version of the built-in set each run saw goes on the model card.
+    assert meta["data_generator"] == meta["init_from"]["data_generator"] == GENERATOR
+    card = _section("Motion denoiser", tuned, 1.0)
+    assert f"`{dataset}` ({GENERATOR})" in card
+    assert f"data {GENERATOR};" in card
+    assert "data version not recorded" in _history({"init_from": {"steps": 1}})[0]
     assert tuned["config"] == source["config"]
     assert torch.equal(tuned["feature_stats"]["mean"], source["feature_stats"]["mean"])
     # A learning rate of 1e-9 leaves the weights where the source's EMA had them.

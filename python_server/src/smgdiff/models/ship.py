@@ -37,7 +37,8 @@ def _history(meta: dict) -> list[str]:
     start = meta.get("init_from")
     if start:
         lines.append(f"- Started from `{start.get('path')}` (--init-from): {start.get('steps')} steps, "
-                     f"{(start.get('wall_seconds') or 0.0) / 60:.1f} min, validation loss {_fmt(start.get('val_loss'))}; "
+                     f"{(start.get('wall_seconds') or 0.0) / 60:.1f} min, validation loss {_fmt(start.get('val_loss'))}, "
+                     f"data {start.get('data_generator') or 'version not recorded'}; "
                      "the training time below is this run's own.")
     if meta.get("balance_skills"):
         lines.append(f"- Windows drawn with --balance-skills {meta['balance_skills']:g} "
@@ -56,7 +57,7 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
     lines = [f"## {name} (`{payload['kind']}`)", "",
              f"- File size: {size_mb:.1f} MB (EMA weights, config and feature statistics).",
              f"- Config `{meta.get('config_name', '?')}`: " + ", ".join(f"{k}={v}" for k, v in config.items()),
-             f"- Data: `{meta.get('data', '?')}`; train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
+             f"- Data: `{meta.get('data', '?')}` ({meta.get('data_generator') or 'version not recorded'}); train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
              f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
              *_history(meta),

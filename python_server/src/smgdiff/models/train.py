@@ -216,6 +216,12 @@ def manifest_test_players(data: Path) -> list[str] | None:
     return manifest.get("split", {}).get("test")
 
 
+def manifest_generator(data: Path) -> str | None:
+    """What wrote the dataset, as its manifest says (the built-in set: "smgdiff-synth N"), else None."""
+    path = data / MANIFEST
+    return json.loads(path.read_text()).get("generator") if path.is_file() else None
+
+
 def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:
     """(training windows, validation windows): whole players held out for validation."""
     report = read_tree(data, progress=progress)
@@ -495,13 +501,15 @@ def train(settings: TrainSettings) -> dict:
                         pin_memory=device.type == "cuda")
     stream = batches(loader, sampler, train_set, settings.seed, epoch=state.step // max(1, len(loader)))
     validation = validation_loader(val_set, settings) if distributed.is_main else None
-    meta = {"data": str(settings.data), "train": dataset_meta(train_set), "test": dataset_meta(val_set),
+    meta = {"data": str(settings.data), "data_generator": manifest_generator(Path(settings.data)),
+            "train": dataset_meta(train_set), "test": dataset_meta(val_set),
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
             "hardware": hardware(device, distributed), "torch": str(torch.__version__),
             "balance_skills": settings.balance_skills, "kick_weight": settings.kick_weight, "schedule_steps": settings.schedule_steps or settings.steps}
     if initial:
-        meta["init_from"] = {key: initial["meta"].get(key) for key in ("steps", "wall_seconds", "val_loss", "init_from")}
+        meta["init_from"] = {key: initial["meta"].get(key)
+                             for key in ("steps", "wall_seconds", "val_loss", "init_from", "data_generator")}
         meta["init_from"]["path"] = str(settings.init_from)
     elif resumed and "init_from" in resumed["meta"]:
         meta["init_from"] = resumed["meta"]["init_from"]
