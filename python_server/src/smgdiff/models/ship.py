@@ -57,7 +57,8 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
     lines = [f"## {name} (`{payload['kind']}`)", "",
              f"- File size: {size_mb:.1f} MB (EMA weights, config and feature statistics).",
              f"- Config `{meta.get('config_name', '?')}`: " + ", ".join(f"{k}={v}" for k, v in config.items()),
-             f"- Data: `{meta.get('data', '?')}` ({meta.get('data_generator') or 'version not recorded'}); train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
+             f"- Data: `{meta.get('data', '?')}` ({meta.get('data_generator') or 'version not recorded'}); "
+             f"train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
              f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
              *_history(meta),

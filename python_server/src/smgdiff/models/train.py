@@ -204,12 +204,15 @@ def choose_device(name: str, distributed: Distributed) -> torch.device:
     return torch.device("cpu")
 
 
-def manifest_test_players(data: Path) -> list[str] | None:
-    """The test players a dataset's manifest names (the built-in set has them), else None."""
+def _manifest(data: Path) -> dict:
     path = data / MANIFEST
-    if not path.is_file():
-        return None
-    manifest = json.loads(path.read_text())
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def manifest_test_players(data: Path) -> list[str] | None:
+    """The test players a dataset's manifest names (the built-in set has them), else None; says so
+    on stderr when the built-in set was made by an older generator."""
+    manifest = _manifest(data)
     note = stale_note(data, manifest)
     if note:
         print(note, file=sys.stderr)
@@ -218,8 +221,7 @@ def manifest_test_players(data: Path) -> list[str] | None:
 
 def manifest_generator(data: Path) -> str | None:
     """What wrote the dataset, as its manifest says (the built-in set: "smgdiff-synth N"), else None."""
-    path = data / MANIFEST
-    return json.loads(path.read_text()).get("generator") if path.is_file() else None
+    return _manifest(data).get("generator")
 
 
 def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:

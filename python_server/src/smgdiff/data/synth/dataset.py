@@ -30,6 +30,10 @@ from .players import Player, sample_players
 # approach to a trick are dribbled (in 1 the scripted touch kept every dribble touch out).
 GENERATOR = "smgdiff-synth 2"
 
+CLIPS_PER_PART = 100
+DEFAULT_CLIPS = 380      # about 100k frames: the default kind mix averages about 265 frames a clip
+DEFAULT_PLAYERS = 24
+
 
 def stale_note(folder: Path, manifest: dict) -> str | None:
     """What to tell the user when `manifest` was written by an older version of this generator
@@ -39,9 +43,6 @@ def stale_note(folder: Path, manifest: dict) -> str | None:
         return None
     return (f"warning: {folder} was made by {made_by}, and this version makes {GENERATOR} (different clips); "
             f"`make clean-data data` or `smgdiff data synth --out {folder} --force` remakes it")
-CLIPS_PER_PART = 100
-DEFAULT_CLIPS = 380      # about 100k frames: the default kind mix averages about 265 frames a clip
-DEFAULT_PLAYERS = 24
 
 
 def final_skill(kind: str) -> str:
