@@ -144,6 +144,14 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)
     assert any(str(tiny_model_dir) in line for line in lines if line.startswith("fast "))
     assert "skill guidance weight 1 for both (off)" in lines
+    threads = torch.get_num_threads()
+    try:
+        assert main(["bench", "model", "--model", str(tiny_model_dir), "--repeats", "1", "--warmup", "0",
+                     "--threads", "1", "--path", "eager", "--skill-guidance", "1.5"]) == 0
+    finally:
+        torch.set_num_threads(threads)
+    assert "skill guidance weight 1.5 for both (one stacked pass of twice the batch a step)" in \
+        capsys.readouterr().out.splitlines()
 
 
 def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):

@@ -5,6 +5,7 @@ import torch
 
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
+from ..models.pipeline import add_skill_guidance_option
 from .model import run_model_bench
 from .server import run_server_bench
 
@@ -39,6 +40,7 @@ def register_model(bench_commands):
                        help="torch intra-op threads (default: torch's choice, one per core)")
     model.add_argument("--path", choices=(*EXECUTION_PATHS, "both"), default="both",
                        help="execution path: eager, compile (torch.compile) or both (default)")
+    add_skill_guidance_option(model)
     model.set_defaults(run=run_model)
 
 
@@ -54,7 +56,7 @@ def run_model(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
-    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths)
+    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=args.skill_guidance)
     return 0
 
 

@@ -127,8 +127,9 @@ def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
 
 
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
-                    paths=EXECUTION_PATHS, out=print) -> dict:
-    """Print the tables; returns {(model, path, steps, batch): Latency}."""
+                    paths=EXECUTION_PATHS, out=print, skill_guidance: float | None = None) -> dict:
+    """Print the tables; returns {(model, path, steps, batch): Latency}. `skill_guidance`: the
+    weight both models sample with (None: the fast model's own)."""
     trajectory, motion, fast_label = fast_payloads(model_dir)
     _, paper_motion = untrained_payloads(MotionConfig.paper(), TrajectoryConfig())
     out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
@@ -147,7 +148,8 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
-    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path)} for path in paths}
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, skill_guidance=skill_guidance)}
+                 for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
     guidance = pipelines[paths[0]]["fast"].skill_guidance
     for path in paths:

@@ -24,7 +24,7 @@ TRAJECTORY_SMOOTHING = 3.0
 
 
 def add_skill_guidance_option(parser) -> None:
-    """`--skill-guidance W` for the commands that sample (serve, sample, eval)."""
+    """`--skill-guidance W` for the commands that sample (serve, sample, eval, bench model)."""
     def weight(text: str) -> float:
         value = float(text)
         if not value >= 0:
