@@ -53,11 +53,11 @@ bench: setup
 test-csharp: setup
 	unity_client/build.sh test
 
-# The built-in dataset (about 100k frames); made once, kept until `make clean-data`.
-data: $(DATA)/manifest.json
-
-$(DATA)/manifest.json: | setup
-	$(VENV)/bin/smgdiff data synth --out $(DATA)
+# The built-in dataset (about 100k frames); made once, remade when the generator's version
+# changes, kept until `make clean-data`. A DATA folder that is not a built-in set (Soccer-X) is
+# left alone.
+data: setup
+	@$(VENV)/bin/smgdiff data synth --out $(DATA) --update
 
 check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)

@@ -9,7 +9,7 @@ import torch
 from smgdiff.cli import main
 from smgdiff.data.soccerx import MANIFEST, read_tree
 from smgdiff.data.synth import generate
-from smgdiff.data.synth.dataset import GENERATOR, stale_note, write_dataset
+from smgdiff.data.synth.dataset import GENERATOR, stale_note, update_action, write_dataset
 from smgdiff.models.train import manifest_test_players
 from smgdiff.data.synth.players import sample_players
 from smgdiff.errors import UserError
@@ -174,6 +174,31 @@ def test_a_set_made_by_an_older_generator_is_pointed_out(dataset, tmp_path, caps
     assert manifest_test_players(old) == manifest["split"]["test"]
     assert "was made by smgdiff-synth 1" in capsys.readouterr().err
     assert stale_note(old, {"generator": "mocap"}) is None        # someone else's Soccer-X folder
+
+
+def test_update_makes_remakes_or_leaves_a_folder_alone(tmp_path, capsys):
+    out = tmp_path / "set"
+    small = ["--clips", "6", "--players", "4", "--seed", "2", "--workers", "1"]
+    assert update_action(out, 6, 4, 2) == "write"
+    assert main(["data", "synth", "--out", str(out), *small, "--update"]) == 0
+    assert update_action(out, 6, 4, 2) == "current" and update_action(out, 7, 4, 2) == "remake"
+    before = clip_tensors(out)
+    assert main(["data", "synth", "--out", str(out), *small, "--update"]) == 0
+    assert "up to date" in capsys.readouterr().out and clip_tensors(out).keys() == before.keys()
+    manifest = json.loads((out / MANIFEST).read_text())
+    (out / MANIFEST).write_text(json.dumps({**manifest, "generator": "smgdiff-synth 1"}))
+    assert update_action(out, 6, 4, 2) == "remake"
+    assert main(["data", "synth", "--out", str(out), *small, "--update"]) == 0
+    assert "remaking it" in capsys.readouterr().out
+    assert json.loads((out / MANIFEST).read_text())["generator"] == GENERATOR
+    foreign = tmp_path / "soccerx"
+    (foreign / "clip" / "Part1").mkdir(parents=True)
+    (foreign / "clip" / "Part1" / "take.pt").write_bytes(b"not ours")
+    assert main(["data", "synth", "--out", str(foreign), *small, "--update"]) == 0
+    assert "left as it is" in capsys.readouterr().out
+    assert (foreign / "clip" / "Part1" / "take.pt").read_bytes() == b"not ours"
+    assert main(["data", "synth", "--out", str(out), "--update", "--force"]) == 2
+    assert "pass one of them" in capsys.readouterr().err
 
 
 def test_a_trick_is_dribbled_into(dataset):

@@ -1,10 +1,11 @@
 """`smgdiff data synth`: write the built-in procedural dataset as a Soccer-X folder."""
 from pathlib import Path
 
+from ..errors import UserError
 from ..motion.clip import FPS
 from ..skills import SKILLS
 from .cli import _print_counts
-from .synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, write_dataset
+from .synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, GENERATOR, update_action, write_dataset
 
 
 def register_synth(data_commands):
@@ -34,14 +35,32 @@ def register_synth(data_commands):
     synth.add_argument("--force", action="store_true",
                        help="replace DIR if it is not empty (the old contents are deleted once the new "
                             "set is in place)")
+    synth.add_argument("--update", action="store_true",
+                       help="make DIR hold this version's set with these settings: leave it alone when it "
+                            "already does (or when it holds something other than a built-in set, such as "
+                            "Soccer-X), replace a built-in set made by an older version or with other "
+                            "settings (what `make data` runs)")
     synth.add_argument("--workers", metavar="W", type=int, default=2,
                        help="processes that build clips (default 2); the output does not depend on it")
     synth.set_defaults(run=run_synth)
 
 
 def run_synth(args) -> int:
+    overwrite = args.force
+    if args.update:
+        if args.force:
+            raise UserError("--update replaces only an outdated built-in set and --force replaces anything; "
+                            "pass one of them")
+        action = update_action(args.out, args.clips, args.players, args.seed, args.skills)
+        if action in ("current", "foreign"):
+            print(f"{args.out}: " + ("up to date (" + GENERATOR + ", these settings); nothing to do"
+                                     if action == "current" else "not a built-in set; left as it is"))
+            return 0
+        if action == "remake":
+            print(f"{args.out} holds a built-in set from an older version or other settings; remaking it", flush=True)
+        overwrite = action == "remake"
     summary = write_dataset(args.out, clips=args.clips, players=args.players, seed=args.seed, skills=args.skills,
-                            overwrite=args.force, workers=args.workers)
+                            overwrite=overwrite, workers=args.workers)
     split = summary["split"]
     print(f"wrote {args.out}: {summary['clips']} clips, {summary['frames']} frames "
           f"({summary['frames'] / FPS / 60:.1f} minutes at {FPS} fps), {split['train'] + split['test']} players "

@@ -42,7 +42,29 @@ def stale_note(folder: Path, manifest: dict) -> str | None:
     if not made_by.startswith(GENERATOR.split()[0] + " ") or made_by == GENERATOR:
         return None
     return (f"warning: {folder} was made by {made_by}, and this version makes {GENERATOR} (different clips); "
-            f"`make clean-data data` or `smgdiff data synth --out {folder} --force` remakes it")
+            f"`make data` or `smgdiff data synth --out {folder} --update` remakes it")
+
+
+def update_action(out: Path, clips: int, players: int, seed: int, skills=None) -> str:
+    """What `smgdiff data synth --update` does with `out`: "write" (missing or empty), "current"
+    (this version's set made with these settings: nothing to do), "remake" (a built-in set from an
+    older version or other settings) or "foreign" (anything else, such as a Soccer-X folder: left
+    alone)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out} is a file, not a folder; choose another --out")
+    if not out.is_dir() or not any(out.iterdir()):
+        return "write"
+    path = out / MANIFEST
+    try:
+        manifest = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        manifest = {}
+    made_by = str(manifest.get("generator", ""))
+    if not made_by.startswith(GENERATOR.split()[0] + " "):
+        return "foreign"
+    request = {"clips": clips, "players": players, "seed": seed, "skills": list(resolve_skills(skills))}
+    return "current" if made_by == GENERATOR and manifest.get("created_with") == request else "remake"
 
 
 def final_skill(kind: str) -> str:
