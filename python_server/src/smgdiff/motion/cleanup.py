@@ -44,7 +44,6 @@ The state that crosses generations (which toe is locked, where, how strongly) is
 `FootLockState`; every call returns the state after each frame, so a caller that plays only the
 first k frames of a generation continues from the state after frame k.
 """
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -255,10 +254,11 @@ def edge_preserving_smooth(values: torch.Tensor, signal: torch.Tensor, sigma: fl
     Gaussian of their distance in time (`sigma` frames, radius 3 sigma) times a Gaussian of the
     distance between their `signal` [B, T, S] vectors (scale `edge`), so values either side of a
     jump in the signal are not averaged into each other. Near the ends the average is one-sided."""
-    frames = values.shape[1]
-    t = torch.arange(frames, dtype=values.dtype, device=values.device)
+    kernel = gaussian_kernel(sigma, values)
+    radius = (kernel.shape[0] - 1) // 2
+    t = torch.arange(values.shape[1], device=values.device)
     gap = t[:, None] - t[None, :]
-    in_time = torch.exp(-0.5 * (gap / sigma) ** 2) * (gap.abs() <= max(1, math.ceil(3 * sigma)))
+    in_time = torch.where(gap.abs() <= radius, kernel[(gap + radius).clamp(0, 2 * radius)], kernel.new_zeros(()))
     apart = (signal[:, :, None] - signal[:, None, :]).square().sum(-1) / edge**2
     weights = in_time * torch.exp(-0.5 * apart)                       # [B, T, T]; the diagonal is 1
     return weights @ values / weights.sum(-1, keepdim=True)
