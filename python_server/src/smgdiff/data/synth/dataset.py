@@ -35,11 +35,18 @@ DEFAULT_CLIPS = 380      # about 100k frames: the default kind mix averages abou
 DEFAULT_PLAYERS = 24
 
 
+def built_in_version(manifest: dict) -> str | None:
+    """The generator version ("smgdiff-synth N") that wrote a manifest, if a version of this
+    generator did; None for any other dataset (Soccer-X)."""
+    made_by = str(manifest.get("generator", ""))
+    return made_by if made_by.startswith(GENERATOR.split()[0] + " ") else None
+
+
 def stale_note(folder: Path, manifest: dict) -> str | None:
     """What to tell the user when `manifest` was written by an older version of this generator
     (its numbers do not compare with the current set's), else None."""
-    made_by = str(manifest.get("generator", ""))
-    if not made_by.startswith(GENERATOR.split()[0] + " ") or made_by == GENERATOR:
+    made_by = built_in_version(manifest)
+    if made_by in (None, GENERATOR):
         return None
     return (f"warning: {folder} was made by {made_by}, and this version makes {GENERATOR} (different clips); "
             f"`make data` or `smgdiff data synth --out {folder} --update` remakes it")
@@ -60,8 +67,8 @@ def update_action(out: Path, clips: int, players: int, seed: int, skills=None) -
         manifest = json.loads(path.read_text()) if path.is_file() else {}
     except (OSError, ValueError):
         manifest = {}
-    made_by = str(manifest.get("generator", ""))
-    if not made_by.startswith(GENERATOR.split()[0] + " "):
+    made_by = built_in_version(manifest)
+    if made_by is None:
         return "foreign"
     request = {"clips": clips, "players": players, "seed": seed, "skills": list(resolve_skills(skills))}
     return "current" if made_by == GENERATOR and manifest.get("created_with") == request else "remake"
