@@ -503,12 +503,14 @@ def train(settings: TrainSettings) -> dict:
                         pin_memory=device.type == "cuda")
     stream = batches(loader, sampler, train_set, settings.seed, epoch=state.step // max(1, len(loader)))
     validation = validation_loader(val_set, settings) if distributed.is_main else None
+    schedule_steps = settings.schedule_steps or settings.steps
     meta = {"data": str(settings.data), "data_generator": manifest_generator(Path(settings.data)),
             "train": dataset_meta(train_set), "test": dataset_meta(val_set),
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
             "hardware": hardware(device, distributed), "torch": str(torch.__version__),
-            "balance_skills": settings.balance_skills, "kick_weight": settings.kick_weight, "schedule_steps": settings.schedule_steps or settings.steps}
+            "balance_skills": settings.balance_skills, "kick_weight": settings.kick_weight,
+            "schedule_steps": schedule_steps}
     if initial:
         meta["init_from"] = {key: initial["meta"].get(key)
                              for key in ("steps", "wall_seconds", "val_loss", "init_from", "data_generator")}
@@ -517,7 +519,6 @@ def train(settings: TrainSettings) -> dict:
         meta["init_from"] = resumed["meta"]["init_from"]
     previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
     recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
-    schedule_steps = settings.schedule_steps or settings.steps
     bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None
     state.network.train()
     while state.step < settings.steps:
