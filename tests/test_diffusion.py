@@ -5,6 +5,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from smgdiff.bench.model import untrained_payloads
 from smgdiff.models.diffusion import ALLOWED_STEPS, GuidanceBatch, RescaledSteps, Sampler, Schedule
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
 from smgdiff.models.pipeline import Pipeline
@@ -268,3 +269,78 @@ def test_a_stacked_guidance_batch_gives_what_separate_passes_give(weights):
         assert torch.allclose(one_call, passes, atol=1e-5)
         run = lambda d, c: sampler.sample(d, (3, 45, 160), c, generator=torch.Generator().manual_seed(2))  # noqa: E731
         assert torch.allclose(run(model, stacked), run(separate_passes, None), atol=1e-4)
+
+
+@pytest.mark.parametrize("steps,share,guided", [(8, 0.25, 2), (8, 1.0, 8), (2, 0.25, 1), (32, 0.25, 8),
+                                                (8, 0.01, 1), (4, 0.5, 2)])
+def test_a_share_of_the_steps_counts_the_noisiest_first_and_at_least_one(steps, share, guided):
+    sampler = Sampler(Schedule(steps), skill_guidance=2.0, skill_guidance_share=share)
+    assert sampler.skill_guided_steps == guided
+    assert [step for step in range(steps) if sampler.term_active("skill", step)] == list(range(steps - guided, steps))
+    assert all(sampler.term_active("past", step) for step in range(steps))
+
+
+def test_skill_guidance_on_a_share_of_the_steps_leaves_its_group_out_of_the_others():
+    """Rows: [conditional 2.0; without past 1.0; without skill 0.5], two items each. On an unguided
+    step the denoiser gets only the rows before the skill's group."""
+    rows_seen = []
+
+    def recording(x_t, t, condition):
+        rows_seen.append(condition.shape[0])
+        return row_values(x_t, t, condition)
+    x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
+    stacked = GuidanceBatch(torch.tensor([2.0, 2.0, 1.0, 1.0, 0.5, 0.5]), ("past", "skill"))
+    sampler = Sampler(Schedule(8), guidance_weight=3.0, skill_guidance=2.0, skill_guidance_share=0.25)
+    guided = sampler.predict(recording, x_t, t, stacked, step=7)
+    assert torch.allclose(guided, torch.full((2, 3), 2.0 + 2.0 * (2.0 - 1.0) + 1.0 * (2.0 - 0.5)))
+    unguided = sampler.predict(recording, x_t, t, stacked, step=5)
+    assert torch.allclose(unguided, torch.full((2, 3), 2.0 + 2.0 * (2.0 - 1.0)))
+    assert rows_seen == [6, 4]
+    skill_only = GuidanceBatch(torch.tensor([2.0, 2.0, 0.5, 0.5]), ("skill",))
+    assert torch.allclose(sampler.predict(recording, x_t, t, skill_only, step=0), torch.full((2, 3), 2.0))
+    assert rows_seen[-1] == 2
+
+
+def test_a_guidance_group_of_some_items_guides_only_those():
+    """Three items; the skill's group holds items 0 and 2 only (values 0.5 and 0.25)."""
+    x_t, t = torch.randn(3, 2), torch.zeros(3, dtype=torch.long)
+    stacked = GuidanceBatch(torch.tensor([2.0, 3.0, 4.0, 0.5, 0.25]), ("skill",), (torch.tensor([0, 2]),))
+    out = Sampler(Schedule(8), skill_guidance=2.0).predict(row_values, x_t, t, stacked, step=7)
+    assert torch.allclose(out[:, 0], torch.tensor([2.0 + (2.0 - 0.5), 3.0, 4.0 + (4.0 - 0.25)]))
+
+
+@pytest.mark.parametrize("architecture", ["fast", "paper"])
+def test_skill_guidance_on_some_skills_and_steps_is_what_guiding_those_items_alone_gives(architecture):
+    """A batch of a shot and a dribble, guided on shoot for the first 2 of 8 steps: the dribble
+    comes out as unguided, the shot as guidance on the shot alone, and neither as guidance on
+    every step. (The unguided steps run on the leading rows of the encoded condition, whose
+    layout differs between the architectures.)"""
+    torch.manual_seed(0)
+    tiny = {"width": 32, "layers": 1, "heads": 2, "ff": 64}
+    tiny_payloads = untrained_payloads(MotionConfig(architecture=architecture, **tiny), TrajectoryConfig(**tiny))
+    skill, past, future = torch.tensor([2, 0]), torch.randn(2, 10, 160), torch.randn(2, 45, 4)
+
+    def sample(pipeline, items=(0, 1)):
+        items = list(items)
+        generators = [torch.Generator().manual_seed(10 + i) for i in items]
+        return pipeline.future_motion(skill[items], past[items], future[items], generators)
+    shoot = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_skills=("shoot",), skill_guidance_share=0.25)
+    assert shoot.describe_skill_guidance() == "3 on shoot, the first 2 of 8 steps"
+    every_skill = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_share=0.25)
+    every_step = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_skills=("shoot",))
+    unguided = Pipeline(*tiny_payloads, skill_guidance=1.0)
+    both = sample(shoot)
+    torch.testing.assert_close(both[1:], sample(unguided, [1]), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(both[:1], sample(every_skill, [0]), atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(both[:1], sample(unguided, [0]), atol=1e-3)
+    assert not torch.allclose(both[:1], sample(every_step, [0]), atol=1e-3)
+    assert shoot.guidance_groups(MotionCondition.of(torch.tensor([0, 3]), past, future)) == []
+
+
+def test_bad_skill_guidance_settings_are_refused_with_what_was_wrong(tiny_payloads):
+    with pytest.raises(ValueError, match="unknown skill.*header"):
+        Pipeline(*tiny_payloads, skill_guidance=2.0, skill_guidance_skills=("header",))
+    with pytest.raises(ValueError, match=r"share must be in \(0, 1\]"):
+        Pipeline(*tiny_payloads, skill_guidance=2.0, skill_guidance_share=0.0)
+    with pytest.raises(ValueError, match=">= 0"):
+        Pipeline(*tiny_payloads, skill_guidance=-1.0)

@@ -9,7 +9,9 @@ from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
 from smgdiff.models.motion import MotionCondition
 from smgdiff.models.checkpoint import load_checkpoint
+from smgdiff.errors import UserError
 from smgdiff.models.pipeline import MOTION_FILE, Pipeline
+from smgdiff.models.ship import ship
 from smgdiff.models.rollout import rollout
 from smgdiff.motion.canonical import to_canonical
 from smgdiff.motion.features import encode_clip
@@ -143,15 +145,25 @@ def test_bench_model_prints_every_row(tiny_model_dir, tmp_path, monkeypatch, cap
     assert any(line.startswith("budget: fast, eager, 8 steps, batch 1: p99 ") for line in lines)
     assert any(line.startswith("machine ") for line in lines) and any("1 threads" in line for line in lines)
     assert any(str(tiny_model_dir) in line for line in lines if line.startswith("fast "))
-    assert "skill guidance weight 1 for both (off)" in lines
+    assert "skill guidance off for both" in lines
+    assert not any(line.startswith("fast-u ") for line in lines)
     threads = torch.get_num_threads()
     try:
         assert main(["bench", "model", "--model", str(tiny_model_dir), "--repeats", "1", "--warmup", "0",
                      "--threads", "1", "--path", "eager", "--skill-guidance", "1.5"]) == 0
+        assert "skill guidance 1.5 on every skill, every step for both (one stacked pass of twice the batch on " \
+               "each guided step)" in capsys.readouterr().out.splitlines()
+        assert main(["bench", "model", "--model", str(tiny_model_dir), "--repeats", "1", "--warmup", "0",
+                     "--threads", "1", "--path", "eager", "--skill-guidance", "2", "--skill-guidance-skills",
+                     "shoot", "--skill-guidance-share", "0.25"]) == 0
     finally:
         torch.set_num_threads(threads)
-    assert "skill guidance weight 1.5 for both (one stacked pass of twice the batch a step)" in \
-        capsys.readouterr().out.splitlines()
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("skill guidance 2 on shoot, the first 2 of 8 steps for both") for line in lines)
+    # batch 1 times the guided skill (the costliest case); fast-u a skill without guidance
+    assert any(line.startswith("skills ") and "so batch 1 is shoot; fast-u rows: batch 1 of dribble" in line
+               for line in lines)
+    assert [line.split()[:4] for line in lines if line.startswith("fast-u ")] == [["fast-u", "eager", "8", "1"]]
 
 
 def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):
@@ -226,5 +238,27 @@ def test_a_shipped_skill_guidance_weight_is_what_the_pipeline_samples_with(tiny_
         return pipeline.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0))
     assert torch.equal(sample(unguided), sample(Pipeline.load(tiny_model_dir)))
     assert not torch.allclose(sample(shipped), sample(unguided))
-    assert main(["models", "ship", str(tiny_model_dir), str(tmp_path / "bad"), "--skill-guidance", "-1"]) == 2
-    assert "--skill-guidance must be >= 0" in capsys.readouterr().err
+    for option, value, message in (("--skill-guidance", "-1", "--skill-guidance: must be a number >= 0"),
+                                   ("--skill-guidance-skills", "shoot,header",
+                                    "unknown skill(s) header; skills are dribble, trick, shoot"),
+                                   ("--skill-guidance-share", "0", "must be a share of the steps in (0, 1], got 0")):
+        with pytest.raises(SystemExit) as exit:
+            main(["models", "ship", str(tiny_model_dir), str(tmp_path / "bad"), option, value])
+        assert exit.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(UserError, match="share must be in"):
+        ship(tiny_model_dir, tmp_path / "bad", skill_guidance_share=1.5)
+    assert not (tmp_path / "bad").exists()
+
+
+def test_shipped_skill_guidance_on_some_skills_and_steps_is_kept_and_can_be_overridden(tiny_model_dir, tmp_path):
+    assert main(["models", "ship", str(tiny_model_dir), str(tmp_path), "--skill-guidance", "2",
+                 "--skill-guidance-skills", "shoot,trick", "--skill-guidance-share", "0.25"]) == 0
+    config = load_checkpoint(tmp_path / MOTION_FILE, "motion")["config"]
+    assert (config["skill_guidance"], tuple(config["skill_guidance_skills"]), config["skill_guidance_share"]) == \
+        (2.0, ("shoot", "trick"), 0.25)
+    shipped = Pipeline.load(tmp_path)
+    assert shipped.describe_skill_guidance() == "2 on shoot, trick, the first 2 of 8 steps"
+    assert shipped.skill_guided.tolist() == [False, True, True, False, False, False]
+    everywhere = Pipeline.load(tmp_path, skill_guidance_skills=(), skill_guidance_share=1.0)
+    assert everywhere.describe_skill_guidance() == "2 on every skill, every step"
+    assert Pipeline.load(tiny_model_dir).describe_skill_guidance() == "off"

@@ -5,7 +5,7 @@ import torch
 
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
-from ..models.pipeline import add_skill_guidance_option
+from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from .model import run_model_bench
 from .server import run_server_bench
 
@@ -56,7 +56,7 @@ def run_model(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
-    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=args.skill_guidance)
+    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance_options(args))
     return 0
 
 

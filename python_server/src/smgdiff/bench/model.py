@@ -21,6 +21,7 @@ from ..models.trajectory import TrajectoryConfig, TrajectoryModel
 from ..motion.cleanup import FootLockState, MotionCleanup
 from ..motion.layout import FEATURE_DIM
 from ..motion.trajectory import TRAJECTORY_DIM
+from ..skills import SKILLS
 from .latency import load_average, machine, percentile
 
 DEFAULT_MODEL = Path("models/demo")
@@ -55,10 +56,18 @@ class Latency:
     first: float      # s, the first call (includes compiling on the compiled path)
 
 
-def _mean_inputs(pipeline: Pipeline, batch: int):
-    """(skill, past frames, past trajectory, waypoints, generator) for `batch` players, at the data means."""
+def costliest_skill(pipeline: Pipeline) -> int:
+    """The index of a skill the pipeline guides on (skill guidance costs a pass), else 0."""
+    guided = pipeline.skill_guided.nonzero()[:, 0].tolist() if pipeline.skill_guidance != 1.0 else []
+    return guided[0] if guided else 0
+
+
+def _mean_inputs(pipeline: Pipeline, batch: int, first_skill: int | None = None):
+    """(skill, past frames, past trajectory, waypoints, generator) for `batch` players, at the data
+    means; the skills run through all six from `first_skill` (None: the costliest)."""
     config = pipeline.denoiser.config
-    skill = torch.arange(batch) % config.skills
+    first_skill = costliest_skill(pipeline) if first_skill is None else first_skill
+    skill = (torch.arange(batch) + first_skill) % config.skills
     past = pipeline.feature_stats.mean.expand(batch, config.past_frames, -1)
     past_trajectory = pipeline.trajectory_stats.mean.expand(batch, config.past_frames, -1)
     waypoints = pipeline.trajectory_stats.mean.expand(batch, pipeline.trajectory_model.config.waypoints, -1)
@@ -74,9 +83,10 @@ def _latency(run, repeats: int, warmup: int) -> Latency:
     return Latency(percentile(times, 0.5), percentile(times, 0.99), first)
 
 
-def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
-    """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means."""
-    skill, past, past_trajectory, waypoints, generator = _mean_inputs(pipeline, batch)
+def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int, first_skill: int | None = None) -> Latency:
+    """Latency of future_trajectory + future_motion at `batch` players, inputs at the data means,
+    skills from `first_skill` on (None: a guided one first, so batch 1 is the costliest case)."""
+    skill, past, past_trajectory, waypoints, generator = _mean_inputs(pipeline, batch, first_skill)
 
     def generate() -> float:
         start = time.perf_counter()
@@ -127,9 +137,9 @@ def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
 
 
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
-                    paths=EXECUTION_PATHS, out=print, skill_guidance: float | None = None) -> dict:
-    """Print the tables; returns {(model, path, steps, batch): Latency}. `skill_guidance`: the
-    weight both models sample with (None: the fast model's own)."""
+                    paths=EXECUTION_PATHS, out=print, skill_guidance: dict | None = None) -> dict:
+    """Print the tables; returns {(model, path, steps, batch): Latency}. `skill_guidance`: Pipeline
+    keywords for the skill guidance both models sample with (None or {}: the fast model's own)."""
     trajectory, motion, fast_label = fast_payloads(model_dir)
     _, paper_motion = untrained_payloads(MotionConfig.paper(), TrajectoryConfig())
     out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
@@ -142,24 +152,34 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     out("first s: the first call, which compiles on the compiled path")
     results = {}
 
-    def measure(model: str, pipeline: Pipeline, path: str, steps: int, batch: int) -> Latency:
+    def measure(model: str, pipeline: Pipeline, path: str, steps: int, batch: int, first_skill=None) -> Latency:
         pipeline.set_steps(steps)
-        latency = results[model, path, steps, batch] = time_generation(pipeline, batch, repeats, warmup)
+        latency = results[model, path, steps, batch] = time_generation(pipeline, batch, repeats, warmup, first_skill)
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
-    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, skill_guidance=skill_guidance)}
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, **(skill_guidance or {}))}
                  for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
-    guidance = pipelines[paths[0]]["fast"].skill_guidance
+    own = pipelines[paths[0]]["fast"]
+    same = {"skill_guidance": own.skill_guidance, "skill_guidance_skills": own.skill_guidance_skills,
+            "skill_guidance_share": own.skill_guidance_share}
     for path in paths:
-        pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path, skill_guidance=guidance)
-    out(f"skill guidance weight {guidance:g} for both" + (" (one stacked pass of twice the batch a step)"
-                                                           if guidance != 1.0 else " (off)"))
+        pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path, **same)
+    out(f"skill guidance {own.describe_skill_guidance()} for both" +
+        (" (one stacked pass of twice the batch on each guided step)" if own.skill_guidance != 1.0 else ""))
+    # With guidance on some skills only, one more batch-1 row times a skill without it.
+    unguided = (~own.skill_guided).nonzero()[:, 0].tolist() if own.skill_guidance != 1.0 else []
+    first = costliest_skill(own)
+    out(f"skills   a batch's players take the skills {', '.join(SKILLS[first:] + SKILLS[:first])} in turn, so batch 1 "
+        f"is {SKILLS[first]}" + (f"; fast-u rows: batch 1 of {SKILLS[unguided[0]]}, which gets no skill guidance"
+                                  if unguided else ""))
     out("\n" + ROW.format("model", "path", "steps", "batch", "p50 ms", "p99 ms", "first s"))
     for path in paths:
         fast = measure("fast", pipelines[path]["fast"], path, STEPS, 1)
         paper = measure("paper", pipelines[path]["paper"], path, STEPS, 1)
+        if unguided:
+            measure("fast-u", pipelines[path]["fast"], path, STEPS, 1, unguided[0])
         out(f"ratio paper/fast, {path}: p50 {paper.p50 / fast.p50:.1f}x, p99 {paper.p99 / fast.p99:.1f}x")
     out("\nsteps (fast, batch 1)")
     for steps in ALLOWED_STEPS:

@@ -251,11 +251,12 @@ class Engine:
 
     @staticmethod
     def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig(),
-             cleanup: CleanupConfig | None = CleanupConfig(), skill_guidance: float | None = None) -> "Engine":
+             cleanup: CleanupConfig | None = CleanupConfig(), **sampling) -> "Engine":
         """The engine of a model directory (trajectory.pt + motion.pt); contact guidance and motion
-        cleanup on by default, skill guidance as the model's config says (`skill_guidance` overrides)."""
+        cleanup on by default, skill guidance as the model's config says (`sampling`: Pipeline
+        keywords that override it, e.g. skill_guidance=2.0)."""
         pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance,
-                                 skill_guidance=skill_guidance)
+                                 **sampling)
         model_dir = Path(model_dir)
         ids = {kind: _model_id(model_dir / file, pipeline.meta[kind])
                for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}

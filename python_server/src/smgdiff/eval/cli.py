@@ -5,7 +5,7 @@ from pathlib import Path
 import torch
 
 from ..errors import UserError
-from ..models.pipeline import add_skill_guidance_option
+from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from .contacts import compare_contacts
 from .features import EVALUATOR_FILE
 from .harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
@@ -89,7 +89,7 @@ def settings_of(args) -> EvalSettings:
     torch.set_num_threads(args.threads)
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
                         split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
-                        skill_guidance=args.skill_guidance)
+                        skill_guidance=skill_guidance_options(args))
 
 
 def run_eval(args) -> int:

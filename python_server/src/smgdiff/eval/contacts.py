@@ -49,7 +49,7 @@ def measure(motion: torch.Tensor, conditions: Conditions) -> dict:
 def compare_contacts(settings: EvalSettings, out=print) -> dict:
     """Print the table; returns {variant: figures} and the ground truth's figures."""
     started = time.monotonic()
-    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
+    pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
     conditions = load_conditions(settings)
     steps = pipeline.denoiser.config.steps
     default = settings.guidance

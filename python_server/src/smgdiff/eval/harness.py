@@ -251,7 +251,7 @@ class EvalSettings:
     segment_frames: int = SEGMENT_FRAMES
     timing_repeats: int = TIMING_REPEATS
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
-    skill_guidance: float | None = None       # None: the model's own
+    skill_guidance: dict = field(default_factory=dict)   # Pipeline keywords (skill_guidance=2.0, ...); {}: the model's own
     progress: bool = True
 
 
@@ -301,7 +301,7 @@ def prepare(settings: EvalSettings) -> Setup:
     unknown = [steps for steps in settings.steps if steps not in ALLOWED_STEPS]
     if unknown:
         raise UserError(f"diffusion steps must be among {ALLOWED_STEPS}, got {unknown}")
-    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
+    pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
     evaluator = Evaluator.load(settings.evaluator)
     train_clips, test_clips = load_split(settings)
     if settings.progress:
@@ -347,6 +347,7 @@ def evaluate_true_trajectories(settings: EvalSettings, setup: Setup) -> dict:
                        "per_skill": {SKILLS[s]: int((conditions.skill == s).sum()) for s in range(len(SKILLS))},
                        "names": conditions.names},
         "methods": results, "runtime": runtime, "guidance": settings.guidance.to_dict(),
+        "skill_guidance": setup.pipeline.describe_skill_guidance(),
         "ground_truth": score(conditions.features, conditions, evaluator, reference, conditions.trajectory),
         "wall_seconds": time.monotonic() - started,
     }

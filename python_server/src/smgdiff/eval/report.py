@@ -101,6 +101,7 @@ def true_trajectory_section(results: dict) -> list[str]:
         f"{conditions['count']} segments of {conditions['frames']} frames ({conditions['given_frames']} given, then "
         f"{conditions['generations']} generations of which {conditions['frames_per_generation']} frames are played); "
         "every method is given the skill and the waypoints of the true trajectory. "
+        f"SMGDiff's skill guidance: {results.get('skill_guidance', 'not recorded')}. "
         f"{results['wall_seconds'] / 60:.1f} min.", "",
         *table(rows, MAIN_COLUMNS, NOT_FOR_TRUTH), "",
         "Contacts and ground:", "", *table(rows, CONTACT_COLUMNS, NOT_FOR_TRUTH), "",

@@ -4,6 +4,7 @@ A denoiser is any callable (x_t, t, condition) -> predicted x0. The sampler owns
 classifier-free guidance on past motion and the guidance hooks that later parts (contact
 guidance) attach to chosen steps.
 """
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable, Protocol, Sequence, Union
@@ -93,11 +94,32 @@ GuidanceHook = Callable[[GuidanceContext], torch.Tensor]
 
 @dataclass
 class GuidanceBatch:
-    """A condition batch of B items stacked with its guidance counterparts: [conditional; one
-    group of B per name in `terms` ("past": without past motion, "skill": without the skill)]."""
+    """A condition batch of B items stacked with its guidance counterparts: [conditional B; then one
+    group per name in `terms` ("past": without past motion, "skill": without the skill)]. A group
+    holds every item, or only the items `items` names for it (a [n] index tensor; None: all B)."""
 
     stacked: object
     terms: tuple[str, ...]
+    items: tuple = ()          # per term, an index tensor or None; () or a short tuple: None
+
+
+def leading_rows(value, rows: int):
+    """`value` (a tensor, or lists, tuples and dataclasses of them, like an encoded condition)
+    cut to its first `rows` items along the batch, the first dimension of every tensor."""
+    if isinstance(value, torch.Tensor):
+        return value[:rows]
+    if isinstance(value, (list, tuple)):
+        return type(value)(leading_rows(item, rows) for item in value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.replace(value, **{field.name: leading_rows(getattr(value, field.name), rows)
+                                             for field in dataclasses.fields(value) if field.init})
+    return value
+
+
+def guided_step_count(steps: int, share: float) -> int:
+    """How many of `steps` steps, the noisiest first, a guidance term on `share` of them runs on:
+    at least one."""
+    return max(1, math.ceil(share * steps - 1e-9))
 
 
 class Sampler:
@@ -114,12 +136,22 @@ class Sampler:
     batch 1 a pass is mostly dispatch overhead, so the stacked call costs little more than one).
     Any other condition is passed to the denoiser as it is, unguided; the caller leaves out the
     variants whose weight is 1, which would add nothing.
+
+    Skill guidance may run on only the noisiest `skill_guidance_share` of the steps, where the
+    sample's coarse shape (whether and when a shot is struck) is decided; on the other steps its
+    group is not computed. For that the skill's group comes last in the stack, and those steps
+    run the denoiser on the rows before it.
     """
 
-    def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0):
+    def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0,
+                 skill_guidance_share: float = 1.0):
+        if not 0 < skill_guidance_share <= 1:
+            raise ValueError(f"skill_guidance_share must be in (0, 1], got {skill_guidance_share}")
         self.schedule = schedule
         self.guidance_weight = guidance_weight
         self.skill_guidance = skill_guidance
+        self.skill_guidance_share = skill_guidance_share
+        self.skill_guided_steps = guided_step_count(schedule.steps, skill_guidance_share)   # the noisiest ones
         self.hooks: dict[int, GuidanceHook] = {}
 
     def attach(self, steps, hook: GuidanceHook):
@@ -127,15 +159,35 @@ class Sampler:
         for step in steps:
             self.hooks[int(step)] = hook
 
-    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+    def term_active(self, term: str, step: int | None) -> bool:
+        """Whether guidance `term` runs on `step` (None: a step unknown to the caller, all run)."""
+        return term != "skill" or step is None or step >= self.schedule.steps - self.skill_guided_steps
+
+    def predict(self, denoiser, x_t: torch.Tensor, t: torch.Tensor, condition, step: int | None = None) -> torch.Tensor:
         if not isinstance(condition, GuidanceBatch):
             return denoiser(x_t, t, condition)
-        groups = 1 + len(condition.terms)
-        outputs = denoiser(x_t.repeat(groups, *(1,) * (x_t.dim() - 1)), t.repeat(groups), condition.stacked)
-        x0, *others = outputs.chunk(groups)
+        batch = x_t.shape[0]
+        items = tuple(condition.items) + (None,) * (len(condition.terms) - len(condition.items))
+        active = [self.term_active(term, step) for term in condition.terms]
+        used = max((i + 1 for i, on in enumerate(active) if on), default=0)   # groups to run
+        inputs, times, sizes = [x_t], [t], [batch]
+        for index in items[:used]:
+            inputs.append(x_t if index is None else x_t[index])
+            times.append(t if index is None else t[index])
+            sizes.append(inputs[-1].shape[0])
+        stacked = condition.stacked
+        if used < len(condition.terms):
+            stacked = leading_rows(stacked, sum(sizes))
+        outputs = denoiser(torch.cat(inputs), torch.cat(times), stacked)
+        x0, *others = outputs.split(sizes)
         guided = x0
-        for term, other in zip(condition.terms, others):
-            guided = guided + (self.weights[term] - 1.0) * (x0 - other)
+        for term, index, other, on in zip(condition.terms, items, others, active):
+            if not on:
+                continue
+            if index is None:
+                guided = guided + (self.weights[term] - 1.0) * (x0 - other)
+            else:
+                guided = guided.index_add(0, index, (self.weights[term] - 1.0) * (x0[index] - other))
         return guided
 
     @property
@@ -149,7 +201,7 @@ class Sampler:
             t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
             hook = self.hooks.get(step)
             with torch.no_grad():
-                x0 = self.predict(denoiser, x_t, t, condition)
+                x0 = self.predict(denoiser, x_t, t, condition, step)
             if step == 0:
                 mean, variance = x0, x0.new_zeros(x0.shape[:1] + (1,) * (x0.dim() - 1))
                 noise = torch.zeros_like(x0)
@@ -160,7 +212,7 @@ class Sampler:
                 x_t = mean + variance.sqrt() * noise
             else:
                 x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
-                                           lambda x: self.predict(denoiser, x, t, condition))).detach()
+                                           lambda x: self.predict(denoiser, x, t, condition, step))).detach()
         return x_t.detach()
 
 

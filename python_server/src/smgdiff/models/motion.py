@@ -42,6 +42,13 @@ class MotionConfig(TransformerConfig):
     # The sampler's guidance weight on the skill for this model (1: none). A sampling setting kept
     # with the model, like `steps`, because the weight that works depends on how it was trained.
     skill_guidance: float = 1.0
+    # Which skills get that guidance (names; empty: all) and on what share of the steps, the
+    # noisiest first. Measured on the shipped model (protocol 1, seeds 0-3): weight 2 on the first
+    # 2 of 8 steps raised recognised shots from 34% to 45% on average and the strike's speed jump
+    # from 8 to 13 m/s, while the other skills barely moved; the same on every step did no better.
+    # Guiding only where it pays keeps its cost off every other frame.
+    skill_guidance_skills: tuple = ()
+    skill_guidance_share: float = 1.0
     # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
     # weights bring them to the size of L_simple once training has settled, and none dominates.
     # Measured on the built-in set (fast config, batch 64, 800 steps): L_simple 0.27, velocity
@@ -81,6 +88,11 @@ class MotionCondition:
 
     def drop_skill(self) -> "MotionCondition":
         return replace(self, keep_skill=torch.zeros_like(self.keep_past))
+
+    def take(self, items: torch.Tensor) -> "MotionCondition":
+        """The items `items` (an index tensor) names, in its order."""
+        return MotionCondition(self.skill[items], self.past[items], self.trajectory[items], self.keep_past[items],
+                               self.skill_kept()[items])
 
     def skill_kept(self) -> torch.Tensor:
         return self.keep_skill if self.keep_skill is not None else torch.ones_like(self.keep_past)

@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..motion.trajectory import TrajectorySlices, gaussian_smooth
+from ..skills import SKILL_INDEX, SKILLS
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
 from .diffusion import GuidanceBatch, Generators, RescaledSteps, Sampler, Schedule
 from .fastpath import EXECUTION_PATHS, compiled
@@ -23,31 +24,75 @@ MOTION_FILE = "motion.pt"
 TRAJECTORY_SMOOTHING = 3.0
 
 
+def check_skill_guidance(weight: float | None = None, skills=None, share: float | None = None) -> None:
+    """ValueError, saying what is wrong, for a bad skill guidance setting (None: not given)."""
+    if weight is not None and not weight >= 0:
+        raise ValueError(f"skill guidance weight must be >= 0 (1: none), got {weight}")
+    unknown = [name for name in skills or () if name not in SKILL_INDEX]
+    if unknown:
+        raise ValueError(f"unknown skill(s) {', '.join(map(str, unknown))} for skill guidance; skills are {', '.join(SKILLS)}")
+    if share is not None and not 0 < share <= 1:
+        raise ValueError(f"skill guidance share must be in (0, 1] of the steps, got {share}")
+
+
+def skill_guidance_weight(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 (1: no guidance), got {text}")
+    return value
+
+
+def skill_names(text: str) -> tuple:
+    """`shoot,trick` -> ("shoot", "trick"); "all" or "" -> () (every skill)."""
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if names == ("all",):
+        return ()
+    unknown = [name for name in names if name not in SKILL_INDEX]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown skill(s) {', '.join(unknown)}; skills are {', '.join(SKILLS)} (or all)")
+    return names
+
+
+def guidance_share(text: str) -> float:
+    value = float(text)
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"must be a share of the steps in (0, 1], got {text}")
+    return value
+
+
 def add_skill_guidance_option(parser) -> None:
-    """`--skill-guidance W` for the commands that sample (serve, sample, eval, bench model)."""
-    def weight(text: str) -> float:
-        value = float(text)
-        if not value >= 0:
-            raise argparse.ArgumentTypeError(f"must be a number >= 0 (1: no guidance), got {text}")
-        return value
-    parser.add_argument("--skill-guidance", metavar="W", type=weight,
+    """`--skill-guidance W`, `--skill-guidance-skills S,..` and `--skill-guidance-share F` for the
+    commands that sample (serve, sample, eval, bench model) and for `models ship`."""
+    parser.add_argument("--skill-guidance", metavar="W", type=skill_guidance_weight,
                         help="classifier-free guidance weight on the skill: 1 turns it off, more makes each "
-                             "skill more itself and costs one more denoiser pass per step (default: the "
-                             "model's own, in its card)")
+                             "skill more itself and costs one more denoiser pass per guided step (default: "
+                             "the model's own, in its card)")
+    parser.add_argument("--skill-guidance-skills", metavar="S,..", type=skill_names,
+                        help="the skills that get skill guidance, comma-separated, or 'all' (default: the model's own)")
+    parser.add_argument("--skill-guidance-share", metavar="F", type=guidance_share,
+                        help="the share of the denoising steps, the noisiest first, that skill guidance runs on, "
+                             "in (0, 1] (default: the model's own)")
+
+
+def skill_guidance_options(args) -> dict:
+    """The Pipeline keywords of `add_skill_guidance_option`'s arguments (None: the model's own)."""
+    return {"skill_guidance": args.skill_guidance, "skill_guidance_skills": args.skill_guidance_skills,
+            "skill_guidance_share": args.skill_guidance_share}
 
 
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
                  guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None,
-                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: float | None = None):
+                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: float | None = None,
+                 skill_guidance_skills: tuple | None = None, skill_guidance_share: float | None = None):
         """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
         `contact_guidance`: CGM settings; None (the default) samples without it.
         `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none).
         `guidance_weight`, `skill_guidance`: classifier-free guidance weights on the past motion and
-        on the skill (1: none; each other value costs one more denoiser pass per step); None takes
-        the motion model's own `skill_guidance`."""
-        if skill_guidance is not None and not skill_guidance >= 0:
-            raise ValueError(f"skill_guidance must be >= 0 (1: none), got {skill_guidance}")
+        on the skill (1: none; each other value costs one more denoiser pass per step it runs on);
+        `skill_guidance_skills`: the skill names it applies to (empty: all); `skill_guidance_share`:
+        the share of the steps, the noisiest first, it runs on. None takes the motion model's own."""
+        check_skill_guidance(skill_guidance, skill_guidance_skills, skill_guidance_share)
         if trajectory_smoothing < 0:
             raise ValueError(f"trajectory_smoothing must be >= 0 frames, got {trajectory_smoothing}")
         if execution not in EXECUTION_PATHS:
@@ -64,14 +109,21 @@ class Pipeline:
         self.contact_guidance = contact_guidance
         self.trajectory_smoothing = trajectory_smoothing
         self.guidance_weight = guidance_weight
-        self.skill_guidance = self.denoiser.config.skill_guidance if skill_guidance is None else skill_guidance
+        config = self.denoiser.config
+        self.skill_guidance = config.skill_guidance if skill_guidance is None else skill_guidance
+        skills = tuple(config.skill_guidance_skills if skill_guidance_skills is None else skill_guidance_skills)
+        check_skill_guidance(skills=skills)   # the model's own too
+        self.skill_guidance_skills = skills
+        self.skill_guidance_share = config.skill_guidance_share if skill_guidance_share is None else skill_guidance_share
+        # [6] bool: which skill indices get skill guidance
+        self.skill_guided = torch.tensor([not skills or name in skills for name in SKILLS], device=self.device)
         self.set_steps(steps or motion_payload["config"]["steps"])
         self.meta = {"trajectory": trajectory_payload.get("meta", {}), "motion": motion_payload.get("meta", {})}
 
     def set_steps(self, steps: int) -> None:
         """Sample with `steps` denoising steps from now on (the denoiser is told the noise level it
         was trained with at each); contact guidance keeps its last steps."""
-        self.sampler = Sampler(Schedule(steps), self.guidance_weight, self.skill_guidance)
+        self.sampler = Sampler(Schedule(steps), self.guidance_weight, self.skill_guidance, self.skill_guidance_share)
         trained = self.denoiser.config.steps
         self.step_denoiser = self.denoiser if steps == trained else RescaledSteps(self.denoiser, trained, steps)
         if self.contact_guidance is not None:
@@ -104,17 +156,42 @@ class Pipeline:
             future = gaussian_smooth(torch.cat([past, future], dim=-2), self.trajectory_smoothing)[..., past.shape[-2]:, :]
         return future
 
+    def describe_skill_guidance(self) -> str:
+        """E.g. "2 on shoot, the first 2 of 8 steps", or "off"."""
+        if self.skill_guidance == 1.0:
+            return "off"
+        steps, guided = self.sampler.schedule.steps, self.sampler.skill_guided_steps
+        return (f"{self.skill_guidance:g} on {', '.join(self.skill_guidance_skills) or 'every skill'}, "
+                + ("every step" if guided == steps else f"the first {guided} of {steps} steps"))
+
+    def guidance_groups(self, condition: MotionCondition) -> list:
+        """(term, items, condition without it) for each guidance term this batch needs, the skill's
+        last (the sampler leaves it out on unguided steps): items None for the whole batch, else
+        the index tensor of the items whose skill is guided; none for a weight of 1 or a batch
+        with no guided skill."""
+        groups = []
+        if self.guidance_weight != 1.0:
+            groups.append(("past", None, condition.drop_past()))
+        if self.skill_guidance != 1.0:
+            guided = self.skill_guided[condition.skill]
+            if bool(guided.all()):
+                groups.append(("skill", None, condition.drop_skill()))
+            elif bool(guided.any()):
+                items = guided.nonzero()[:, 0]
+                groups.append(("skill", items, condition.take(items).drop_skill()))
+        return groups
+
     def future_motion(self, skill: torch.Tensor, past_features: torch.Tensor, future_trajectory: torch.Tensor,
                       generator: Generators = None) -> torch.Tensor:
         """[B] skills, [B, 10, 160] past frames, [B, 45, 4] trajectory -> [B, 45, 160] frames."""
         condition = MotionCondition.of(skill.to(self.device), self.feature_stats.normalise(past_features.to(self.device)),
                                        self.motion_trajectory_stats.normalise(future_trajectory.to(self.device)))
-        guided = {"past": condition.drop_past, "skill": condition.drop_skill}
-        terms = tuple(term for term, weight in self.sampler.weights.items() if weight != 1.0)
+        groups = self.guidance_groups(condition)
         with torch.no_grad():
-            if terms:  # one stacked batch: the conditional items and each guided variant
-                stacked = MotionCondition.cat([condition] + [guided[term]() for term in terms])
-                encoded = GuidanceBatch(self.denoiser.encode(stacked), terms)
+            if groups:  # one stacked batch: the conditional items and each guided variant
+                terms, items, variants = zip(*groups)
+                stacked = MotionCondition.cat([condition, *variants])
+                encoded = GuidanceBatch(self.denoiser.encode(stacked), terms, items)
             else:
                 encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)

@@ -17,7 +17,7 @@ from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
 from .diffusion import ALLOWED_STEPS
 from .guidance import GuidanceConfig
-from .pipeline import Pipeline, add_skill_guidance_option
+from .pipeline import Pipeline, add_skill_guidance_option, skill_guidance_options
 from .rollout import rollout
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
@@ -143,7 +143,7 @@ def run_sample(args) -> int:
     check_options(args)
     pipeline = Pipeline.load(args.model, steps=args.steps,
                              contact_guidance=None if args.no_guidance else GuidanceConfig(),
-                             skill_guidance=args.skill_guidance)
+                             **skill_guidance_options(args))
     if not args.data.is_dir():
         raise UserError(f"--data {args.data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
     clip = find_clip(args.data, args.clip or clip_of_skill(args.data, args.skill))
@@ -159,7 +159,7 @@ def run_sample(args) -> int:
                         cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton)[0]
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
              f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
-             f"skill guidance {pipeline.skill_guidance:g}, "
+             f"skill guidance {pipeline.describe_skill_guidance()}, "
              f"cleanup {'off' if args.no_cleanup else 'on'}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..atomic import atomic_path, atomic_torch_save
 from ..errors import UserError
 from .checkpoint import load_checkpoint
-from .pipeline import MOTION_FILE, TRAJECTORY_FILE
+from .pipeline import MOTION_FILE, TRAJECTORY_FILE, add_skill_guidance_option, check_skill_guidance, skill_guidance_options
 
 CARD = "MODEL_CARD.md"
 
@@ -69,18 +69,25 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
     return "\n".join(lines)
 
 
-def ship(source, target, notes: str = "", skill_guidance: float | None = None) -> Path:
-    """Copy the pair to `target` and write its card; `skill_guidance` sets the motion model's
-    default guidance weight on the skill (None: as trained)."""
+def ship(source, target, notes: str = "", skill_guidance: float | None = None, skill_guidance_skills=None,
+         skill_guidance_share: float | None = None) -> Path:
+    """Copy the pair to `target` and write its card; `skill_guidance`, `skill_guidance_skills` and
+    `skill_guidance_share` set the motion model's default guidance on the skill: its weight, the
+    skills it applies to, the share of the steps it runs on (None: as trained)."""
     source, target = Path(source), Path(target)
-    if skill_guidance is not None and skill_guidance < 0:
-        raise UserError(f"--skill-guidance must be >= 0 (1: none), got {skill_guidance}")
+    try:
+        check_skill_guidance(skill_guidance, skill_guidance_skills, skill_guidance_share)
+    except ValueError as error:
+        raise UserError(str(error)) from None
+    settings = {name: value for name, value in (("skill_guidance", skill_guidance),
+                                                ("skill_guidance_skills", skill_guidance_skills),
+                                                ("skill_guidance_share", skill_guidance_share)) if value is not None}
     sections = []
     for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
         payload = load_checkpoint(source / file, "trajectory" if file == TRAJECTORY_FILE else "motion")
         payload.pop("model", None)
-        if file == MOTION_FILE and skill_guidance is not None:
-            payload["config"] = {**payload["config"], "skill_guidance": skill_guidance}
+        if file == MOTION_FILE:
+            payload["config"] = {**payload["config"], **settings}
         atomic_torch_save(payload, target / file)
         sections.append(_section(name, payload, (target / file).stat().st_size / 1e6))
     card = "\n".join([
@@ -106,7 +113,5 @@ def register(commands):
     command.add_argument("source", metavar="SRC", help="folder that `smgdiff train` wrote")
     command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/demo")
     command.add_argument("--notes", default="", help="text for the card's Speed section (e.g. bench figures)")
-    command.add_argument("--skill-guidance", metavar="W", type=float,
-                         help="the motion model's default classifier-free guidance weight on the skill, kept in "
-                              "its config (1: none; default: as trained)")
-    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, args.skill_guidance)}"))
+    add_skill_guidance_option(command)   # kept in the motion model's config as its default
+    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, **skill_guidance_options(args))}"))

@@ -12,7 +12,7 @@ from ..atomic import atomic_path
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.guidance import GuidanceConfig
-from ..models.pipeline import add_skill_guidance_option
+from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from ..motion.cleanup import CleanupConfig
 from ..progress import Progress
 from .client import Client, ClientError
@@ -85,7 +85,7 @@ def run_serve(args) -> int:
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
     engine = Engine.load(args.model, execution=args.execution, guidance=None if args.no_guidance else GuidanceConfig(),
-                         cleanup=None if args.no_cleanup else CleanupConfig(), skill_guidance=args.skill_guidance)
+                         cleanup=None if args.no_cleanup else CleanupConfig(), **skill_guidance_options(args))
     # The first generation pays for lazy initialisation; pay it before the first client does.
     engine.new_controller().step(Control((0.0, 1.0), 0.5, "dribble"))
     log.info("model %s loaded and warmed up in %.1f s", args.model, time.perf_counter() - began)
