@@ -68,13 +68,16 @@ check-data: data
 # run started from those weights with every skill drawn equally often (shots and tricks are a
 # fifth of the windows, and came out dribble-like without it), on a TUNE_SCHEDULE-step
 # learning-rate schedule stopped at TUNE_STEPS, where the evaluation's FID was best (see
-# models/demo/MODEL_CARD.md).
+# models/demo/MODEL_CARD.md). The shipped model guides on the skill for shots only, on the first
+# 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*; the card has the measurements).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500
 MOTION_STEPS ?= 9000
 TUNE_STEPS ?= 1000
 TUNE_SCHEDULE ?= 3000
-SKILL_GUIDANCE ?= 1
+SKILL_GUIDANCE ?= 2
+SKILL_GUIDANCE_SKILLS ?= shoot
+SKILL_GUIDANCE_SHARE ?= 0.25
 train: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
 		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
@@ -84,7 +87,8 @@ train: data
 	OMP_NUM_THREADS=2 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
 		--init-from $(TRAIN_OUT)/base/motion.pt --balance-skills 1 --lr 2e-4 \
 		--steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250
-	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE)
+	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
+		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE)
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
 # players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes

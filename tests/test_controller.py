@@ -98,6 +98,19 @@ def test_players_batched_together_get_the_frames_they_get_alone(engine):
         assert np.allclose(single.joints, batched.joints, atol=1e-3)
 
 
+def test_skill_guidance_on_shots_changes_the_shooter_only_in_a_shared_batch(tiny_model_dir):
+    """An engine that guides shots: in a batch with a dribbler, the shot differs from the
+    unguided engine's and the dribble is what the unguided engine gives."""
+    guided = Engine.load(tiny_model_dir, skill_guidance=3.0, skill_guidance_skills=("shoot",), skill_guidance_share=0.25)
+    plain = Engine.load(tiny_model_dir, skill_guidance=1.0)
+    controls = [Control((0.0, 1.0), 0.8, "shoot"), FORWARD]
+    together = guided.step_many([(guided.new_controller(seed=i), control, 20) for i, control in enumerate(controls)])
+    unguided = [plain.new_controller(seed=i).step(control, 20) for i, control in enumerate(controls)]
+    assert together[0].batch == 2
+    assert not np.allclose(together[0].joints, unguided[0].joints, atol=1e-3)
+    assert np.allclose(together[1].joints, unguided[1].joints, atol=1e-3)
+
+
 @pytest.mark.parametrize("change", [
     Control((0.0, -1.0), 0.8, "dribble"),      # a turn of 180 degrees
     Control((0.0, 1.0), 0.8, "shoot"),         # a new skill
