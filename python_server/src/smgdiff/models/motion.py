@@ -43,10 +43,11 @@ class MotionConfig(TransformerConfig):
     # with the model, like `steps`, because the weight that works depends on how it was trained.
     skill_guidance: float = 1.0
     # Which skills get that guidance (names; empty: all) and on what share of the steps, the
-    # noisiest first. Measured on the shipped model (protocol 1, seeds 0-3): weight 2 on the first
-    # 2 of 8 steps raised recognised shots from 34% to 45% on average and the strike's speed jump
-    # from 8 to 13 m/s, while the other skills barely moved; the same on every step did no better.
-    # Guiding only where it pays keeps its cost off every other frame.
+    # noisiest first; the defaults guide every skill on every step. The shipped models/demo guides
+    # shots only, at weight 2 on the first 2 of 8 steps (`make train` ships it so): over four
+    # evaluation seeds that raised recognised shots from 34% to 45% and the strike's speed jump
+    # from 8 to 13 m/s, while the other skills barely moved when guided; guiding every step did no
+    # better. Guiding only where it pays keeps its cost off every other generation.
     skill_guidance_skills: tuple = ()
     skill_guidance_share: float = 1.0
     # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
