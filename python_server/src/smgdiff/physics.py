@@ -18,26 +18,28 @@ SUBSTEPS = 10
 
 def advance_free_ball(position: np.ndarray, velocity: np.ndarray, deceleration: float = ROLLING_DECELERATION,
                       frames: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """The ball's centre and velocity (float64 [3] each) `frames` frames later."""
+    """The ball's centre and velocity (float64 [..., 3] each: one ball or a batch) `frames` frames
+    later."""
     dt = 1.0 / (FPS * SUBSTEPS)
-    p, v = np.asarray(position, np.float64).copy(), np.asarray(velocity, np.float64).copy()
+    p, v = np.array(position, np.float64), np.array(velocity, np.float64)
+    gravity = np.array([0.0, GRAVITY, 0.0])
     for _ in range(frames * SUBSTEPS):
-        if p[1] > BALL_RADIUS + 1e-6 or v[1] > 1e-6:
-            v = v - dt * (AIR_DRAG * np.linalg.norm(v) * v + np.array([0.0, GRAVITY, 0.0]))
-            p = p + dt * v
-            if p[1] < BALL_RADIUS:
-                p[1] = BALL_RADIUS
-                if -v[1] > SETTLE_SPEED:
-                    v = np.array([v[0] * BOUNCE_TANGENT, -v[1] * BOUNCE_NORMAL, v[2] * BOUNCE_TANGENT])
-                else:
-                    v[1] = 0.0
-        else:
-            speed = np.hypot(v[0], v[2])
-            if speed > 0:
-                v = v * max(speed - deceleration * dt, 0.0) / speed
-            v[1] = 0.0
-            p = p + dt * v
-            p[1] = BALL_RADIUS
+        flying = ((p[..., 1] > BALL_RADIUS + 1e-6) | (v[..., 1] > 1e-6))[..., None]
+        # in the air: gravity and drag, then a bounce or a landing where it reaches the ground
+        v_air = v - dt * (AIR_DRAG * np.linalg.norm(v, axis=-1, keepdims=True) * v + gravity)
+        p_air = p + dt * v_air
+        landed = p_air[..., 1] < BALL_RADIUS
+        bounces = landed & (-v_air[..., 1] > SETTLE_SPEED)
+        p_air[..., 1] = np.where(landed, BALL_RADIUS, p_air[..., 1])
+        v_air = np.where(bounces[..., None], v_air * np.array([BOUNCE_TANGENT, -BOUNCE_NORMAL, BOUNCE_TANGENT]), v_air)
+        v_air[..., 1] = np.where(landed & ~bounces, 0.0, v_air[..., 1])
+        # on the ground: rolling friction
+        speed = np.hypot(v[..., 0], v[..., 2])[..., None]
+        v_roll = v * np.where(speed > 0, np.maximum(speed - deceleration * dt, 0.0) / np.where(speed > 0, speed, 1.0), 1.0)
+        v_roll[..., 1] = 0.0
+        p_roll = p + dt * v_roll
+        p_roll[..., 1] = BALL_RADIUS
+        p, v = np.where(flying, p_air, p_roll), np.where(flying, v_air, v_roll)
     return p, v
 
 

@@ -34,11 +34,11 @@ from ..models.guidance import GuidanceConfig
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, MotionCleanup
-from ..motion.clip import BALL_RADIUS, FPS
+from ..motion.clip import FPS
 from ..motion.features import ball_control_weight, decode_features
 from ..motion.layout import Slices
+from ..motion.played_ball import next_ball, with_ball
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
-from ..physics import advance_free_ball
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
 from ..skills import SKILLS
@@ -48,7 +48,6 @@ from .start import standing_start
 from .wish import waypoints, wished_trajectory
 
 _VELOCITY_FRAMES = 3     # the current velocity is the root's mean velocity over the last 3 frames
-_BALL_KNOWN = 1e-3       # w_b above this: the model places the ball
 
 
 @dataclass
@@ -196,24 +195,14 @@ class Controller:
         generation = self.generation
         index = generation.played
         features = generation.features[index].clone()
-        weight = float(generation.ball_weight[index])
-        if generation.ball_in_reach and weight > _BALL_KNOWN:
-            # The model's ball may dip into the pitch; the ball shown (and remembered) never does.
-            self.ball_position = generation.ball[index].astype(np.float64)
-            self.ball_position[1] = max(self.ball_position[1], BALL_RADIUS)
-            self.ball_velocity = generation.ball_velocity[index].astype(np.float64)
-            ball_control = weight
-        else:
-            # The model has let the ball go (or never had it in this generation): physics.
-            generation.ball_in_reach = False
-            self.ball_position, self.ball_velocity = advance_free_ball(self.ball_position, self.ball_velocity)
-            ball_control = 0.0
-        # The past the model sees next carries the ball where it really is.
-        ball = torch.from_numpy(self.ball_position).to(features.dtype)
-        reach = ball_control_weight(ball[None], features[None, Slices.ROOT_POS])[0]
-        features[Slices.BALL_WEIGHT] = reach
-        features[Slices.BALL_REL] = (ball - features[Slices.ROOT_POS]) * reach
-        features[Slices.BALL_VEL] = torch.from_numpy(self.ball_velocity).to(features.dtype)
+        # The model's ball while this generation has it, physics from when it lets go
+        # (smgdiff.motion.played_ball); the past the model sees next carries the ball where it is.
+        position, velocity, control, in_reach = next_ball(
+            generation.ball_in_reach, generation.ball_weight[index], np.nan_to_num(generation.ball[index]),
+            generation.ball_velocity[index], self.ball_position, self.ball_velocity)
+        self.ball_position, self.ball_velocity = position, velocity
+        generation.ball_in_reach, ball_control = bool(in_reach), float(control)
+        features = with_ball(features, self.ball_position, self.ball_velocity)
         self.history = torch.cat([self.history[1:], features[None]])
         output.frames.append((generation, index, self.ball_position.astype(np.float32), ball_control))
         generation.played += 1

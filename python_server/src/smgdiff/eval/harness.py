@@ -62,6 +62,9 @@ class Conditions:
     skeleton: Skeleton            # offsets [N, 24, 3]: each case's own body
     names: list[str]              # "<clip>@<first frame>"
     ids: list[int]                # stable numbers (seeds), whatever subset or batch
+    # [N, 3] world ball centre at the last given frame (the clip's own): the features hold no
+    # position for a ball beyond the control radius, and a rollout plays it from there
+    ball: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -76,7 +79,7 @@ class Conditions:
 
     def part(self, index: slice) -> "Conditions":
         return Conditions(self.features[index], self.skill[index], Skeleton(self.skeleton.offsets[index]),
-                          self.names[index], self.ids[index])
+                          self.names[index], self.ids[index], None if self.ball is None else self.ball[index])
 
 
 def stratified_subset(skills: list[int], count: int, seed: int) -> list[int]:
@@ -114,7 +117,8 @@ def segment_conditions(clips: list[Clip], frames: int = SEGMENT_FRAMES, subset: 
     return Conditions(torch.stack([encoded[clip.name][start:start + frames] for clip, start in chosen]),
                       torch.tensor([SKILL_INDEX[clip.skill] for clip, _ in chosen]),
                       Skeleton(torch.stack([clip.skeleton.offsets for clip, _ in chosen])),
-                      [f"{clip.name}@{start}" for clip, start in chosen], ids)
+                      [f"{clip.name}@{start}" for clip, start in chosen], ids,
+                      torch.stack([clip.ball_position[start + PAST - 1] for clip, start in chosen]).float())
 
 
 def item_generators(seed: int, sample: int, ids: list[int]) -> list[torch.Generator]:
@@ -208,7 +212,7 @@ def run_method(method: Method, conditions: Conditions, samples: int, seed: int, 
         for first in range(0, len(conditions), batch):
             part = conditions.part(slice(first, first + batch))
             parts.append(method.generate(part.features[:, :PAST], part.trajectory, part.skill, conditions.frames,
-                                         item_generators(seed, sample, part.ids), part.skeleton))
+                                         item_generators(seed, sample, part.ids), part.skeleton, part.ball))
             if bar:
                 bar.update(cost_of(method), note=f"{method.name}, sample {sample + 1}")
         outputs.append(torch.cat(parts))

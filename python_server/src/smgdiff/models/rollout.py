@@ -13,6 +13,7 @@ import torch
 from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
+from ..motion.played_ball import PlayedBalls
 from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
                                  waypoints_from_trajectory)
 from ..progress import Progress
@@ -35,7 +36,8 @@ def generations_needed(frames: int, keep: int) -> int:
 def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
             keep: int = 15, generator: torch.Generator | None = None, use_tgm: bool = False,
             progress: bool = False, cleanup: CleanupConfig | None = None,
-            skeleton: Skeleton | None = None) -> torch.Tensor:
+            skeleton: Skeleton | None = None, played_ball: bool = True,
+            ball_start: torch.Tensor | None = None) -> torch.Tensor:
     """World features [B, frames, 160], beginning with `start`.
 
     start: [B, 10, 160] world features of the first frames; trajectory: [B, T, 4] world root
@@ -43,13 +45,17 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     player stops); skill: [B]; keep: frames kept of each 45 generated (1..45); cleanup: the
     motion cleanup each generation goes through before its frames are kept (None: the model's raw
     output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
-    body per item).
+    body per item); played_ball: the kept frames carry the ball as the server plays it
+    (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go), else the
+    model's ball rows as they come; ball_start: [B, 3] the ball's world centre at start's last
+    frame (None: from its features, which hold no position beyond the control radius).
     """
     if not 1 <= keep <= FUTURE:
         raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")
     motion = start
     cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
     lock_state, continuation = None, None
+    balls = PlayedBalls(start[:, -1], ball_start) if played_ball else None
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
@@ -65,7 +71,11 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
                               lock_state, continuation)
             future, lock_state = cleaned.features, cleaned.state_after(kept)
             continuation = future[:, kept:kept + 2] if kept + 2 <= FUTURE else None
-        motion = torch.cat([motion, future[:, :kept]], dim=1)
+        shown = future[:, :kept]
+        if balls is not None:
+            balls.start_generation(motion[:, -1])
+            shown = balls.play(shown).to(motion)
+        motion = torch.cat([motion, shown], dim=1)
         if bar:
             bar.update(note=f"{motion.shape[1]}/{frames} frames")
     if bar:

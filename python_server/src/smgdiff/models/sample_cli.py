@@ -156,7 +156,8 @@ def run_sample(args) -> int:
     generated = rollout(pipeline, features[:, :PAST], trajectory_from_features(features),
                         torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
                         use_tgm=args.trajectory == "tgm", progress=True,
-                        cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton)[0]
+                        cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton,
+                        ball_start=clip.ball_position[PAST - 1][None].float())[0]
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
              f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
              f"skill guidance {pipeline.describe_skill_guidance()}, "

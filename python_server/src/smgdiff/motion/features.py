@@ -105,6 +105,16 @@ class DecodedMotion:
     foot_ball: torch.Tensor       # [..., T, 2]
 
 
+def decode_ball(features: torch.Tensor, min_weight: float = 1e-3):
+    """(ball [..., 3] in the world, NaN where unknown; known [...] bool, w_b > min_weight; w_b
+    clamped to [0, 1]) of features [..., 160]."""
+    weight = features[..., Slices.BALL_WEIGHT][..., 0].clamp(0.0, 1.0)
+    known = weight > min_weight
+    safe_weight = torch.where(known, weight, torch.ones_like(weight))
+    ball = features[..., Slices.ROOT_POS] + features[..., Slices.BALL_REL] / safe_weight[..., None]
+    return torch.where(known[..., None], ball, torch.full_like(ball, float("nan"))), known, weight
+
+
 def decode_features(features: torch.Tensor, skeleton: Skeleton, min_weight: float = 1e-3) -> DecodedMotion:
     """Features [..., T, 160] back to root, rotations, joint positions and the global ball.
 
@@ -114,10 +124,6 @@ def decode_features(features: torch.Tensor, skeleton: Skeleton, min_weight: floa
     root = features[..., Slices.ROOT_POS]
     rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
     joints, _ = skeleton.forward_kinematics(rotations, root)
-    weight = features[..., Slices.BALL_WEIGHT][..., 0].clamp(0.0, 1.0)
-    known = weight > min_weight
-    safe_weight = torch.where(known, weight, torch.ones_like(weight))
-    ball = root + features[..., Slices.BALL_REL] / safe_weight[..., None]
-    ball = torch.where(known[..., None], ball, torch.full_like(ball, float("nan")))
+    ball, known, weight = decode_ball(features, min_weight)
     return DecodedMotion(root, rotations, joints, ball, known, weight,
                          features[..., Slices.FOOT_GROUND], features[..., Slices.FOOT_BALL])

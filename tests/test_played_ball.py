@@ -1,0 +1,63 @@
+"""The ball as played (smgdiff.motion.played_ball): the rule the server's controller and the
+offline rollouts share."""
+import numpy as np
+import torch
+
+from smgdiff.eval.harness import segment_conditions
+from smgdiff.motion.clip import BALL_RADIUS
+from smgdiff.motion.features import decode_ball
+from smgdiff.motion.layout import Slices
+from smgdiff.motion.played_ball import PlayedBalls, next_ball, with_ball
+from smgdiff.physics import advance_free_ball
+
+
+def test_the_model_moves_the_ball_while_it_has_it_and_physics_from_the_frame_it_lets_go():
+    position, velocity = np.array([[0.0, BALL_RADIUS, 0.5]] * 2), np.array([[0.0, 0.0, 3.0]] * 2)
+    model_position, model_velocity = np.array([[0.1, 0.05, 0.6]] * 2), np.array([[0.0, 0.0, 2.0]] * 2)
+    in_reach = np.array([True, False])            # the second generation began without the ball
+    p, v, control, still = next_ball(in_reach, np.array([0.7, 0.7]), model_position, model_velocity, position, velocity)
+    assert np.allclose(p[0], [0.1, BALL_RADIUS, 0.6]) and np.allclose(v[0], [0.0, 0.0, 2.0])   # never below the pitch
+    free_p, free_v = advance_free_ball(position[1], velocity[1])
+    assert np.allclose(p[1], free_p) and np.allclose(v[1], free_v)
+    assert control.tolist() == [0.7, 0.0] and still.tolist() == [True, False]
+    # once the model's w_b falls to 0 physics takes over, and keeps the ball for the generation
+    p, v, control, still = next_ball(still, np.array([0.0, 0.9]), model_position, model_velocity, p, v)
+    assert still.tolist() == [False, False] and control.tolist() == [0.0, 0.0]
+    _, _, _, later = next_ball(still, np.array([0.9, 0.9]), model_position, model_velocity, p, v)
+    assert not later.any()
+
+
+def test_ball_rows_are_made_from_the_ball_and_decode_back_to_it():
+    frame = torch.zeros(2, 160)
+    frame[:, Slices.ROOT_POS] = torch.tensor([[1.0, 0.9, 2.0], [0.0, 0.9, 0.0]])
+    ball = torch.tensor([[1.5, BALL_RADIUS, 2.0], [5.0, BALL_RADIUS, 0.0]], dtype=torch.float64)
+    rows = with_ball(frame, ball, torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 4.0]]))
+    decoded, known, weight = decode_ball(rows)
+    assert torch.allclose(weight, torch.tensor([0.75, 0.0])) and known.tolist() == [True, False]
+    assert torch.allclose(decoded[0], ball[0].float())                       # within reach: recoverable
+    assert torch.equal(rows[1, Slices.BALL_REL], torch.zeros(3))              # beyond it: no position
+    assert torch.allclose(rows[:, Slices.BALL_VEL], torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 4.0]]))
+
+
+def test_the_data_played_as_the_server_plays_it_keeps_its_ball(tiny_clips):
+    """Every clip's true frames, played 15 at a time from the true start ball: the ball rows stay
+    the data's (its loose balls fly and roll by the same physics). Without the start ball, one
+    beyond the control radius is put out of everyone's reach."""
+    conditions = segment_conditions(list(tiny_clips.values()), frames=100)
+    x = conditions.features
+    far = decode_ball(x[:, 9])[1].logical_not()
+    assert far.any() and not far.all()
+    rows = slice(Slices.BALL_REL.start, Slices.BALL_WEIGHT.stop)
+    for start_ball in (conditions.ball, None):
+        balls = PlayedBalls(x[:, 9], start_ball)
+        played = [x[:, :10]]
+        for first in range(10, x.shape[1], 15):
+            balls.start_generation(played[-1][:, -1])
+            played.append(balls.play(x[:, first:first + 15]).to(x))
+        played = torch.cat(played, dim=1)
+        error = (played - x)[..., rows].abs()
+        checked = slice(None) if start_ball is not None else ~far
+        assert float(error[checked].mean()) < 0.01
+        assert float(error[checked].quantile(0.99)) < 0.05
+        if start_ball is None:
+            assert torch.equal(played[far, 10:, Slices.BALL_WEIGHT], torch.zeros_like(played[far, 10:, Slices.BALL_WEIGHT]))
