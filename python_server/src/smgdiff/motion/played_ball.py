@@ -23,7 +23,10 @@ def next_ball(in_reach, weight, model_position, model_velocity, position, veloci
     -> (position, velocity, control: w_b where the model moved the ball, else 0, in_reach: False
     from the frame physics took over)."""
     model = np.asarray(in_reach) & (np.asarray(weight) > BALL_KNOWN)
-    free_position, free_velocity = advance_free_ball(position, velocity)
+    if model.all():     # physics is only worked out where it moves a ball
+        free_position, free_velocity = position, velocity
+    else:
+        free_position, free_velocity = advance_free_ball(position, velocity)
     placed = np.array(model_position, np.float64)
     placed[..., 1] = np.maximum(placed[..., 1], BALL_RADIUS)     # the model's ball may dip into the pitch
     keep = model[..., None]
