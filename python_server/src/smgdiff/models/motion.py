@@ -45,9 +45,9 @@ class MotionConfig(TransformerConfig):
     # Which skills get that guidance (names; empty: all) and on what share of the steps, the
     # noisiest first; the defaults guide every skill on every step. The shipped models/demo guides
     # shots only, at weight 2 on the first 2 of 8 steps (`make train` ships it so): over four
-    # evaluation seeds that raised recognised shots from 34% to 45% and the strike's speed jump
-    # from 8 to 13 m/s, while the other skills barely moved when guided; guiding every step did no
-    # better. Guiding only where it pays keeps its cost off every other generation.
+    # evaluation seeds that raised recognised shots from 46% to 52% and the strike's speed jump
+    # from 7.6 to 10 m/s, while the other skills barely moved when guided; guiding every step did
+    # no better. Guiding only where it pays keeps its cost off every other generation.
     skill_guidance_skills: tuple = ()
     skill_guidance_share: float = 1.0
     # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
