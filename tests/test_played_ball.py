@@ -5,7 +5,7 @@ import torch
 
 from smgdiff.eval.harness import segment_conditions
 from smgdiff.motion.clip import BALL_RADIUS
-from smgdiff.motion.features import decode_ball
+from smgdiff.motion.features import decode_ball, encode_clip
 from smgdiff.motion.layout import Slices
 from smgdiff.motion.played_ball import PlayedBalls, next_ball, with_ball
 from smgdiff.physics import advance_free_ball
@@ -61,3 +61,27 @@ def test_the_data_played_as_the_server_plays_it_keeps_its_ball(tiny_clips):
         assert float(error[checked].quantile(0.99)) < 0.05
         if start_ball is None:
             assert torch.equal(played[far, 10:, Slices.BALL_WEIGHT], torch.zeros_like(played[far, 10:, Slices.BALL_WEIGHT]))
+
+
+def test_a_rollout_shows_the_played_ball_and_on_request_the_models_own_rows(tiny_clips, tiny_model_dir):
+    """A tiny random model's ball rows disagree with themselves (its w_b is not the reach of the
+    ball it places); the played rollout's rows are a real ball's, the other keeps the model's."""
+    from smgdiff.models.pipeline import Pipeline
+    from smgdiff.models.rollout import rollout
+    from smgdiff.motion.features import ball_control_weight
+    from smgdiff.motion.trajectory import trajectory_from_features
+    torch.set_num_threads(1)
+    clip = tiny_clips["synth_000001_trick"]
+    features = encode_clip(clip)[None]
+    pipeline = Pipeline.load(tiny_model_dir)
+
+    def run(played):
+        return rollout(pipeline, features[:, :10], trajectory_from_features(features), torch.tensor([1]), 40,
+                       generator=torch.Generator().manual_seed(0), played_ball=played,
+                       ball_start=clip.ball_position[9][None].float())[0, 10:]
+    for played, consistent in ((True, True), (False, False)):
+        frames = run(played)
+        ball, known, weight = decode_ball(frames)
+        reach = ball_control_weight(ball[known], frames[known][:, Slices.ROOT_POS])
+        agrees = torch.allclose(reach, weight[known], atol=1e-4) and bool((ball[known][:, 1] >= BALL_RADIUS - 1e-4).all())
+        assert agrees == consistent

@@ -76,6 +76,20 @@ def test_sample_writes_a_gif_with_generated_and_truth_side_by_side(tiny_model_di
     with Image.open(out) as gif:
         assert gif.format == "GIF" and gif.n_frames == 24
         assert gif.size == (2 * PANEL_WIDTH + SEAM, TITLE_HEIGHT + PANEL_HEIGHT)
+        played = [frame.copy() for frame in _frames(gif, 12, 24)]
+    # --model-ball draws the model's own ball rows: another ball below the title (which says so)
+    assert main(["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", TEST_CLIP,
+                 "--out", str(out), "--frames", "24", "--keep", "7", "--steps", "4", "--seed", "3", "--model-ball"]) == 0
+    with Image.open(out) as gif:
+        assert any(a.tobytes() != b.tobytes() for a, b in zip(played, _frames(gif, 12, 24)))
+
+
+def _frames(gif, first, last):
+    """Frames first..last-1 without their title bar."""
+    for index in range(first, last):
+        gif.seek(index)
+        frame = gif.convert("RGB")
+        yield frame.crop((0, TITLE_HEIGHT, frame.width, frame.height))
 
 
 def test_sample_names_test_player_clips_when_the_clip_is_unknown(tiny_model_dir, tiny_data, tmp_path, capsys):

@@ -54,6 +54,9 @@ def register(commands):
     sample.add_argument("--no-guidance", action="store_true",
                         help="sample without contact guidance (default: with it, as the server does)")
     add_skill_guidance_option(sample)
+    sample.add_argument("--model-ball", action="store_true",
+                        help="draw the model's own ball rows instead of the ball as the server plays it (the model's "
+                             "while it has the ball, free-ball physics once it lets go; the default)")
     sample.add_argument("--no-cleanup", action="store_true",
                         help="show the model's raw frames, without the motion cleanup (seam inertialization, "
                              "pose and ball smoothing, foot lock) the server applies")
@@ -157,11 +160,12 @@ def run_sample(args) -> int:
                         torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
                         use_tgm=args.trajectory == "tgm", progress=True,
                         cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton,
-                        ball_start=clip.ball_position[PAST - 1][None].float())[0]
+                        played_ball=not args.model_ball, ball_start=clip.ball_position[PAST - 1][None].float())[0]
+    ball_note = ", the model's own ball" if args.model_ball else ""
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
              f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
              f"skill guidance {pipeline.describe_skill_guidance()}, "
-             f"cleanup {'off' if args.no_cleanup else 'on'}")
+             f"cleanup {'off' if args.no_cleanup else 'on'}{ball_note}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
