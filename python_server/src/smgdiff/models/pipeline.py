@@ -92,7 +92,6 @@ class Pipeline:
         on the skill (1: none; each other value costs one more denoiser pass per step it runs on);
         `skill_guidance_skills`: the skill names it applies to (empty: all); `skill_guidance_share`:
         the share of the steps, the noisiest first, it runs on. None takes the motion model's own."""
-        check_skill_guidance(skill_guidance, skill_guidance_skills, skill_guidance_share)
         if trajectory_smoothing < 0:
             raise ValueError(f"trajectory_smoothing must be >= 0 frames, got {trajectory_smoothing}")
         if execution not in EXECUTION_PATHS:
@@ -112,9 +111,10 @@ class Pipeline:
         config = self.denoiser.config
         self.skill_guidance = config.skill_guidance if skill_guidance is None else skill_guidance
         skills = tuple(config.skill_guidance_skills if skill_guidance_skills is None else skill_guidance_skills)
-        check_skill_guidance(skills=skills)   # the model's own too
         self.skill_guidance_skills = skills
         self.skill_guidance_share = config.skill_guidance_share if skill_guidance_share is None else skill_guidance_share
+        # the settings sampled with, given or the model's own
+        check_skill_guidance(self.skill_guidance, skills, self.skill_guidance_share)
         # [6] bool: which skill indices get skill guidance
         self.skill_guided = torch.tensor([not skills or name in skills for name in SKILLS], device=self.device)
         self.set_steps(steps or motion_payload["config"]["steps"])
@@ -163,6 +163,10 @@ class Pipeline:
         steps, guided = self.sampler.schedule.steps, self.sampler.skill_guided_steps
         return (f"{self.skill_guidance:g} on {', '.join(self.skill_guidance_skills) or 'every skill'}, "
                 + ("every step" if guided == steps else f"the first {guided} of {steps} steps"))
+
+    def guided_skill_indices(self) -> list[int]:
+        """The indices of the skills that get skill guidance ([] while it is off)."""
+        return self.skill_guided.nonzero()[:, 0].tolist() if self.skill_guidance != 1.0 else []
 
     def guidance_groups(self, condition: MotionCondition) -> list:
         """(term, items, condition without it) for each guidance term this batch needs, the skill's
