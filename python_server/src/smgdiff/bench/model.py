@@ -58,7 +58,7 @@ class Latency:
 
 def costliest_skill(pipeline: Pipeline) -> int:
     """The index of a skill the pipeline guides on (skill guidance costs a pass), else 0."""
-    guided = pipeline.skill_guided.nonzero()[:, 0].tolist() if pipeline.skill_guidance != 1.0 else []
+    guided = pipeline.guided_skill_indices()
     return guided[0] if guided else 0
 
 
@@ -169,7 +169,8 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
     out(f"skill guidance {own.describe_skill_guidance()} for both" +
         (" (one stacked pass of twice the batch on each guided step)" if own.skill_guidance != 1.0 else ""))
     # With guidance on some skills only, one more batch-1 row times a skill without it.
-    unguided = (~own.skill_guided).nonzero()[:, 0].tolist() if own.skill_guidance != 1.0 else []
+    guided = own.guided_skill_indices()
+    unguided = [index for index in range(len(SKILLS)) if index not in guided] if guided else []
     first = costliest_skill(own)
     out(f"skills   a batch's players take the skills {', '.join(SKILLS[first:] + SKILLS[:first])} in turn, so batch 1 "
         f"is {SKILLS[first]}" + (f"; fast-u rows: batch 1 of {SKILLS[unguided[0]]}, which gets no skill guidance"
