@@ -194,7 +194,6 @@ class Controller:
     def _play_frame(self, output: _Output) -> None:
         generation = self.generation
         index = generation.played
-        features = generation.features[index].clone()
         # The model's ball while this generation has it, physics from when it lets go
         # (smgdiff.motion.played_ball); the past the model sees next carries the ball where it is.
         position, velocity, control, in_reach = next_ball(
@@ -202,7 +201,7 @@ class Controller:
             generation.ball_velocity[index], self.ball_position, self.ball_velocity)
         self.ball_position, self.ball_velocity = position, velocity
         generation.ball_in_reach, ball_control = bool(in_reach), float(control)
-        features = with_ball(features, self.ball_position, self.ball_velocity)
+        features = with_ball(generation.features[index], self.ball_position, self.ball_velocity)   # a copy
         self.history = torch.cat([self.history[1:], features[None]])
         output.frames.append((generation, index, self.ball_position.astype(np.float32), ball_control))
         generation.played += 1
