@@ -16,6 +16,7 @@ from smgdiff.motion.layout import Slices
 from smgdiff.motion.trajectory import trajectory_from_features
 from smgdiff.rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
 from smgdiff.skeleton import JOINT_INDEX, NUM_JOINTS, Skeleton
+from smgdiff.skills import SKILLS
 
 LEFT_HIP, LEFT_TOE = JOINT_INDEX["l_hip"], JOINT_INDEX["l_foot"]
 LEFT_LEG = set(LEGS[0][:3])
@@ -302,3 +303,35 @@ def test_pose_smoothing_takes_out_shake_and_keeps_the_motion(dribble):
     # Rotations stay rotations.
     rotations = rotation_6d_to_matrix(smoothed[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
     assert torch.allclose(rotations @ rotations.transpose(-1, -2), torch.eye(3).expand_as(rotations), atol=1e-4)
+
+
+def test_each_skill_gets_its_own_pose_smoothing(dribble):
+    """Tricks are left unsmoothed by default, the other skills get pose_sigma, and a skill given
+    its own sigma is smoothed with that; items of a batch do not mix."""
+    features, skeleton = dribble
+    window = features[:, 40:85]
+    previous = features[:, 30:40]
+    generator = torch.Generator().manual_seed(4)
+    noisy = window.expand(3, -1, -1).clone()
+    noisy[..., Slices.ROTATIONS] += 0.05 * torch.randn(3, 45, NUM_JOINTS * 6, generator=generator)
+    previous = previous.expand(3, -1, -1)
+    pose_only = CleanupConfig(seam_halflife=0, ball_sigma=0, foot_lock=False)
+    skill = torch.tensor([SKILLS.index("dribble"), SKILLS.index("trick"), SKILLS.index("shoot")])
+    cleaned = MotionCleanup(pose_only, skeleton)(noisy, previous, skill=skill).features
+    uniform = MotionCleanup(pose_only, skeleton)(noisy, previous).features
+    pose = slice(Slices.ROOT_POS.start, Slices.ROTATIONS.stop)
+    assert torch.equal(cleaned[1, :, pose], noisy[1, :, pose])           # the trick: untouched
+    assert torch.allclose(cleaned[[0, 2]], uniform[[0, 2]])               # the others: pose_sigma
+    assert float((cleaned[0, :, pose] - noisy[0, :, pose]).abs().mean()) > 0.005
+    wider = dataclasses.replace(pose_only, skill_pose_sigma=(("shoot", 3.0),))
+    again = MotionCleanup(wider, skeleton)(noisy, previous, skill=skill).features
+    assert torch.allclose(again[0], uniform[0])
+    assert not torch.allclose(again[1, :, pose], noisy[1, :, pose])      # trick no longer listed: smoothed
+    rough = lambda x: float((x[1:] - x[:-1]).abs().mean())                # noqa: E731
+    assert rough(again[2, :, Slices.ROTATIONS]) < rough(uniform[2, :, Slices.ROTATIONS])
+
+
+@pytest.mark.parametrize("pairs", [(("kick", 0.0),), (("trick", -1.0),), (("trick",),)])
+def test_bad_skill_pose_sigma_is_refused(pairs):
+    with pytest.raises(ValueError, match="skill_pose_sigma takes"):
+        CleanupConfig(skill_pose_sigma=pairs)

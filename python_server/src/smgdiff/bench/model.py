@@ -103,7 +103,8 @@ def time_generation(pipeline: Pipeline, batch: int, repeats: int, warmup: int, f
 
 def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> Latency:
     """Latency of the motion cleanup (the server's, after each generation) of `batch` generations
-    the pipeline made from the data means, continuing a previous generation."""
+    the pipeline made from the data means, continuing a previous generation, with the skills
+    `_mean_inputs` gives (at batch 1 the costliest, which is a smoothed one)."""
     skill, past, past_trajectory, waypoints, generator = _mean_inputs(pipeline, batch)
     with torch.no_grad():
         trajectory = pipeline.future_trajectory(skill, waypoints, past_trajectory, generator).cpu()
@@ -114,7 +115,7 @@ def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> L
 
     def clean() -> float:
         start = time.perf_counter()
-        cleanup(future, past, trajectory, state, continuation)
+        cleanup(future, past, trajectory, state, continuation, skill.cpu())
         return time.perf_counter() - start
 
     return _latency(clean, repeats, warmup)

@@ -303,7 +303,7 @@ class Engine:
             continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
             cleaned = self.cleanup(future, histories,
                                    to_world_trajectory(blended, anchor),
-                                   FootLockState.stack([c.lock_state() for c in controllers]), continuation)
+                                   FootLockState.stack([c.lock_state() for c in controllers]), continuation, skill)
             future = cleaned.features
         decoded = decode_features(future, self.skeleton)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()

@@ -68,7 +68,7 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
         kept = min(keep, frames - length)
         if cleaner is not None:
             cleaned = cleaner(future, motion[:, -PAST:], to_world_trajectory(future_trajectory.to(start.device), anchor),
-                              lock_state, continuation)
+                              lock_state, continuation, skill)
             future, lock_state = cleaned.features, cleaned.state_after(kept)
             continuation = future[:, kept:kept + 2] if kept + 2 <= FUTURE else None
         shown = future[:, :kept]
