@@ -72,6 +72,35 @@ def test_standing_with_a_direction_turns_on_the_spot():
     assert heading == pytest.approx(-math.pi / 2, abs=0.05)
 
 
+def test_a_shots_run_brakes_into_the_strike_and_settles():
+    feel = ControlFeel(shot_brake=1.0, shot_strike_speed=0.4)
+    t = torch.linspace(0, 2.5, 76).numpy()
+    share = feel.shot_speed_share(t)
+    assert share[0] == pytest.approx(1.0)
+    assert feel.shot_speed_share(1.0) == pytest.approx(0.4)                 # at the strike
+    assert feel.shot_speed_share(0.5) == pytest.approx(0.7)                 # braking evenly
+    assert feel.shot_speed_share(1.5) == pytest.approx(0.4 * 2 / 3)         # settled half a second on
+    assert feel.shot_speed_share(2.5) == pytest.approx(0.4 * 2 / 3)
+    assert (share[1:] <= share[:-1] + 1e-12).all()
+    later = ControlFeel(shot_brake=2.0).shot_speed_share(1.0)
+    assert later > feel.shot_speed_share(1.0)
+    for bad, message in (({"shot_strike_speed": 1.5}, "shot_strike_speed"), ({"shot_brake": 0.0}, "shot_brake")):
+        with pytest.raises(UserError, match=message):
+            ControlFeel().updated(bad)
+
+
+def test_a_wished_path_follows_a_speed_per_frame():
+    """Speeds [B, frames] are the speed wished at each frame: the path slows with them, at the
+    feel's braking rate at most."""
+    feel = ControlFeel(deceleration=20.0)
+    speeds = torch.linspace(3.0, 1.0, 45)[None]
+    wished = wished_trajectory(torch.tensor([[0.0, 1.0]]), speeds, torch.tensor([[0.0, 3.0]]), feel)[0]
+    step = (wished[1:, :2] - wished[:-1, :2]).norm(dim=-1) * 30
+    assert torch.allclose(step, speeds[0, 1:], atol=0.05)
+    with pytest.raises(ValueError, match="speed must be"):
+        wished_trajectory(torch.tensor([[0.0, 1.0]]), torch.ones(1, 10), torch.zeros(1, 2), feel)
+
+
 def test_waypoints_are_read_at_the_model_frames():
     wished = path((0.0, 1.0), 3.0)[None]
     marks = waypoints(wished)

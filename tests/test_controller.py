@@ -137,6 +137,36 @@ def test_a_skill_switch_can_wait_for_the_next_generation(engine):
     assert chunks[15].skill == "shoot"
 
 
+def wished_speeds(chunk):
+    wished = chunk.trajectory["wished"]
+    return np.linalg.norm(np.diff(wished[:, :2], axis=0), axis=1) * FPS
+
+
+def test_a_shots_wished_run_brakes_into_the_strike_from_the_frame_the_shot_began(engine):
+    """The model strikes where the path it is given slows (the data's shots do), so a shot's
+    wish brakes over shot_brake seconds from the frame the shot began; a dribble's holds its
+    speed. (A snappy feel, so the wish leaves the tiny model's random body speed within frames.)"""
+    feel = ControlFeel(shot_brake=1.0, shot_strike_speed=0.35, acceleration=20.0, deceleration=30.0)
+    controller = engine.new_controller(seed=0, feel=feel)
+    shoot, dribble = Control((0.0, 1.0), 0.8, "shoot"), Control((0.0, 1.0), 0.8, "dribble")
+    press = feel.speed("shoot", 0.8)
+
+    def follows_the_brake(chunk, began):
+        seconds = (chunk.trajectory["frame"] - began + np.arange(1, 45)) / FPS
+        return np.allclose(wished_speeds(chunk)[12:], press * feel.shot_speed_share(seconds)[12:], atol=0.1)
+
+    chunks = play(controller, [dribble] * 20)
+    assert np.allclose(wished_speeds(chunks[15])[12:], feel.speed("dribble", 0.8), atol=0.05)
+    first = controller.step(shoot, 1)
+    assert first.seams == [0] and first.trajectory["frame"] == 20 and follows_the_brake(first, 20)
+    assert wished_speeds(first)[-1] < 0.3 * press             # 1.5 s on: braked past the strike
+    later = play(controller, [shoot] * 15)[-1]
+    assert later.trajectory["frame"] == 35 and follows_the_brake(later, 20)   # timed from the shot's start
+    play(controller, [dribble] * 3)
+    again = controller.step(shoot, 1)                          # a new shot brakes from its own start
+    assert controller.skill_since == again.start_frame and follows_the_brake(again, again.start_frame)
+
+
 def test_a_loose_ball_moves_by_physics_and_the_past_carries_it(engine):
     controller = engine.new_controller(seed=0)
     controller.ball_position = np.array([6.0, BALL_RADIUS, 0.0])   # out of reach, rolling away
@@ -151,20 +181,24 @@ def test_a_loose_ball_moves_by_physics_and_the_past_carries_it(engine):
 
 
 def test_a_model_that_lets_the_ball_go_hands_it_to_physics(engine):
+    """From the frame the model lets go, physics moves the ball, starting with the velocity the
+    model gives it on that frame (a strike), from where the model last placed it."""
     controller = engine.new_controller(seed=0)
     controller.step(FORWARD, 1)
     generation = controller.generation
     generation.ball_in_reach = True
     generation.ball[:] = controller.ball_position            # the model holds the ball at the feet ...
     generation.ball_weight[:] = 0.6
-    generation.ball_weight[3:] = 0.0                         # ... and lets go after frame 2
+    generation.ball_weight[3:] = 0.0                         # ... and lets go after frame 2,
+    generation.ball_velocity[3] = (1.0, 3.0, 14.0)           # kicking it
     chunk = controller.step(FORWARD, 6)
     assert np.all(chunk.ball_control[:2] > 0) and np.all(chunk.ball_control[2:] == 0)
-    position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[2].astype(np.float64)
+    position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[3].astype(np.float64)
     position[1] = max(position[1], BALL_RADIUS)
     for index in range(2, 6):
         position, velocity = advance_free_ball(position, velocity)
         assert np.allclose(chunk.ball[index], position, atol=1e-5)
+    assert float(np.linalg.norm(chunk.ball[5] - chunk.ball[1])) > 1.5     # 4 frames at about 14 m/s
 
 
 def test_live_feel_changes_are_checked(engine):

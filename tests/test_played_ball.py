@@ -7,7 +7,7 @@ from smgdiff.eval.harness import segment_conditions
 from smgdiff.motion.clip import BALL_RADIUS
 from smgdiff.motion.features import decode_ball, encode_clip
 from smgdiff.motion.layout import Slices
-from smgdiff.motion.played_ball import PlayedBalls, next_ball, with_ball
+from smgdiff.motion.played_ball import MAX_RELEASE_SPEED, PlayedBalls, next_ball, with_ball
 from smgdiff.physics import advance_free_ball
 
 
@@ -25,6 +25,27 @@ def test_the_model_moves_the_ball_while_it_has_it_and_physics_from_the_frame_it_
     assert still.tolist() == [False, False] and control.tolist() == [0.0, 0.0]
     _, _, _, later = next_ball(still, np.array([0.9, 0.9]), model_position, model_velocity, p, v)
     assert not later.any()
+
+
+def test_a_released_ball_leaves_with_the_models_velocity_on_the_frame_it_lets_go():
+    """A strike the model put just after the frames shown of one generation: the next one begins
+    with w_b 0 and the kick in its velocity rows. The ball leaves with that velocity (capped at
+    MAX_RELEASE_SPEED), not with the dribble's; a ball physics already had keeps its own."""
+    position = np.array([[0.0, BALL_RADIUS, 0.5]] * 3)
+    velocity = np.array([[0.0, 0.0, 3.0]] * 3)                       # the dribble's ball
+    kick = np.array([[0.0, 2.0, 18.0], [0.0, 0.0, 90.0], [0.0, 2.0, 18.0]])
+    in_reach = np.array([True, True, False])
+    p, v, control, still = next_ball(in_reach, np.zeros(3), position, kick, position, velocity)
+    assert control.tolist() == [0.0, 0.0, 0.0] and not still.any()
+    flown, flown_v = advance_free_ball(position[0], kick[0])
+    assert np.allclose(p[0], flown) and np.allclose(v[0], flown_v)
+    capped = kick[1] * MAX_RELEASE_SPEED / 90.0
+    assert np.allclose(p[1], advance_free_ball(position[1], capped)[0])
+    rolled, _ = advance_free_ball(position[2], velocity[2])
+    assert np.allclose(p[2], rolled)                                  # not the model's: it never had it
+    # on later frames the ball flies on under physics alone
+    p2, _, _, _ = next_ball(still, np.zeros(3), position, np.zeros((3, 3)), p, v)
+    assert np.allclose(p2[0], advance_free_ball(p[0], v[0])[0])
 
 
 def test_ball_rows_are_made_from_the_ball_and_decode_back_to_it():

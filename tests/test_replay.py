@@ -106,6 +106,22 @@ def test_the_report_measures_travel_height_and_slide_of_constructed_frames():
     assert checks == {"min_height_m": False, "min_travel_m": True, "max_foot_slide": False, "skills_played": True}
 
 
+def test_the_report_measures_how_fast_the_ball_flies_near_a_shot():
+    frames = 60
+    joints = np.zeros((frames, 24, 3))
+    ball = np.zeros((frames, 3))
+    ball[:, 2] = np.arange(frames) * 0.1                  # dribbled along at 3 m/s ...
+    ball[40:, 2] = ball[40, 2] + np.arange(20) * 0.6      # ... then struck: 18 m/s from frame 40
+    shot_late = ["dribble"] * 20 + ["shoot"] * 5 + ["dribble"] * 35      # struck 15 frames after the shot
+    figures = measure(frames_of(joints, ball, shot_late), budget_ms=33.3)
+    assert figures["shot_ball_speed_m_s"] == pytest.approx(18.0)
+    never = measure(frames_of(joints, ball[:30], ["dribble"] * 10 + ["shoot"] * 20), budget_ms=33.3)
+    assert never["shot_ball_speed_m_s"] == pytest.approx(3.0)           # a shot that never struck
+    assert measure(frames_of(joints, ball, ["dribble"] * frames), budget_ms=33.3)["shot_ball_speed_m_s"] is None
+    check = lambda figures: check_assertions(Assertions(min_shot_ball_speed_m_s=8.0), figures)[0]["passed"]  # noqa: E731
+    assert check(figures) and not check(never)
+
+
 def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     assert main(["bench", "server", "--model", str(tiny_model_dir), "--clients", "1", "3", "--seconds", "1"]) == 0
     rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.strip()[:1].isdigit()]

@@ -38,6 +38,7 @@ SCRIPTS = {
                   (1.5, diagonal(30), 0.8, "shoot"), (2.0, LEFT, 0.5, "celebrate"), (1.0, NONE, 0.0, "stand")],
         "extra": [],
         "skills": ["dribble", "trick", "shoot", "celebrate", "stand"], "travel": 3.0,
+        "shot_speed": 8.0,     # the shot strikes: a dribbled ball moves at 2-5 m/s
     },
     "runs-and-stand": {
         "seed": 3,
@@ -64,7 +65,8 @@ def recording(name: str, script: dict) -> Recording:
         format="smgdiff-recording", version=RECORDING_VERSION, name=name, client="tests/recordings/make_recordings.py",
         seed=script["seed"], expect=Expect(protocol="1.0", fps=FPS, skills=tuple(script["skills"])),
         assertions=Assertions(finite=True, min_height_m=-0.1, max_foot_slide=3.0, max_contact_distance_m=0.5,
-                              skills_played=tuple(script["skills"]), min_travel_m=script["travel"]))
+                              skills_played=tuple(script["skills"]), min_travel_m=script["travel"],
+                              min_shot_ball_speed_m_s=script.get("shot_speed")))
     return Recording(header, events)
 
 

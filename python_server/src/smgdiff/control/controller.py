@@ -12,11 +12,15 @@ Per generation (all in the canonical frame of the last frame played):
   (smgdiff.motion.cleanup: seam inertialization, pose and ball smoothing, foot lock), whose state
   (which toe is pinned where) carries on from the last frame played.
 A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
-on a sharp input change (a new skill, a large turn, a jump in intensity).
+on a sharp input change (a new skill, a large turn, a jump in intensity). A shot's wished run
+brakes into the strike over `feel.shot_brake` seconds from the frame the shot began: the model
+strikes where the path it is given slows, as the data's shots do, and never on a steady run.
 
 The ball: while a generation started with the ball within reach (w_b > 0 at its anchor frame),
 the model moves it, until the model lets it go (w_b falls to 0, a shot or a long touch); from
-then on, and in generations that started without it, free-ball physics moves it, so a shot flies
+then on, and in generations that started without it, free-ball physics moves it (a released ball
+leaves with the model's velocity on the frame it lets go, so a strike the model placed just
+after the frames shown of one generation still flies), so a shot flies
 on and a loose ball rolls to rest where the player can reach it again. The frames kept as the
 model's past always carry the ball where it really is.
 """
@@ -132,6 +136,7 @@ class Controller:
         self.generation: _Generation | None = None
         self.control = Control((0.0, 0.0), 0.0, "stand")
         self.playing_skill = "stand"       # the skill of the newest generation
+        self.skill_since = 0               # the frame the generations of playing_skill began at
         self._generated_for: Control | None = None   # the input the newest generation answers
 
     def configure(self, changes: dict) -> ControlFeel:
@@ -290,8 +295,11 @@ class Engine:
         histories = torch.stack([c.history for c in controllers])
         past, anchor = to_canonical(histories, ANCHOR_FRAME)
         skills = [c._skill_for_generation() for c in controllers]
+        for controller, skill_name in zip(controllers, skills):
+            if skill_name != controller.playing_skill:
+                controller.skill_since = controller.frame
         skill = torch.tensor([SKILLS.index(s) for s in skills])
-        wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
+        wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
         past_trajectory = trajectory_from_features(past)
         generators = [c.generator for c in controllers]
         predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
@@ -322,15 +330,21 @@ class Engine:
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
 
-    def _wished(self, controller: Controller, past: torch.Tensor, anchor: Anchor) -> torch.Tensor:
-        """[1, 45, 4] wished path in the canonical frame of `anchor`."""
+    def _wished(self, controller: Controller, past: torch.Tensor, anchor: Anchor, skill: str) -> torch.Tensor:
+        """[1, 45, 4] wished path in the canonical frame of `anchor` for a generation of `skill`.
+        A shot's run brakes into the strike (ControlFeel.shot_speed_share, timed from the
+        frame the shot began)."""
         control, feel = controller.control, controller.feel
         speed = feel.speed(control.skill, control.intensity) if control.heading() is not None else 0.0
+        if skill == "shoot":
+            seconds = (controller.frame - controller.skill_since + np.arange(FUTURE)) / FPS
+            speed = speed * feel.shot_speed_share(seconds)[None]
         world = torch.tensor([control.direction[0], 0.0, control.direction[1]], dtype=past.dtype)
         direction = (yaw_matrix(-anchor.yaw) @ world)[:, [0, 2]]
         root = past[0, :, Slices.ROOT_POS]
         velocity = ((root[-1] - root[-1 - _VELOCITY_FRAMES]) * FPS / _VELOCITY_FRAMES)[[0, 2]][None]
-        return wished_trajectory(direction, torch.tensor([speed], dtype=past.dtype), velocity, feel)
+        speed = torch.as_tensor(speed, dtype=past.dtype).reshape(1, -1)[:, :FUTURE]
+        return wished_trajectory(direction, speed[0] if speed.shape[1] == 1 else speed, velocity, feel)
 
     def _blend(self, controller: Controller, predicted: torch.Tensor, anchor: Anchor) -> torch.Tensor:
         """HFTE: near points follow where the body is already going (the rest of the previous

@@ -1,8 +1,13 @@
 """ControlFeel: the parameters a designer tunes to make control feel right, changeable live."""
 from dataclasses import asdict, dataclass, field, fields
 
+import numpy as np
+
 from ..errors import UserError
 from ..skills import SKILLS
+
+
+_SHOT_SETTLE = 0.5   # seconds after the strike the run takes to settle to its last speed
 
 
 def _default_speeds() -> dict:
@@ -42,6 +47,12 @@ class ControlFeel:
     """An intensity jump of more than this regenerates at once."""
     skill_switch: str = "immediate"
     """"immediate": a new skill regenerates at once; "next": it waits for the next generation."""
+    shot_brake: float = 1.0
+    """Seconds a shot's run brakes for, from the moment the shot begins to the strike (the
+    built-in data's shots: the run slows over about a second before the strike)."""
+    shot_strike_speed: float = 0.35
+    """The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases
+    to two thirds of that over the next half second and holds while shoot stays pressed."""
 
     def __post_init__(self):
         self.validate()
@@ -58,8 +69,11 @@ class ControlFeel:
             raise UserError(f"ControlFeel.apply_frames must be 4-30, got {self.apply_frames}")
         if self.skill_switch not in ("immediate", "next"):
             raise UserError(f"ControlFeel.skill_switch must be 'immediate' or 'next', got {self.skill_switch!r}")
+        if not 0 <= self.shot_strike_speed <= 1:
+            raise UserError(f"ControlFeel.shot_strike_speed must be 0-1 (a share of the press's speed), "
+                            f"got {self.shot_strike_speed}")
         for name in ("acceleration", "deceleration", "turn_rate", "waypoint_horizon", "hfte_bias",
-                     "hfte_heading_exponent", "intensity_curve"):
+                     "hfte_heading_exponent", "intensity_curve", "shot_brake"):
             if not getattr(self, name) > 0:
                 raise UserError(f"ControlFeel.{name} must be positive, got {getattr(self, name)}")
 
@@ -69,6 +83,17 @@ class ControlFeel:
             return 0.0
         slowest, fastest = self.speeds[skill]
         return slowest + (fastest - slowest) * min(intensity, 1.0) ** self.intensity_curve
+
+    def shot_speed_share(self, seconds: np.ndarray) -> np.ndarray:
+        """The share of the press's speed a shot's run holds `seconds` after the shot began: from
+        1 down to shot_strike_speed at the strike (shot_brake seconds in), then to two thirds of
+        that over half a second. A shot is a run that brakes into the strike: the model strikes
+        when the path it is given slows, and a path that keeps its speed is a dribble."""
+        t = np.asarray(seconds, np.float64)
+        strike = self.shot_strike_speed
+        braking = 1.0 - (1.0 - strike) * np.clip(t / self.shot_brake, 0.0, 1.0)
+        after = strike * (1.0 - np.clip((t - self.shot_brake) / _SHOT_SETTLE, 0.0, 1.0) / 3.0)
+        return np.where(t <= self.shot_brake, braking, after)
 
     def updated(self, changes: dict) -> "ControlFeel":
         """A copy with `changes` applied (the live `config` message); unknown fields are refused."""

@@ -1,6 +1,7 @@
 """The ball as it is played: the model's while the generation that moves it began with the ball in
-reach and keeps it (w_b above BALL_KNOWN), free-ball physics from the moment it lets go, or for
-a whole generation that began without it. The server's controller plays every frame this way,
+reach and keeps it (w_b above BALL_KNOWN), free-ball physics from the moment it lets go (the
+ball leaving with the velocity the model gives it on that frame), or for a whole generation that
+began without it. The server's controller plays every frame this way,
 and offline rollouts (`smgdiff eval`, `smgdiff sample`) do the same, so they show what a player
 sees. The frames kept as the next generation's past carry the ball where it really is.
 """
@@ -16,6 +17,13 @@ BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
 # Where a ball whose position the features do not hold (beyond the control radius) is put: far
 # enough that no player reaches it, so physics carries only its velocity.
 UNKNOWN_DISTANCE = 1000.0
+# m/s: the fastest a released ball leaves the foot (a hard shot is about 30).
+MAX_RELEASE_SPEED = 40.0
+
+
+def _capped(velocity: np.ndarray) -> np.ndarray:
+    speed = np.linalg.norm(velocity, axis=-1, keepdims=True)
+    return velocity * np.minimum(1.0, MAX_RELEASE_SPEED / np.maximum(speed, 1e-9))
 
 
 def next_ball(in_reach, weight, model_position, model_velocity, position, velocity):
@@ -26,7 +34,11 @@ def next_ball(in_reach, weight, model_position, model_velocity, position, veloci
     if model.all():     # physics is only worked out where it moves a ball
         free_position, free_velocity = position, velocity
     else:
-        free_position, free_velocity = advance_free_ball(position, velocity)
+        # On the frame the model lets go the ball leaves with the model's velocity there: a
+        # strike the model placed just after the frames shown of the last generation.
+        released = (np.asarray(in_reach) & ~model)[..., None]
+        start = np.where(released, _capped(np.asarray(model_velocity, np.float64)), velocity)
+        free_position, free_velocity = advance_free_ball(position, start)
     placed = np.array(model_position, np.float64)
     placed[..., 1] = np.maximum(placed[..., 1], BALL_RADIUS)     # the model's ball may dip into the pitch
     keep = model[..., None]

@@ -40,6 +40,8 @@ class Assertions:
     max_contact_distance_m: float | None = wire(Float(0.0), default=None)
     skills_played: tuple[str, ...] | None = wire(ListOf(Str()), default=None)
     min_travel_m: float | None = wire(Float(0.0), default=None)
+    # the fastest the ball flies while a shot is played or within a second after: a shot strikes
+    min_shot_ball_speed_m_s: float | None = wire(Float(0.0), default=None)
 
 
 @dataclass(kw_only=True)

@@ -3,7 +3,8 @@
 The report: control round trips (p50, p99, max) and the server's own tick and model times,
 budget misses, non-finite values, the lowest joint and ball, foot slide and foot-ball distance
 at contact events (the evaluation's own metrics), the skills played, how far the player went,
-and each of the recording's assertions with what was measured. `passed` is false when an
+the fastest the ball flew while a shot was played or within a second after (a shot that never
+strikes leaves it at dribbling pace), and each of the recording's assertions with what was measured. `passed` is false when an
 assertion fails.
 """
 import time
@@ -16,7 +17,7 @@ from .. import __version__
 from ..bench.latency import summarise
 from ..errors import UserError
 from ..eval.metrics import contact_error, foot_slide
-from ..motion.clip import BALL_RADIUS
+from ..motion.clip import BALL_RADIUS, FPS
 from ..render.figure import Track
 from ..render.output import render_frames
 from .protocol import Config, Control, Frames, Ping, Reset
@@ -94,6 +95,8 @@ def measure(played: Played, budget_ms: float) -> dict:
     joints, ball, ball_control, contacts = (played.array(name) for name in ("joints", "ball", "ball_control", "contacts"))
     finite = all(bool(np.isfinite(a).all()) for a in (joints, ball, ball_control, contacts))
     slides, contact_sum, contact_events, travel = [], 0.0, 0, 0.0
+    shot = _near_a_shot(played.skills)
+    shot_speed = None
     for segment in played.segments():
         segment_joints = torch.from_numpy(joints[segment]).double()
         slide = foot_slide(segment_joints)
@@ -105,6 +108,10 @@ def measure(played: Played, budget_ms: float) -> dict:
             contact_sum, contact_events = contact_sum + distance * events, contact_events + events
         root = joints[segment, 0, :]
         travel = max(travel, float(np.linalg.norm((root - root[0])[:, [0, 2]], axis=-1).max()))
+        speeds = np.linalg.norm(np.diff(ball[segment], axis=0), axis=-1) * FPS   # frame i -> i + 1
+        near = shot[segment][1:]
+        if near.any():
+            shot_speed = max(shot_speed or 0.0, float(speeds[near].max()))
     return {
         "frames": played.frames, "controls": len(played.round_trip_ms), "generations": played.seams,
         "round_trip_ms": summarise(played.round_trip_ms),
@@ -120,7 +127,17 @@ def measure(played: Played, budget_ms: float) -> dict:
         "contact_events": contact_events,
         "skills_played": sorted(set(played.skills)),
         "travel_m": round(travel, 3),
+        "shot_ball_speed_m_s": None if shot_speed is None else round(shot_speed, 2),
     }
+
+
+def _near_a_shot(skills: list[str], after: int = FPS) -> np.ndarray:
+    """[frames] bool: frames played as a shot, or within `after` frames of one."""
+    shooting = np.array([skill == "shoot" for skill in skills], bool)
+    near = shooting.copy()
+    for lag in range(1, after + 1):
+        near[lag:] |= shooting[:-lag]
+    return near
 
 
 def check_assertions(assertions, figures: dict) -> list[dict]:
@@ -136,6 +153,7 @@ def check_assertions(assertions, figures: dict) -> list[dict]:
         "max_contact_distance_m": (figures["contact_distance_m"], lambda want, got: got is None or got <= want),
         "skills_played": (figures["skills_played"], lambda want, got: set(want) <= set(got)),
         "min_travel_m": (figures["travel_m"], lambda want, got: got >= want),
+        "min_shot_ball_speed_m_s": (figures["shot_ball_speed_m_s"], lambda want, got: got is not None and got >= want),
     }
     results = []
     for name, (measured, holds) in checks.items():
@@ -176,7 +194,8 @@ def summary_lines(report: dict) -> list[str]:
              f"  finite {report['finite']}, lowest joint {report['lowest_joint_m']} m, lowest ball bottom "
              f"{report['lowest_ball_bottom_m']} m, foot slide {report['foot_slide']}, contact distance "
              f"{report['contact_distance_m']} m over {report['contact_events']} events, travelled {report['travel_m']} m, "
-             f"skills {', '.join(report['skills_played'])}"]
+             f"skills {', '.join(report['skills_played'])}, fastest ball near a shot "
+             f"{report['shot_ball_speed_m_s']} m/s"]
     for check in report["assertions"]:
         verdict = "ok  " if check["passed"] else "FAIL"
         lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")
