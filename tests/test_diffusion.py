@@ -113,6 +113,26 @@ def test_a_hook_that_repeats_the_plain_step_changes_nothing():
     assert torch.allclose(plain, again)
 
 
+def test_hooks_change_only_the_items_they_may_and_none_run_without_any():
+    denoiser = lambda x_t, t, condition: 0.7 * x_t  # noqa: E731
+    calls = []
+
+    def push(context):
+        calls.append(context.step)
+        return context.mean + context.variance.sqrt() * context.noise + 1.0
+
+    run = lambda sampler, hooked: sampler.sample(denoiser, (3, 5, 2), None, hooked=hooked,  # noqa: E731
+                                                  generator=torch.Generator().manual_seed(2))
+    plain = run(Sampler(Schedule(8)), None)
+    sampler = Sampler(Schedule(8))
+    sampler.attach([1, 0], push)
+    some = run(sampler, torch.tensor([True, False, True]))
+    assert torch.equal(some[1], plain[1]) and not torch.allclose(some[[0, 2]], plain[[0, 2]])
+    assert torch.equal(some[[0, 2]], run(sampler, None)[[0, 2]])
+    calls.clear()
+    assert torch.equal(run(sampler, torch.zeros(3, dtype=torch.bool)), plain) and calls == []
+
+
 def motion_condition(batch: int) -> MotionCondition:
     generator = torch.Generator().manual_seed(0)
     return MotionCondition.of(torch.arange(batch) % 6, torch.randn(batch, 10, 160, generator=generator),

@@ -297,7 +297,7 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
                  "--json", str(tmp_path / "contacts.json")]) == 0
     lines = capsys.readouterr().out.splitlines()
     variants = {f"{wrt} {rule} {events}" for wrt in ("x0", "x_t") for rule in ("polyak", "dsg") for events in ("label", "accel")}
-    variants |= {"x0 polyak smooth", "x_t polyak smooth"}
+    variants |= {"x0 polyak smooth", "x_t polyak smooth", "x0 polyak all items"}
     for variant in variants | {"ground truth", "no CGM"}:
         assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())

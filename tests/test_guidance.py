@@ -150,3 +150,25 @@ def test_events_on_the_smoothed_ball_ignore_jitter_and_keep_the_touch(missed_tou
     assert far_from_touches(GuidanceConfig())[0] >= 5
     far, near = far_from_touches(GuidanceConfig(event_sigma=2.0))
     assert far == 0 and near > 0
+
+
+def test_only_generations_that_begin_with_the_ball_in_reach_are_guided(tiny_payloads):
+    """The played ball's rule: without the ball in reach the model's ball is never shown, so the
+    guidance leaves those items as the unguided sampler gives them; the paper's rule guides all."""
+    from smgdiff.models.pipeline import Pipeline
+    eager = GuidanceConfig(acceleration_threshold=0.0, distance_threshold=0.0)   # every known-ball frame pulls
+    pipelines = {name: Pipeline(*tiny_payloads, contact_guidance=config) for name, config in
+                 (("off", None), ("with ball", eager), ("paper", GuidanceConfig(**{**eager.to_dict(), "only_with_ball": False})))}
+    stats = pipelines["off"].feature_stats
+    past = stats.mean.expand(2, PAST, -1).clone()
+    past[:, :, Slices.BALL_WEIGHT] = torch.tensor([0.8, 0.0])[:, None, None]   # item 1: the ball out of reach
+    past[1, :, Slices.BALL_REL] = 0.0
+    trajectory = pipelines["off"].motion_trajectory_stats.mean.expand(2, 45, -1)
+    skill = torch.tensor([0, 5])
+    out = {name: p.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0)) for name, p in pipelines.items()}
+    assert pipelines["with ball"].contact_guided(past).tolist() == [True, False]
+    assert pipelines["paper"].contact_guided(past) is None and pipelines["off"].contact_guided(past) is None
+    assert torch.equal(out["with ball"][1], out["off"][1])
+    assert not torch.allclose(out["with ball"][0], out["off"][0])
+    assert torch.equal(out["with ball"][0], out["paper"][0])
+    assert not torch.allclose(out["paper"][1], out["off"][1])

@@ -24,19 +24,22 @@ from .methods import Method, sampling_view
 
 # (name, changes to the default GuidanceConfig; None: no guidance). "label" events also need the
 # model's own foot-ball contact prediction; "accel" events are the paper's, ball acceleration alone;
-# "smooth" events are the paper's on the ball smoothed as the cleanup shows it (event_sigma).
+# "smooth" events are the paper's on the ball smoothed as the cleanup shows it (event_sigma);
+# "all items" guides generations that begin without the ball in reach too (the paper's rule;
+# the others guide only those that begin with it, only_with_ball).
 VARIANTS = (("no CGM", None),
             ("x0 polyak label", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": True}),
             ("x0 dsg label", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": True}),
             ("x_t polyak label", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": True}),
             ("x_t dsg label", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": True}),
             ("x0 polyak accel", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": False}),
+            ("x0 polyak all items", {"wrt": "x0", "step_rule": "polyak", "only_with_ball": False}),
             ("x0 dsg accel", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": False}),
             ("x_t polyak accel", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False}),
             ("x_t dsg accel", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": False}),
             ("x0 polyak smooth", {"wrt": "x0", "step_rule": "polyak", "event_sigma": 2.0}),
             ("x_t polyak smooth", {"wrt": "x_t", "step_rule": "polyak", "event_sigma": 2.0}))
-ROW = "{:<18} {:>16} {:>8} {:>11} {:>10} {:>10}"
+ROW = "{:<19} {:>16} {:>8} {:>11} {:>10} {:>10}"
 
 
 def measure(motion: torch.Tensor, conditions: Conditions) -> dict:

@@ -195,8 +195,13 @@ class Sampler:
         return {"past": self.guidance_weight, "skill": self.skill_guidance}
 
     def sample(self, denoiser, shape, condition, generator: Generators = None, device=None,
-               dtype=torch.float32) -> torch.Tensor:
+               dtype=torch.float32, hooked: torch.Tensor | None = None) -> torch.Tensor:
+        """x0 [shape] from pure noise. `hooked`: [B] bool, the items the attached hooks may change
+        (None: every item); the others take the plain step, and a step with none runs no hook."""
         x_t = standard_normal(shape, generator, device, dtype)
+        if hooked is not None:
+            hooked = hooked.to(x_t.device).reshape((-1,) + (1,) * (len(shape) - 1))
+        any_hooked = hooked is None or bool(hooked.any())
         for step in reversed(range(self.schedule.steps)):
             t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
             hook = self.hooks.get(step)
@@ -208,11 +213,14 @@ class Sampler:
             else:
                 mean, variance = self.schedule.posterior(x0, x_t, t)
                 noise = standard_normal(shape, generator, x_t.device, dtype)
-            if hook is None:
-                x_t = mean + variance.sqrt() * noise
+            plain = mean + variance.sqrt() * noise
+            if hook is None or not any_hooked:
+                x_t = plain
             else:
                 x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
                                            lambda x: self.predict(denoiser, x, t, condition, step))).detach()
+                if hooked is not None:
+                    x_t = torch.where(hooked, x_t, plain)
         return x_t.detach()
 
 

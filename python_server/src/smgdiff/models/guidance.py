@@ -19,6 +19,8 @@
   gradient lies in a few dimensions (one leg at one frame), which can overshoot.
 - By default on the last 2 of 8 steps; earlier, at high noise, the prediction is too rough for a
   contact to mean anything.
+- Only generations that begin with the ball in reach are guided (`only_with_ball`, the played
+  ball's rule): without it the model's ball is never shown.
 
 Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
@@ -74,6 +76,14 @@ class GuidanceConfig:
     # 0 is the paper's rule on the raw prediction, and the default: with 2 frames the contact error
     # at events was 12.2 cm against 9.6 (`smgdiff eval contacts`, 9000-step demo models, cleanup on).
     event_sigma: float = 0.0
+    # True: only generations that begin with the ball in reach (w_b > 0 on the last past frame, the
+    # played ball's rule: smgdiff.motion.played_ball) are guided. Without the ball the model's ball
+    # rows are never shown (physics moves the ball), yet its noisy prediction passes tau_a and
+    # guidance bent the legs of moves and celebrations towards a ball that is not there. False is
+    # the paper's rule (every item). Measured with `make eval`'s protocol 1 on the demo models
+    # (played ball, seeds 0 / 1): FID 1.33 / 1.28 against 2.96 / 2.80, contact error 7.1 / 6.9 cm
+    # against 7.0 / 6.8, celebrations' FID 2.2 / 2.4 against 8.8.
+    only_with_ball: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)

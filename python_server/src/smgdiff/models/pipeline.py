@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from ..motion.layout import Slices
 from ..motion.trajectory import TrajectorySlices, gaussian_smooth
 from ..skills import SKILL_INDEX, SKILLS
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
@@ -199,5 +200,13 @@ class Pipeline:
             else:
                 encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
-        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device)
+        x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device,
+                                 hooked=self.contact_guided(past_features))
         return self.feature_stats.denormalise(x0)
+
+    def contact_guided(self, past_features: torch.Tensor) -> torch.Tensor | None:
+        """[B] bool: the items contact guidance may change, those whose last past frame [B, 10, 160]
+        has the ball in reach (None: every item, or no contact guidance)."""
+        if self.contact_guidance is None or not self.contact_guidance.only_with_ball:
+            return None
+        return past_features[:, -1, Slices.BALL_WEIGHT.start] > 0
