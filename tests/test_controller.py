@@ -142,6 +142,12 @@ def wished_speeds(chunk):
     return np.linalg.norm(np.diff(wished[:, :2], axis=0), axis=1) * FPS
 
 
+def ball_at_the_feet(controller):
+    root = controller.history[-1, Slices.ROOT_POS].double().numpy()
+    controller.ball_position = np.array([root[0], BALL_RADIUS, root[2] + 0.3])
+    controller.ball_velocity = np.zeros(3)
+
+
 def test_a_shots_wished_run_brakes_into_the_strike_from_the_frame_the_shot_began(engine):
     """The model strikes where the path it is given slows (the data's shots do), so a shot's
     wish brakes over shot_brake seconds from the frame the shot began; a dribble's holds its
@@ -157,14 +163,30 @@ def test_a_shots_wished_run_brakes_into_the_strike_from_the_frame_the_shot_began
 
     chunks = play(controller, [dribble] * 20)
     assert np.allclose(wished_speeds(chunks[15])[12:], feel.speed("dribble", 0.8), atol=0.05)
+    ball_at_the_feet(controller)
     first = controller.step(shoot, 1)
     assert first.seams == [0] and first.trajectory["frame"] == 20 and follows_the_brake(first, 20)
     assert wished_speeds(first)[-1] < 0.3 * press             # 1.5 s on: braked past the strike
     later = play(controller, [shoot] * 15)[-1]
     assert later.trajectory["frame"] == 35 and follows_the_brake(later, 20)   # timed from the shot's start
     play(controller, [dribble] * 3)
+    ball_at_the_feet(controller)
     again = controller.step(shoot, 1)                          # a new shot brakes from its own start
-    assert controller.skill_since == again.start_frame and follows_the_brake(again, again.start_frame)
+    assert controller.shot_brake_from == again.start_frame and follows_the_brake(again, again.start_frame)
+
+
+def test_a_run_up_shot_holds_its_speed_until_the_ball_is_in_reach(engine):
+    feel = ControlFeel(acceleration=20.0, deceleration=30.0)
+    controller = engine.new_controller(seed=0, feel=feel)
+    shoot = Control((0.0, 1.0), 0.8, "shoot")
+    controller.ball_position = np.array([0.0, BALL_RADIUS, 30.0])     # far ahead, lying still
+    run_up = controller.step(shoot, 15)
+    assert controller.shot_brake_from is None
+    assert np.allclose(wished_speeds(run_up)[12:], feel.speed("shoot", 0.8), atol=0.05)
+    ball_at_the_feet(controller)                                      # the ball comes into reach
+    reached = controller.step(shoot, 1)
+    assert reached.seams == [0] and controller.shot_brake_from == 15
+    assert wished_speeds(reached)[-1] < 0.3 * feel.speed("shoot", 0.8)
 
 
 def test_a_loose_ball_moves_by_physics_and_the_past_carries_it(engine):

@@ -13,7 +13,8 @@ Per generation (all in the canonical frame of the last frame played):
   (which toe is pinned where) carries on from the last frame played.
 A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
 on a sharp input change (a new skill, a large turn, a jump in intensity). A shot's wished run
-brakes into the strike over `feel.shot_brake` seconds from the frame the shot began: the model
+brakes into the strike over `feel.shot_brake` seconds, from the frame the shot began or, when
+the ball was out of reach then, from the first generation that has it in reach: the model
 strikes where the path it is given slows, as the data's shots do, and never on a steady run.
 
 The ball: while a generation started with the ball within reach (w_b > 0 at its anchor frame),
@@ -136,7 +137,7 @@ class Controller:
         self.generation: _Generation | None = None
         self.control = Control((0.0, 0.0), 0.0, "stand")
         self.playing_skill = "stand"       # the skill of the newest generation
-        self.skill_since = 0               # the frame the generations of playing_skill began at
+        self.shot_brake_from: int | None = None   # the frame the shot being played began to brake
         self._generated_for: Control | None = None   # the input the newest generation answers
 
     def configure(self, changes: dict) -> ControlFeel:
@@ -189,6 +190,15 @@ class Controller:
         """w_b of the ball where it is now, from the last frame played."""
         ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
         return float(ball_control_weight(ball, self.history[-1:, Slices.ROOT_POS])[0])
+
+    def _time_the_shot(self, skill: str) -> None:
+        """Before a generation of `skill`: a shot's run begins to brake at its first generation
+        with the ball in reach (a run-up to a ball lying ahead holds its speed until then, as the
+        data's run-up shots do); any other skill ends the shot."""
+        if skill != "shoot" or self.playing_skill != "shoot":
+            self.shot_brake_from = None
+        if skill == "shoot" and self.shot_brake_from is None and self.ball_reach() > 0:
+            self.shot_brake_from = self.frame
 
     def _skill_for_generation(self) -> str:
         generation = self.generation
@@ -296,8 +306,7 @@ class Engine:
         past, anchor = to_canonical(histories, ANCHOR_FRAME)
         skills = [c._skill_for_generation() for c in controllers]
         for controller, skill_name in zip(controllers, skills):
-            if skill_name != controller.playing_skill:
-                controller.skill_since = controller.frame
+            controller._time_the_shot(skill_name)
         skill = torch.tensor([SKILLS.index(s) for s in skills])
         wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
         past_trajectory = trajectory_from_features(past)
@@ -333,12 +342,13 @@ class Engine:
     def _wished(self, controller: Controller, past: torch.Tensor, anchor: Anchor, skill: str) -> torch.Tensor:
         """[1, 45, 4] wished path in the canonical frame of `anchor` for a generation of `skill`.
         A shot's run brakes into the strike (ControlFeel.shot_speed_share, timed from the
-        frame the shot began)."""
+        frame it began to brake: `_time_the_shot`)."""
         control, feel = controller.control, controller.feel
         speed = feel.speed(control.skill, control.intensity) if control.heading() is not None else 0.0
         if skill == "shoot":
-            seconds = (controller.frame - controller.skill_since + np.arange(FUTURE)) / FPS
-            speed = speed * feel.shot_speed_share(seconds)[None]
+            if controller.shot_brake_from is not None:
+                seconds = (controller.frame - controller.shot_brake_from + np.arange(FUTURE)) / FPS
+                speed = speed * feel.shot_speed_share(seconds)[None]
         world = torch.tensor([control.direction[0], 0.0, control.direction[1]], dtype=past.dtype)
         direction = (yaw_matrix(-anchor.yaw) @ world)[:, [0, 2]]
         root = past[0, :, Slices.ROOT_POS]
