@@ -48,8 +48,8 @@ class ControlFeel:
     skill_switch: str = "immediate"
     """"immediate": a new skill regenerates at once; "next": it waits for the next generation."""
     shot_brake: float = 1.0
-    """Seconds a shot's run brakes for, from the moment the shot begins to the strike (the
-    built-in data's shots: the run slows over about a second before the strike)."""
+    """Seconds a shot's run brakes for, from the moment the shot begins (or the ball comes into
+    reach) to the strike (the built-in data's shots: the run slows over about a second before it)."""
     shot_strike_speed: float = 0.35
     """The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases
     to two thirds of that over the next half second and holds while shoot stays pressed."""

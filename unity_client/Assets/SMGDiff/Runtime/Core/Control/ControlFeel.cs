@@ -58,7 +58,7 @@ namespace SMGDiff.Core.Control
         [FeelField("skill_switch", "immediate: a new skill regenerates at once; next: it waits for the next generation.", Options = new[] { "immediate", "next" })]
         public string SkillSwitch = "immediate";
 
-        [FeelField("shot_brake", "Seconds a shot's run brakes for, from the moment the shot begins to the strike.", Min = 0.2, Max = 3)]
+        [FeelField("shot_brake", "Seconds a shot's run brakes for, from the moment the shot begins (or the ball comes into reach) to the strike.", Min = 0.2, Max = 3)]
         public double ShotBrake = 1.0;
 
         [FeelField("shot_strike_speed", "The run's speed at the strike, as a share of the press's speed; it eases to two thirds of that after.", Min = 0, Max = 1)]
