@@ -81,8 +81,9 @@ class GuidanceConfig:
     # rows are never shown (physics moves the ball), yet its noisy prediction passes tau_a and
     # guidance bent the legs of moves and celebrations towards a ball that is not there. False is
     # the paper's rule (every item). Measured with `make eval`'s protocol 1 on the demo models
-    # (played ball, seeds 0 / 1): FID 1.33 / 1.28 against 2.96 / 2.80, contact error 7.1 / 6.9 cm
-    # against 7.0 / 6.8, celebrations' FID 2.2 / 2.4 against 8.8.
+    # (played ball, seeds 0-3): FID 1.33 / 1.28 / 1.27 / 1.26 against 2.96 / 2.80 / 2.72 / 2.58,
+    # contact error 7.1 / 6.9 / 6.9 / 7.0 cm against 7.0 / 6.8 / 7.0 / 6.9; celebrations read
+    # worse (25 / 29 / 23 / 26% against 39 / 38 / 43 / 39%), stands and moves better.
     only_with_ball: bool = True
 
     def to_dict(self) -> dict:
