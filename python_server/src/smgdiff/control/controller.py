@@ -19,10 +19,10 @@ strikes where the path it is given slows, as the data's shots do, and never on a
 
 The ball: while a generation started with the ball within reach (w_b > 0 at its anchor frame),
 the model moves it, until the model lets it go (w_b falls to 0, a shot or a long touch); from
-then on, and in generations that started without it, free-ball physics moves it (a released ball
-leaves with the model's velocity on the frame it lets go, so a strike the model placed just
-after the frames shown of one generation still flies), so a shot flies
-on and a loose ball rolls to rest where the player can reach it again. The frames kept as the
+then on, and in generations that started without it, free-ball physics moves it: a shot flies
+on (leaving with the model's velocity on the frame it lets go, so a strike the model placed just
+after the frames shown of one generation still flies) and a loose ball rolls to rest where the
+player can reach it again. The frames kept as the
 model's past always carry the ball where it really is.
 """
 import hashlib
@@ -345,16 +345,15 @@ class Engine:
         frame it began to brake: `_time_the_shot`)."""
         control, feel = controller.control, controller.feel
         speed = feel.speed(control.skill, control.intensity) if control.heading() is not None else 0.0
-        if skill == "shoot":
-            if controller.shot_brake_from is not None:
-                seconds = (controller.frame - controller.shot_brake_from + np.arange(FUTURE)) / FPS
-                speed = speed * feel.shot_speed_share(seconds)[None]
+        speeds = np.full((1, FUTURE), speed)
+        if skill == "shoot" and controller.shot_brake_from is not None:
+            seconds = (controller.frame - controller.shot_brake_from + np.arange(FUTURE)) / FPS
+            speeds = speeds * feel.shot_speed_share(seconds)
         world = torch.tensor([control.direction[0], 0.0, control.direction[1]], dtype=past.dtype)
         direction = (yaw_matrix(-anchor.yaw) @ world)[:, [0, 2]]
         root = past[0, :, Slices.ROOT_POS]
         velocity = ((root[-1] - root[-1 - _VELOCITY_FRAMES]) * FPS / _VELOCITY_FRAMES)[[0, 2]][None]
-        speed = torch.as_tensor(speed, dtype=past.dtype).reshape(1, -1)[:, :FUTURE]
-        return wished_trajectory(direction, speed[0] if speed.shape[1] == 1 else speed, velocity, feel)
+        return wished_trajectory(direction, torch.from_numpy(speeds).to(past.dtype), velocity, feel)
 
     def _blend(self, controller: Controller, predicted: torch.Tensor, anchor: Anchor) -> torch.Tensor:
         """HFTE: near points follow where the body is already going (the rest of the previous

@@ -4,8 +4,8 @@ The report: control round trips (p50, p99, max) and the server's own tick and mo
 budget misses, non-finite values, the lowest joint and ball, foot slide and foot-ball distance
 at contact events (the evaluation's own metrics), the skills played, how far the player went,
 the fastest the ball flew while a shot was played or within a second after (a shot that never
-strikes leaves it at dribbling pace), and each of the recording's assertions with what was measured. `passed` is false when an
-assertion fails.
+strikes leaves it at dribbling pace), and each of the recording's assertions with what was
+measured. `passed` is false when an assertion fails.
 """
 import time
 from dataclasses import dataclass, field
