@@ -42,6 +42,15 @@ def test_the_csharp_control_feel_mirrors_the_servers():
     assert speeds == {skill: tuple(map(float, pair)) for skill, pair in server.speeds.items()}
 
 
+def test_every_preset_sets_every_feel_field():
+    text = FEEL_CS.read_text(encoding="utf-8")
+    members = re.findall(r'\[FeelField\(".*?\]\s*public \w+ (\w+) =', text, re.DOTALL)
+    assert "ShotBrake" in members
+    for preset in (ASSETS / "Presets").glob("*.asset"):
+        keys = set(re.findall(r"^    (\w+):", preset.read_text(encoding="utf-8"), re.MULTILINE))
+        assert set(members) <= keys, f"{preset.name} lacks {sorted(set(members) - keys)}"
+
+
 def test_every_asset_has_a_meta_with_a_unique_guid():
     result = subprocess.run([sys.executable, str(UNITY / "tools" / "unity_meta.py"), "--check"],
                             capture_output=True, text=True)
