@@ -306,8 +306,9 @@ def test_pose_smoothing_takes_out_shake_and_keeps_the_motion(dribble):
 
 
 def test_each_skill_gets_its_own_pose_smoothing(dribble):
-    """Tricks are left unsmoothed by default, the other skills get pose_sigma, and a skill given
-    its own sigma is smoothed with that; items of a batch do not mix."""
+    """By default tricks (like moves and celebrations) get 0.75 frames and the other skills
+    pose_sigma; a skill listed with its own sigma is smoothed with that, and items of a batch do
+    not mix."""
     features, skeleton = dribble
     window = features[:, 40:85]
     previous = features[:, 30:40]
@@ -317,18 +318,22 @@ def test_each_skill_gets_its_own_pose_smoothing(dribble):
     previous = previous.expand(3, -1, -1)
     pose_only = CleanupConfig(seam_halflife=0, ball_sigma=0, foot_lock=False)
     skill = torch.tensor([SKILLS.index("dribble"), SKILLS.index("trick"), SKILLS.index("shoot")])
+
+    def uniform(sigma):
+        config = dataclasses.replace(pose_only, pose_sigma=sigma, skill_pose_sigma=())
+        return MotionCleanup(config, skeleton)(noisy, previous).features
+
     cleaned = MotionCleanup(pose_only, skeleton)(noisy, previous, skill=skill).features
-    uniform = MotionCleanup(pose_only, skeleton)(noisy, previous).features
+    assert torch.allclose(cleaned[[0, 2]], uniform(1.0)[[0, 2]])        # the others: pose_sigma
+    assert torch.allclose(cleaned[1], uniform(0.75)[1])                 # the trick: its own
+    assert torch.equal(MotionCleanup(pose_only, skeleton)(noisy, previous).features, uniform(1.0))  # no skills
     pose = slice(Slices.ROOT_POS.start, Slices.ROTATIONS.stop)
-    assert torch.equal(cleaned[1, :, pose], noisy[1, :, pose])           # the trick: untouched
-    assert torch.allclose(cleaned[[0, 2]], uniform[[0, 2]])               # the others: pose_sigma
-    assert float((cleaned[0, :, pose] - noisy[0, :, pose]).abs().mean()) > 0.005
-    wider = dataclasses.replace(pose_only, skill_pose_sigma=(("shoot", 3.0),))
-    again = MotionCleanup(wider, skeleton)(noisy, previous, skill=skill).features
-    assert torch.allclose(again[0], uniform[0])
-    assert not torch.allclose(again[1, :, pose], noisy[1, :, pose])      # trick no longer listed: smoothed
-    rough = lambda x: float((x[1:] - x[:-1]).abs().mean())                # noqa: E731
-    assert rough(again[2, :, Slices.ROTATIONS]) < rough(uniform[2, :, Slices.ROTATIONS])
+    sharp = dataclasses.replace(pose_only, skill_pose_sigma=(("trick", 0.0), ("shoot", 3.0)))
+    again = MotionCleanup(sharp, skeleton)(noisy, previous, skill=skill).features
+    assert torch.equal(again[1, :, pose], noisy[1, :, pose])           # sigma 0: untouched
+    assert torch.allclose(again[0], uniform(1.0)[0])
+    rough = lambda x: float((x[1:] - x[:-1]).abs().mean())              # noqa: E731
+    assert rough(again[2, :, Slices.ROTATIONS]) < rough(uniform(1.0)[2, :, Slices.ROTATIONS])
 
 
 @pytest.mark.parametrize("pairs", [(("kick", 0.0),), (("trick", -1.0),), (("trick",),)])

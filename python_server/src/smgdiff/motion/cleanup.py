@@ -20,9 +20,9 @@ test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 
    four times the data's). Root position and joint rotations are smoothed over time with a
    Gaussian of `pose_sigma` frames (1 frame: it takes the shake out and leaves a kick's swing),
    the shown frames before the generation included, and the 6D rotations are made orthonormal
-   again. A skill can have its own sigma (`skill_pose_sigma`): tricks are not smoothed, since
-   their quick touches are what makes them tricks and the smoothing rounds them off, and moves
-   and celebrations get half a frame (with a full one they were recognised far less often).
+   again. A skill can have its own sigma (`skill_pose_sigma`): tricks, moves and celebrations get
+   0.75 frames, at which their joint acceleration matches the data's; a full frame rounded a
+   trick's quick touches off and made all three smoother than the data.
 4. **Ball smoothing.** The model places the ball as (ball - root) * w_b, so where w_b is small
    its ball is that row divided by a small number, and it jumps about (ball acceleration of
    hundreds of m/s^2 where the data has a few). The ball rows (relative ball, velocity, w_b) are
@@ -73,19 +73,17 @@ class CleanupConfig:
     seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
     pose_sigma: float = 1.0          # frames; Gaussian smoothing of root and joint rotations (0: off)
     # (skill, sigma) pairs: these skills' generations are smoothed with their own pose sigma
-    # (the skill a generation was asked for; without skills every item gets pose_sigma). Tricks
-    # are left unsmoothed on measurement: protocol 1 on the demo models, played ball, seeds 0-3,
-    # the same generations cleaned both ways, tricks recognised 61 / 67 / 61 / 60% against 50 /
-    # 51 / 51 / 50% with sigma 1, FID 3.03 / 2.79 / 2.69 / 2.54 against 3.13 / 2.91 / 2.78 / 2.63,
-    # foot slide 0.0039 / 0.0035 / 0.0037 / 0.0039 against 0.0037 / 0.0035 / 0.0036 / 0.0037.
-    # One sigma for all skills did worse: 0.75 lifted tricks less (59% mean) and cost dribbles 2-7 points.
-    # Moves and celebrations get half a frame, measured the same way once contact guidance had
-    # been limited to generations with the ball (seeds 0-3, against sigma 1): moves recognised
-    # 62 / 56 / 56 / 63% against 52 / 48 / 49 / 52%, celebrations 44 / 36 / 38 / 36% against
-    # 25 / 29 / 23 / 26%, FID 1.13 / 1.05 / 1.09 / 1.07 against 1.33 / 1.28 / 1.27 / 1.26, at a
-    # joint acceleration of 17.2 m/s^2 against 14.2 (the data: 14.2). Unsmoothed they read a few
-    # points better still (42% and 61% mean) at 19.8 m/s^2: more shake than the gain is worth.
-    skill_pose_sigma: tuple = (("trick", 0.0), ("move", 0.5), ("celebrate", 0.5))
+    # (the skill a generation was asked for; without skills every item gets pose_sigma). Each
+    # sigma is the one at which the skill's joint acceleration matches the data's, so no skill is
+    # shakier than the data (protocol 1 on the demo models, seed 0, m/s^2, data / sigma 1 / 0.75 /
+    # 0.5 / 0): tricks 11.4 / 9.7 / 11.4 / 16.3 / 22.0, moves 17.2 / 15.6 / 17.2 / 22.9 / 29.7,
+    # celebrations 18.5 / 16.8 / 19.8 / 28.8 / 36.9; dribbles 15.4 / 13.4 / 16.2, shots 15.5 / 14.9 /
+    # 17.7 and stands 5.7 / 6.3 / 7.7 keep 1. Against sigma 1 for all (seeds 0-3, same
+    # generations, means): tricks recognised 59% against 51%, moves 56% against 50%,
+    # celebrations 29% against 26%, FID 1.22 against 1.38, foot slide unchanged. Less smoothing
+    # reads better still (tricks 62% unsmoothed, moves 59% and celebrations 38% at 0.5, FID 1.09),
+    # but the shake it leaves is above the data's, and the evaluator reads some of it as skill.
+    skill_pose_sigma: tuple = (("trick", 0.75), ("move", 0.75), ("celebrate", 0.75))
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
     # m/s: frames whose ball velocities differ by a few times this hardly average into each other,
