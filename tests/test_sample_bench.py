@@ -195,7 +195,7 @@ def test_cleanup_leaves_motion_that_needs_none_nearly_alone(tiny_clips):
     assert float((joints - truth).norm(dim=-1).mean()) < 0.02
     assert float((joints - truth).norm(dim=-1).max()) < 0.15
     raw = rollout(TruthPipeline(features, keep=15, check=False), features[:, :PAST], trajectory, skill, frames=100,
-                  cleanup=CleanupConfig(pose_sigma=0.0), skeleton=clip.skeleton)
+                  cleanup=CleanupConfig(pose_sigma=0.0, skill_pose_sigma=()), skeleton=clip.skeleton)
     unsmoothed = (decode_features(raw, clip.skeleton).joints - truth).norm(dim=-1)
     assert float(unsmoothed.mean()) < 0.002 and float(unsmoothed.max()) < 0.05
 
