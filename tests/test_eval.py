@@ -99,6 +99,19 @@ def test_diversity_and_skill_accuracy():
     assert metrics.skill_accuracy(logits, torch.tensor([0, 1, 2, 3])) == 0.75
 
 
+def test_ball_touch_share_counts_the_frames_the_ball_sits_on_a_foot():
+    frames = 20
+    joints = still_body(frames)
+    ball = joints[:, :, FOOT_JOINTS[3]] + torch.tensor([0.0, 0.0, 0.12])   # 12 cm in front of a toe
+    ball[0, ::2, 0] += 1.0                                                 # a metre aside on every other frame
+    known = torch.ones(1, frames, dtype=torch.bool)
+    assert metrics.ball_touch_share(joints, ball, known) == pytest.approx(0.5)
+    on_the_foot = known.clone()
+    on_the_foot[0, ::2] = False                                            # only the touching frames count
+    assert metrics.ball_touch_share(joints, ball, on_the_foot) == 1.0
+    assert math.isnan(metrics.ball_touch_share(joints, ball, torch.zeros_like(known)))
+
+
 def test_contact_error_is_the_foot_to_ball_gap_at_the_kick_and_penetration_the_depth():
     frames = 20
     joints = still_body(frames)

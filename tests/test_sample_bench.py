@@ -276,3 +276,7 @@ def test_shipped_skill_guidance_on_some_skills_and_steps_is_kept_and_can_be_over
     everywhere = Pipeline.load(tmp_path, skill_guidance_skills=(), skill_guidance_share=1.0)
     assert everywhere.describe_skill_guidance() == "2 on every skill, every step"
     assert Pipeline.load(tiny_model_dir).describe_skill_guidance() == "off"
+    # Another model told to sample as this one does (the bench's paper model) guides alike.
+    alike = Pipeline.load(tiny_model_dir, **everywhere.skill_guidance_settings())
+    assert alike.describe_skill_guidance() == "2 on every skill, every step"
+    assert alike.skill_guided.tolist() == [True] * 6

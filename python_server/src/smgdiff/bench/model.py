@@ -163,10 +163,9 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
                  for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
     own = pipelines[paths[0]]["fast"]
-    same = {"skill_guidance": own.skill_guidance, "skill_guidance_skills": own.skill_guidance_skills,
-            "skill_guidance_share": own.skill_guidance_share}
     for path in paths:
-        pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path, **same)
+        pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path,
+                                            **own.skill_guidance_settings())
     out(f"skill guidance {own.describe_skill_guidance()} for both" +
         (" (one stacked pass of twice the batch on each guided step)" if own.skill_guidance != 1.0 else ""))
     # With guidance on some skills only, one more batch-1 row times a skill without it.

@@ -182,6 +182,7 @@ def score(motion: torch.Tensor, conditions: Conditions, evaluator: Evaluator, re
                                  metrics.per_skill(joints, conditions.skill, lambda j, _: metrics.foot_slide(j)).items()},
         "contact_error": contact_error,
         "contact_events": contact_events,
+        "ball_touch_share": metrics.ball_touch_share(joints, ball, known),
         "foot_penetration": metrics.foot_penetration(joints),
         "ball_penetration": metrics.ball_penetration(ball, known),
         "ball_acceleration": metrics.ball_acceleration(ball, known),

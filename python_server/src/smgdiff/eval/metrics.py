@@ -12,7 +12,7 @@ import torch
 
 from ..models.guidance import GuidanceConfig, contact_distance, contact_events
 from ..motion.clip import BALL_RADIUS, FPS
-from ..motion.features import ContactParams
+from ..motion.features import ContactParams, foot_ball_contacts, foot_ground_contacts
 from ..motion.trajectory import TrajectorySlices
 from ..rotations import wrap_angle
 from ..skeleton import FOOT_JOINTS, JOINT_INDEX
@@ -164,6 +164,18 @@ def contact_error(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Te
     planted = torch.zeros(joints.shape[:-2] + (len(FOOT_JOINTS),), dtype=joints.dtype)
     distance = contact_distance(joints, ball, planted, planted_weight=1.0)
     return float(distance[events].mean()), count
+
+
+def ball_touch_share(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor) -> float:
+    """Share (0..1) of the frames with the ball under control on which a foot touches it, by the
+    dataset's own labelling rule (smgdiff.motion.features.foot_ball_contacts): how often the ball
+    sits on a foot. It says what the contact error cannot: a ball glued to the foot has no gap at
+    any contact event. NaN with no ball under control. Arguments as for `contact_error`."""
+    if not bool(ball_known.any()):
+        return math.nan
+    ball = torch.where(ball_known[..., None], ball, torch.zeros_like(ball))
+    touching = foot_ball_contacts(joints, ball, foot_ground_contacts(joints)).amax(dim=-1) > 0
+    return float(touching[ball_known].float().mean())
 
 
 def foot_penetration(joints: torch.Tensor) -> float:

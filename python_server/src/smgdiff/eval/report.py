@@ -18,6 +18,7 @@ MAIN_COLUMNS = (("FID", "fid", "{:.3f}"), ("Foot slide", "foot_slide", "{:.3f}")
                 ("Traj err (°)", "trajectory_error", "{:.2f}"), ("Orient err (°)", "orientation_error", "{:.2f}"),
                 ("Skill acc ↑", "skill_accuracy", "percent"), ("ms", "latency_p50_ms", "{:.1f}"))
 CONTACT_COLUMNS = (("Contact err (cm)", "contact_error", "cm"), ("Contact events", "contact_events", "{:d}"),
+                   ("Foot on ball", "ball_touch_share", "percent"),
                    ("Foot penetration (cm)", "foot_penetration", "cm2"),
                    ("Ball penetration (cm)", "ball_penetration", "cm2"), ("Ball accel (m/s²)", "ball_acceleration", "{:.1f}"),
                    ("Strike jump (m/s) ↑", "strike_speed_jump", "{:.1f}"), ("Root drift (m)", "root_error", "{:.2f}"))
@@ -34,7 +35,9 @@ travel (over 1/3 s) and the wished one where the wish moves; Orient err = absolu
 difference. Skill acc = the evaluator's prediction matches the skill asked for. ms = one
 generation (45 frames) for one player, p50, one thread, eager. Contact err = distance from the
 nearest foot joint to the ball's surface at contact events (something other than gravity
-accelerates the ball by more than 2 m/s^2 while it is under control); penetration = mean depth
+accelerates the ball by more than 2 m/s^2 while it is under control); foot on ball = share of
+the frames with the ball under control on which a foot touches it (the dataset's labelling rule:
+within 15 cm of an ankle or toe, 30 cm of a lifted foot); penetration = mean depth
 below the ground over all frames (feet) or the frames the ball is under control (ball); ball
 accel = mean ball acceleration while it is under control; strike jump = the largest one-frame
 rise of ball speed in a shoot segment, averaged over them (a sharp strike is one jump, a blurred

@@ -157,6 +157,12 @@ class Pipeline:
             future = gaussian_smooth(torch.cat([past, future], dim=-2), self.trajectory_smoothing)[..., past.shape[-2]:, :]
         return future
 
+    def skill_guidance_settings(self) -> dict:
+        """The skill guidance this pipeline samples with (given or the model's own), as the
+        keywords that make another Pipeline sample the same way."""
+        return {"skill_guidance": self.skill_guidance, "skill_guidance_skills": self.skill_guidance_skills,
+                "skill_guidance_share": self.skill_guidance_share}
+
     def describe_skill_guidance(self) -> str:
         """E.g. "2 on shoot, the first 2 of 8 steps", or "off"."""
         if self.skill_guidance == 1.0:
