@@ -252,10 +252,10 @@ def test_a_shipped_skill_guidance_weight_is_what_the_pipeline_samples_with(tiny_
         return pipeline.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0))
     assert torch.equal(sample(unguided), sample(Pipeline.load(tiny_model_dir)))
     assert not torch.allclose(sample(shipped), sample(unguided))
-    for option, value, message in (("--skill-guidance", "-1", "--skill-guidance: must be a number >= 0"),
+    for option, value, message in (("--skill-guidance", "-1", "--skill-guidance: skill guidance weight must be >= 0"),
                                    ("--skill-guidance-skills", "shoot,header",
-                                    "unknown skill(s) header; skills are dribble, trick, shoot"),
-                                   ("--skill-guidance-share", "0", "must be a share of the steps in (0, 1], got 0")):
+                                    "unknown skill(s) header for skill guidance; skills are dribble, trick, shoot"),
+                                   ("--skill-guidance-share", "0", "share must be in (0, 1] of the steps, got 0")):
         with pytest.raises(SystemExit) as exit:
             main(["models", "ship", str(tiny_model_dir), str(tmp_path / "bad"), option, value])
         assert exit.value.code == 2 and message in capsys.readouterr().err

@@ -36,10 +36,17 @@ def check_skill_guidance(weight: float | None = None, skills=None, share: float 
         raise ValueError(f"skill guidance share must be in (0, 1] of the steps, got {share}")
 
 
+def _checked(hint: str = "", **setting) -> None:
+    """check_skill_guidance for one command-line value, its error (and `hint`) as argparse's."""
+    try:
+        check_skill_guidance(**setting)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"{error}{hint}") from None
+
+
 def skill_guidance_weight(text: str) -> float:
     value = float(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"must be a number >= 0 (1: no guidance), got {text}")
+    _checked(weight=value)
     return value
 
 
@@ -48,16 +55,13 @@ def skill_names(text: str) -> tuple:
     names = tuple(name.strip() for name in text.split(",") if name.strip())
     if names == ("all",):
         return ()
-    unknown = [name for name in names if name not in SKILL_INDEX]
-    if unknown:
-        raise argparse.ArgumentTypeError(f"unknown skill(s) {', '.join(unknown)}; skills are {', '.join(SKILLS)} (or all)")
+    _checked(" (or all)", skills=names)
     return names
 
 
 def guidance_share(text: str) -> float:
     value = float(text)
-    if not 0 < value <= 1:
-        raise argparse.ArgumentTypeError(f"must be a share of the steps in (0, 1], got {text}")
+    _checked(share=value)
     return value
 
 
