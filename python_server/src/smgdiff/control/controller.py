@@ -40,7 +40,7 @@ from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, MotionCleanup
 from ..motion.clip import FPS
-from ..motion.features import ball_control_weight, decode_features
+from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
 from ..motion.played_ball import next_ball, with_ball
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
@@ -186,10 +186,10 @@ class Controller:
             return None
         return generation.features[generation.played:generation.played + 2]
 
-    def ball_reach(self) -> float:
-        """w_b of the ball where it is now, from the last frame played."""
+    def ball_in_reach(self) -> bool:
+        """The ball, where it is now, is within reach of the last frame played."""
         ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
-        return float(ball_control_weight(ball, self.history[-1:, Slices.ROOT_POS])[0])
+        return bool(ball_in_reach(ball, self.history[-1:, Slices.ROOT_POS])[0])
 
     def _time_the_shot(self, skill: str) -> None:
         """Before a generation of `skill`: a shot's run begins to brake at its first generation
@@ -197,7 +197,7 @@ class Controller:
         data's run-up shots do); any other skill ends the shot."""
         if skill != "shoot" or self.playing_skill != "shoot":
             self.shot_brake_from = None
-        if skill == "shoot" and self.shot_brake_from is None and self.ball_reach() > 0:
+        if skill == "shoot" and self.shot_brake_from is None and self.ball_in_reach():
             self.shot_brake_from = self.frame
 
     def _skill_for_generation(self) -> str:
@@ -333,7 +333,7 @@ class Engine:
                 joints=decoded.joints[i].numpy(), ball=decoded.ball[i].numpy(),
                 ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
                 contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
-                ball_in_reach=controller.ball_reach() > 0,
+                ball_in_reach=controller.ball_in_reach(),
                 trajectory={"frame": controller.frame, **trajectories},
                 cleanup=cleaned.item(i) if cleaned is not None else None)
             controller.playing_skill = skills[i]

@@ -30,6 +30,12 @@ def ball_control_weight(ball: torch.Tensor, root: torch.Tensor, radius: float = 
     return (1.0 - ground / radius).clamp(0.0, 1.0)
 
 
+def ball_in_reach(ball: torch.Tensor, root: torch.Tensor, radius: float = 2.0) -> torch.Tensor:
+    """[...] bool: the ball is within the control radius of the pelvis (w_b > 0), so the model
+    moves it. The played ball, the controller and contact guidance (on the w_b row) use this."""
+    return ball_control_weight(ball, root, radius) > 0
+
+
 def frame_displacement(x: torch.Tensor) -> torch.Tensor:
     """|x[t] - x[t-1]| along the time dim (-3 for [..., T, J, 3]); frame 0 copies frame 1."""
     step = (x[..., 1:, :, :] - x[..., :-1, :, :]).norm(dim=-1)

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from .clip import BALL_RADIUS
-from .features import ball_control_weight, decode_ball
+from .features import ball_control_weight, ball_in_reach, decode_ball
 from .layout import Slices
 from ..physics import advance_free_ball
 
@@ -79,7 +79,7 @@ class PlayedBalls:
         """A new generation from the frame [B, 160] last shown: the model moves the ball only
         where it is within reach now."""
         root = last_frame[..., Slices.ROOT_POS].detach().cpu().double()
-        self.in_reach = (ball_control_weight(torch.from_numpy(self.position), root) > 0).numpy()
+        self.in_reach = ball_in_reach(torch.from_numpy(self.position), root).numpy()
 
     def play(self, frames: torch.Tensor) -> torch.Tensor:
         """The generated frames [B, K, 160] about to be shown, in order, with the played ball's
