@@ -64,14 +64,17 @@ check-data: data
 
 # Reproduces models/demo on the built-in dataset: each stage on one thread, side by side (two
 # processes on two cores; more torch threads than free cores slows training many times over).
-# The motion denoiser trains in two runs: MOTION_STEPS on the data's own mix of windows, then a
-# run started from those weights with every skill drawn equally often (shots and tricks are a
-# fifth of the windows, and came out dribble-like without it), on a TUNE_SCHEDULE-step
-# learning-rate schedule stopped at TUNE_STEPS, where the evaluation's FID was best (see
-# models/demo/MODEL_CARD.md). The shipped model guides on the skill for shots only, on the first
+# Each model trains in two runs. The first draws windows in the data's own mix: TRAJECTORY_STEPS
+# for the TGM, MOTION_STEPS for the motion denoiser. The second starts from those weights with
+# every skill drawn equally often (shots, tricks and celebrations are a tenth to a fifth of the
+# windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
+# TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS, each where the
+# evaluation was best (see models/demo/MODEL_CARD.md). The shipped model guides on the skill for shots only, on the first
 # 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*; the card has the measurements).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500
+TGM_TUNE_STEPS ?= 1000
+TGM_TUNE_SCHEDULE ?= 1500
 MOTION_STEPS ?= 9000
 TUNE_STEPS ?= 1000
 TUNE_SCHEDULE ?= 3000
@@ -79,14 +82,19 @@ SKILL_GUIDANCE ?= 2
 SKILL_GUIDANCE_SKILLS ?= shoot
 SKILL_GUIDANCE_SHARE ?= 0.25
 train: data
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT)/base --force \
 		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT)/base --force \
 		--steps $(MOTION_STEPS) --batch-size 128 --save-every 250 --val-every 250 & motion=$$!; \
 	wait $$trajectory && wait $$motion
-	OMP_NUM_THREADS=2 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
+		--init-from $(TRAIN_OUT)/base/trajectory.pt --balance-skills 1 --lr 1.5e-4 \
+		--steps $(TGM_TUNE_STEPS) --schedule-steps $(TGM_TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
 		--init-from $(TRAIN_OUT)/base/motion.pt --balance-skills 1 --lr 2e-4 \
-		--steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250
+		--steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250 \
+		& motion=$$!; \
+	wait $$trajectory && wait $$motion
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
 		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE)
 

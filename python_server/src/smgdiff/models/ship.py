@@ -23,6 +23,9 @@ KNOWN_LIMITS = """\
 - Joint positions in the FK loss use the default skeleton; per-player bone scale is not an input.
 - The TGM's variety loss gives diversity from noise, but nothing checks that every hypothesis is
   plausible for every control.
+- Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
+  on the generated ball's jitter: a foot touches the ball on about three quarters of the frames it
+  is under control, where the data has two fifths (`smgdiff eval`, "Foot on ball").
 """
 
 
