@@ -32,7 +32,8 @@ def ball_control_weight(ball: torch.Tensor, root: torch.Tensor, radius: float = 
 
 def ball_in_reach(ball: torch.Tensor, root: torch.Tensor, radius: float = 2.0) -> torch.Tensor:
     """[...] bool: the ball is within the control radius of the pelvis (w_b > 0), so the model
-    moves it. The played ball, the controller and contact guidance (on the w_b row) use this."""
+    moves it. The played ball and the controller use this; contact guidance reads the same rule
+    off the encoded w_b row (Pipeline.contact_guided)."""
     return ball_control_weight(ball, root, radius) > 0
 
 
