@@ -1,10 +1,16 @@
 """Offline sampling (rollout, `smgdiff sample`), the compiled path and `smgdiff bench model`, on
 tiny random models with statistics from a tiny built-in dataset."""
+from pathlib import Path
+
 import pytest
 import torch
 from PIL import Image
 
 from smgdiff.cli import main
+from smgdiff.eval import metrics
+from smgdiff.eval.features import Evaluator
+from smgdiff.eval.harness import Conditions, embed_windows
+from smgdiff.eval.reading import read_clip
 from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
 from smgdiff.models.motion import MotionCondition
@@ -14,10 +20,11 @@ from smgdiff.models.pipeline import MOTION_FILE, Pipeline
 from smgdiff.models.ship import ship
 from smgdiff.models.rollout import rollout
 from smgdiff.motion.canonical import to_canonical
-from smgdiff.motion.features import encode_clip
+from smgdiff.motion.features import decode_features, encode_clip
 from smgdiff.motion.trajectory import to_canonical_trajectory, trajectory_from_features
 from smgdiff.render.figure import PANEL_HEIGHT, PANEL_WIDTH, TITLE_HEIGHT
-from smgdiff.skills import SKILL_INDEX
+from smgdiff.skeleton import Skeleton
+from smgdiff.skills import SKILL_INDEX, SKILLS
 
 TEST_CLIP = "synth_000001_trick"   # 195 frames, a test player's (p02) in the seed-1 set
 SEAM = 2
@@ -280,3 +287,43 @@ def test_shipped_skill_guidance_on_some_skills_and_steps_is_kept_and_can_be_over
     alike = Pipeline.load(tiny_model_dir, **everywhere.skill_guidance_settings())
     assert alike.describe_skill_guidance() == "2 on every skill, every step"
     assert alike.skill_guided.tolist() == [True] * 6
+
+
+SHIPPED_EVALUATOR = Path(__file__).resolve().parents[1] / "models" / "eval"
+
+
+def test_a_clip_reads_as_the_evaluation_counts_its_windows(tiny_clips):
+    clip = tiny_clips[TEST_CLIP]
+    evaluator = Evaluator.load(SHIPPED_EVALUATOR)
+    features = encode_clip(clip)[:130]
+    reading = read_clip(evaluator, features, clip.skeleton)
+    skill = torch.tensor([SKILL_INDEX[clip.skill]])
+    conditions = Conditions(features[None], skill, Skeleton(clip.skeleton.offsets[None]), [clip.name], [0])
+    windows = embed_windows(evaluator, features[None], conditions)
+    assert reading.windows == len(windows.skill) == 5          # frames 10, 25, .., 70: 60-frame windows
+    assert reading.share(clip.skill) == pytest.approx(metrics.skill_accuracy(windows.logits, windows.skill))
+    assert sum(reading.shares.values()) == pytest.approx(1.0)
+    predicted = windows.logits.argmax(-1)
+    for index, name in enumerate(SKILLS):
+        assert reading.share(name) == pytest.approx(float((predicted == index).float().mean()))
+    decoded = decode_features(features[None, PAST:], clip.skeleton)
+    assert reading.foot_on_ball == pytest.approx(metrics.ball_touch_share(decoded.joints, decoded.ball, decoded.ball_known))
+    with pytest.raises(ValueError, match="no 60-frame window"):
+        read_clip(evaluator, features[:60], clip.skeleton)
+
+
+def test_sample_prints_how_the_evaluator_reads_the_sample_and_the_truth(tiny_model_dir, tiny_data, tmp_path, capsys):
+    command = ["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", TEST_CLIP,
+               "--out", str(tmp_path / "s.png"), "--steps", "2", "--keep", "45"]
+    assert main(command + ["--frames", "100", "--evaluator", str(SHIPPED_EVALUATOR)]) == 0
+    said = capsys.readouterr().out
+    assert "reading of frames 10-99 (3 windows of 60 frames)" in said
+    table = said.split("windows of 60 frames):\n")[1].splitlines()
+    assert "read as trick" in table[0] and table[1].startswith("generated") and table[2].startswith("ground truth")
+    assert main(command + ["--frames", "100", "--evaluator", str(SHIPPED_EVALUATOR), "--no-reading"]) == 0
+    assert "reading" not in capsys.readouterr().out
+    assert main(command + ["--frames", "40", "--evaluator", str(SHIPPED_EVALUATOR)]) == 0
+    assert "nothing to read (ask for more --frames)" in capsys.readouterr().out
+    assert main(command + ["--frames", "100", "--evaluator", str(tmp_path / "none")]) == 2
+    error = capsys.readouterr().err
+    assert "no evaluator at" in error and "Traceback" not in error

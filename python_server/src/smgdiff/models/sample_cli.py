@@ -8,6 +8,8 @@ import torch
 from ..data.soccerx import MANIFEST, UnusableClip, read_clip_in_tree
 from ..data.windows import FUTURE, PAST
 from ..errors import UserError
+from ..eval.features import EVALUATOR_FILE, Evaluator
+from ..eval.reading import format_readings, read_clip, readable
 from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
@@ -22,6 +24,7 @@ from .rollout import rollout
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
 LISTED_CLIPS = 8     # clip names an error message offers
+DEFAULT_EVALUATOR = Path("models/eval")
 
 
 def register(commands):
@@ -65,6 +68,12 @@ def register(commands):
     sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",
                         help="follow the clip's true trajectory (default), or let the TGM generate "
                              "each trajectory from the true one's waypoints")
+    sample.add_argument("--evaluator", metavar="DIR", type=Path,
+                        help=f"after writing, print how this skill classifier reads the generated clip and the "
+                             f"truth (share of its windows taken for the clip's skill, as the evaluation counts "
+                             f"them), with foot slide and how often the ball sits on a foot (default: "
+                             f"{DEFAULT_EVALUATOR} when it holds {EVALUATOR_FILE})")
+    sample.add_argument("--no-reading", action="store_true", help="skip that reading")
     sample.set_defaults(run=run_sample)
 
 
@@ -142,8 +151,34 @@ def generated_track(features: torch.Tensor, clip: Clip) -> Track:
     return Track(decoded.joints, decoded.ball, "generated", clip.skill, decoded.foot_ground, decoded.foot_ball)
 
 
+def reading_evaluator(args) -> Evaluator | None:
+    """The evaluator that reads the sample: --evaluator's (an error if it is not one), else the
+    shipped one when it is there; None with --no-reading or none found."""
+    if args.no_reading:
+        return None
+    if args.evaluator is not None:
+        return Evaluator.load(args.evaluator)
+    return Evaluator.load(DEFAULT_EVALUATOR) if (DEFAULT_EVALUATOR / EVALUATOR_FILE).is_file() else None
+
+
+def print_reading(evaluator: Evaluator | None, generated: torch.Tensor, clip: Clip, frames: int) -> None:
+    if evaluator is None:
+        print(f"no evaluator at {DEFAULT_EVALUATOR}: pass --evaluator DIR to see how the sample reads")
+        return
+    if not readable(frames, evaluator):
+        print(f"{frames} frames hold no {evaluator.window}-frame evaluator window after the first {PAST}: "
+              f"nothing to read (ask for more --frames)")
+        return
+    readings = {"generated": read_clip(evaluator, generated, clip.skeleton),
+                "ground truth": read_clip(evaluator, encode_clip(clip)[:frames], clip.skeleton)}
+    print(f"the evaluator's reading of frames {PAST}-{frames - 1} ({readings['generated'].windows} windows of "
+          f"{evaluator.window} frames):")
+    print(format_readings(readings, clip.skill))
+
+
 def run_sample(args) -> int:
     check_options(args)
+    evaluator = reading_evaluator(args)
     pipeline = Pipeline.load(args.model, steps=args.steps,
                              contact_guidance=None if args.no_guidance else GuidanceConfig(),
                              **skill_guidance_options(args))
@@ -169,4 +204,6 @@ def run_sample(args) -> int:
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,
                         title=title, progress=True)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
+    if not args.no_reading:
+        print_reading(evaluator, generated, clip, frames)
     return 0
