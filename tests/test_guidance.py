@@ -10,6 +10,7 @@ from smgdiff.models.diffusion import GuidanceContext, Sampler, Schedule
 from smgdiff.models.guidance import ContactGuidance, GuidanceConfig, contact_distance, contact_events
 from smgdiff.motion.layout import Slices
 from smgdiff.skeleton import FOOT_JOINTS
+from smgdiff.skills import SKILL_INDEX, SKILLS
 
 
 @pytest.fixture(scope="module")
@@ -158,17 +159,57 @@ def test_only_generations_that_begin_with_the_ball_in_reach_are_guided(tiny_payl
     from smgdiff.models.pipeline import Pipeline
     eager = GuidanceConfig(acceleration_threshold=0.0, distance_threshold=0.0)   # every known-ball frame pulls
     pipelines = {name: Pipeline(*tiny_payloads, contact_guidance=config) for name, config in
-                 (("off", None), ("with ball", eager), ("paper", GuidanceConfig(**{**eager.to_dict(), "only_with_ball": False})))}
+                 (("off", None), ("with ball", eager), ("paper", GuidanceConfig(**{**eager.to_dict(), "only_with_ball": False, "skills": SKILLS})))}
     stats = pipelines["off"].feature_stats
     past = stats.mean.expand(2, PAST, -1).clone()
     past[:, :, Slices.BALL_WEIGHT] = torch.tensor([0.8, 0.0])[:, None, None]   # item 1: the ball out of reach
     past[1, :, Slices.BALL_REL] = 0.0
     trajectory = pipelines["off"].motion_trajectory_stats.mean.expand(2, 45, -1)
-    skill = torch.tensor([0, 5])
+    skill = torch.tensor([1, 5])   # a trick, a move
     out = {name: p.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0)) for name, p in pipelines.items()}
-    assert pipelines["with ball"].contact_guided(past).tolist() == [True, False]
-    assert pipelines["paper"].contact_guided(past) is None and pipelines["off"].contact_guided(past) is None
+    assert pipelines["with ball"].contact_guided(skill, past).tolist() == [True, False]
+    assert pipelines["paper"].contact_guided(skill, past) is None and pipelines["off"].contact_guided(skill, past) is None
     assert torch.equal(out["with ball"][1], out["off"][1])
     assert not torch.allclose(out["with ball"][0], out["off"][0])
     assert torch.equal(out["with ball"][0], out["paper"][0])
     assert not torch.allclose(out["paper"][1], out["off"][1])
+
+
+def test_only_the_guided_skills_are_guided(tiny_payloads):
+    """By default dribbles are left out (GuidanceConfig.skills); 'all' is the paper's rule."""
+    from smgdiff.models.pipeline import Pipeline
+    eager = GuidanceConfig(acceleration_threshold=0.0, distance_threshold=0.0)
+    configs = {"off": None, "default": eager, "every skill": GuidanceConfig(**{**eager.to_dict(), "skills": SKILLS}),
+               "tricks only": GuidanceConfig(**{**eager.to_dict(), "skills": ("trick",)})}
+    pipelines = {name: Pipeline(*tiny_payloads, contact_guidance=config) for name, config in configs.items()}
+    stats = pipelines["off"].feature_stats
+    past = stats.mean.expand(3, PAST, -1).clone()
+    past[:, :, Slices.BALL_WEIGHT] = 0.8                       # every item has the ball in reach
+    trajectory = pipelines["off"].motion_trajectory_stats.mean.expand(3, 45, -1)
+    skill = torch.tensor([SKILL_INDEX["dribble"], SKILL_INDEX["trick"], SKILL_INDEX["shoot"]])
+    assert pipelines["default"].contact_guided(skill, past).tolist() == [False, True, True]
+    assert pipelines["every skill"].contact_guided(skill, past).tolist() == [True, True, True]
+    assert pipelines["tricks only"].contact_guided(skill, past).tolist() == [False, True, False]
+    out = {name: p.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0)) for name, p in pipelines.items()}
+    assert torch.equal(out["default"][0], out["off"][0])         # the dribble: as unguided
+    assert not torch.allclose(out["every skill"][0], out["off"][0])
+    assert torch.equal(out["default"][1:], out["every skill"][1:])
+    assert torch.equal(out["tricks only"][2], out["off"][2]) and torch.equal(out["tricks only"][1], out["default"][1])
+    assert GuidanceConfig().describe_skills() == "all but dribble"
+    assert configs["every skill"].describe_skills() == "every skill" and configs["tricks only"].describe_skills() == "trick"
+    with pytest.raises(ValueError, match="unknown skill.*dribl.*for contact guidance"):
+        GuidanceConfig(skills=("dribl",))
+
+
+def test_contact_guidance_skills_on_the_command_line(tiny_model_dir, tiny_data, tmp_path, capsys):
+    from smgdiff.cli import main
+    from smgdiff.models.guidance import contact_guidance_skills
+    assert contact_guidance_skills("all") == SKILLS and contact_guidance_skills("trick, shoot") == ("trick", "shoot")
+    out = tmp_path / "s.png"
+    command = ["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", "synth_000001_trick",
+               "--out", str(out), "--frames", "16", "--steps", "2", "--no-reading"]
+    with pytest.raises(SystemExit) as exited:
+        main(command + ["--contact-guidance-skills", "dribl"])
+    assert exited.value.code == 2
+    assert "unknown skill(s) dribl for contact guidance" in capsys.readouterr().err and not out.exists()
+    assert main(command + ["--contact-guidance-skills", "all"]) == 0 and out.stat().st_size > 0

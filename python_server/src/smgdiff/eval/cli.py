@@ -5,6 +5,7 @@ from pathlib import Path
 import torch
 
 from ..errors import UserError
+from ..models.guidance import add_contact_guidance_option, contact_guidance_option
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from .contacts import compare_contacts
 from .features import EVALUATOR_FILE
@@ -37,6 +38,7 @@ def add_condition_options(parser, subset: int | None):
     parser.add_argument("--batch", metavar="B", type=int, default=EVAL_DEFAULTS.batch,
                         help=f"conditions per model call (default {EVAL_DEFAULTS.batch})")
     add_skill_guidance_option(parser)
+    add_contact_guidance_option(parser)
     parser.add_argument("--threads", metavar="T", type=int, default=1,
                         help="torch threads (default 1: timings are per thread, and on a busy 2-core "
                              "machine a second thread slows torch down)")
@@ -89,7 +91,7 @@ def settings_of(args) -> EvalSettings:
     torch.set_num_threads(args.threads)
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
                         split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
-                        skill_guidance=skill_guidance_options(args))
+                        skill_guidance=skill_guidance_options(args), guidance=contact_guidance_option(args))
 
 
 def run_eval(args) -> int:

@@ -18,7 +18,7 @@ SMGDiff by the one part it names.
 - SMGDiff at 2/4/8/16/32 denoising steps (the runtime table).
 """
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -30,6 +30,7 @@ from ..models.pipeline import Pipeline
 from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
 from ..motion.trajectory import WAYPOINT_FRAMES, TrajectorySlices
+from ..skills import SKILLS
 from .motion_matching import MotionDatabase, MotionMatching
 
 # Frames played from each generation before the next (the controller's default apply_frames).
@@ -124,13 +125,17 @@ class Method:
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
                        guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
     """SMGDiff first, then its ablations and the baselines. (`smgdiff eval contacts` compares the
-    guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill."""
+    guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill,
+    "CGM on every skill" (the paper's rule) when `guidance` leaves some skill out."""
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
     skill_ablation = [Method("w/o skill guidance", sampling_view(pipeline, steps, guidance, 1.0), steps=steps)] \
         if pipeline.skill_guidance != 1.0 else []
+    every_skill = [Method("CGM on every skill", sampling_view(pipeline, steps, replace(guidance, skills=SKILLS)),
+                          steps=steps)] if not guidance.guides_every_skill() else []
     return [Method("SMGDiff", guided, steps=steps),
             *skill_ablation,
+            *every_skill,
             Method("w/o cleanup", guided, steps=steps, cleanup=None),
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
             Method("w/o CGM", unguided, steps=steps),

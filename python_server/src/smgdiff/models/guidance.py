@@ -21,11 +21,15 @@
   contact to mean anything.
 - Only generations that begin with the ball in reach are guided (`only_with_ball`, the played
   ball's rule): without it the model's ball is never shown.
+- Only the skills in `skills` are guided: by default every skill but dribble, where the paper's
+  events fire on the generated ball's jitter on most frames and the pull bends the stride
+  (measurements at GuidanceConfig.skills).
 
 Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
 the network per guided step).
 """
+import argparse
 from dataclasses import asdict, dataclass
 
 import torch
@@ -38,6 +42,7 @@ from ..motion.features import decode_features
 from ..motion.layout import Slices
 from ..physics import GRAVITY
 from ..skeleton import FOOT_JOINTS, Skeleton
+from ..skills import SKILL_INDEX, SKILLS
 from .diffusion import GuidanceContext, Sampler
 
 
@@ -85,9 +90,70 @@ class GuidanceConfig:
     # contact error 7.1 / 6.9 / 6.9 / 7.0 cm against 7.0 / 6.8 / 7.0 / 6.9; celebrations read
     # worse (25 / 29 / 23 / 26% against 39 / 38 / 43 / 39%), stands and moves better.
     only_with_ball: bool = True
+    # The skills whose generations are guided; SKILLS is the paper's rule. Dribbles are left out:
+    # there the paper's events fire on 86% of the generated frames (3% of the data's), so the pull
+    # glued the ball to a foot and bent the stride. Measured with protocol 1 on the demo models
+    # (144 segments, cleanup, skill guidance, the played ball, seeds 0-3, means): without
+    # dribbles skill accuracy 62.9% against 60.0% (dribbles 77% against 65%, the other skills
+    # within a point or two), FID 1.13 against 1.12, the ball on a foot on 57% of the controlled
+    # frames against 74% (the data 40%); the contact error at the paper's events rises to 12.2 cm
+    # against 6.9 (18.3 without CGM), as dribbles' events go unguided.
+    skills: tuple = tuple(name for name in SKILLS if name != "dribble")
+
+    def __post_init__(self):
+        self.skills = tuple(self.skills)
+        unknown = [name for name in self.skills if name not in SKILL_INDEX]
+        if unknown:
+            raise ValueError(f"unknown skill(s) {', '.join(map(str, unknown))} for contact guidance; "
+                             f"skills are {', '.join(SKILLS)}")
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def guides_every_skill(self) -> bool:
+        return set(self.skills) == set(SKILLS)
+
+    def describe_skills(self) -> str:
+        """"every skill", "all but dribble", or the guided skills' names."""
+        if self.guides_every_skill():
+            return "every skill"
+        left_out = [name for name in SKILLS if name not in self.skills]
+        return f"all but {','.join(left_out)}" if len(left_out) < len(self.skills) else ",".join(self.skills)
+
+    def guided_skills(self, skill: torch.Tensor) -> torch.Tensor:
+        """[B] bool: which of the skill indices [B] this guidance guides."""
+        return torch.isin(skill, torch.tensor([SKILL_INDEX[name] for name in self.skills], dtype=skill.dtype,
+                                              device=skill.device))
+
+
+def contact_guidance_skills(text: str) -> tuple:
+    """`--contact-guidance-skills`: `shoot,trick` -> ("shoot", "trick"); "all" -> every skill."""
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if names == ("all",):
+        return SKILLS
+    if not names:
+        raise argparse.ArgumentTypeError("give the skills to guide, comma-separated, or all")
+    try:
+        return GuidanceConfig(skills=names).skills
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"{error} (or all)") from None
+
+
+def add_contact_guidance_option(parser, no_guidance: str | None = None) -> None:
+    """`--contact-guidance-skills S,..` for the commands that sample with contact guidance, and
+    `--no-guidance` (with the help text `no_guidance`) where it can be turned off."""
+    if no_guidance:
+        parser.add_argument("--no-guidance", action="store_true", help=no_guidance)
+    parser.add_argument("--contact-guidance-skills", metavar="S,..", type=contact_guidance_skills,
+                        help=f"the skills whose generations contact guidance guides, comma-separated, or 'all' "
+                             f"(the paper's rule) (default: {','.join(GuidanceConfig().skills)})")
+
+
+def contact_guidance_option(args) -> "GuidanceConfig | None":
+    """The GuidanceConfig of `add_contact_guidance_option`'s arguments (None: --no-guidance)."""
+    if getattr(args, "no_guidance", False):
+        return None
+    return GuidanceConfig() if args.contact_guidance_skills is None else GuidanceConfig(skills=args.contact_guidance_skills)
 
 
 # A ball whose centre is this high is off the ground (2 cm above resting on it).

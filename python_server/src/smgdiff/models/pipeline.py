@@ -211,12 +211,17 @@ class Pipeline:
                 encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
         x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device,
-                                 hooked=self.contact_guided(past_features))
+                                 hooked=self.contact_guided(skill, past_features))
         return self.feature_stats.denormalise(x0)
 
-    def contact_guided(self, past_features: torch.Tensor) -> torch.Tensor | None:
-        """[B] bool: the items contact guidance may change, those whose last past frame [B, 10, 160]
-        has the ball in reach (None: every item, or no contact guidance)."""
-        if self.contact_guidance is None or not self.contact_guidance.only_with_ball:
+    def contact_guided(self, skill: torch.Tensor, past_features: torch.Tensor) -> torch.Tensor | None:
+        """[B] bool: the items contact guidance may change, those of a guided skill ([B] indices)
+        whose last past frame [B, 10, 160] has the ball in reach when it asks for that (None: every
+        item, or no contact guidance)."""
+        config = self.contact_guidance
+        if config is None or (not config.only_with_ball and config.guides_every_skill()):
             return None
-        return past_features[:, -1, Slices.BALL_WEIGHT.start] > 0
+        guided = config.guided_skills(skill.to(self.device))
+        if config.only_with_ball:
+            guided = guided & (past_features[:, -1, Slices.BALL_WEIGHT.start] > 0).to(self.device)
+        return guided

@@ -18,7 +18,7 @@ from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
 from .diffusion import ALLOWED_STEPS
-from .guidance import GuidanceConfig
+from .guidance import add_contact_guidance_option, contact_guidance_option
 from .pipeline import Pipeline, add_skill_guidance_option, skill_guidance_options
 from .rollout import rollout
 
@@ -54,8 +54,7 @@ def register(commands):
     sample.add_argument("--keep", metavar="K", type=int, default=15,
                         help=f"frames kept of each {FUTURE} generated (default 15)")
     sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
-    sample.add_argument("--no-guidance", action="store_true",
-                        help="sample without contact guidance (default: with it, as the server does)")
+    add_contact_guidance_option(sample, "sample without contact guidance (default: with it, as the server does)")
     add_skill_guidance_option(sample)
     sample.add_argument("--model-ball", action="store_true",
                         help="draw the model's own ball rows instead of the ball as the server plays it (the model's "
@@ -179,8 +178,9 @@ def print_reading(evaluator: Evaluator | None, generated: torch.Tensor, clip: Cl
 def run_sample(args) -> int:
     check_options(args)
     evaluator = reading_evaluator(args)
+    guidance = contact_guidance_option(args)
     pipeline = Pipeline.load(args.model, steps=args.steps,
-                             contact_guidance=None if args.no_guidance else GuidanceConfig(),
+                             contact_guidance=guidance,
                              **skill_guidance_options(args))
     if not args.data.is_dir():
         raise UserError(f"--data {args.data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
@@ -198,7 +198,8 @@ def run_sample(args) -> int:
                         played_ball=not args.model_ball, ball_start=clip.ball_position[PAST - 1][None].float())[0]
     ball_note = ", the model's own ball" if args.model_ball else ""
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
-             f"steps, seed {args.seed}, {args.trajectory} trajectory, CGM {'off' if args.no_guidance else 'on'}, "
+             f"steps, seed {args.seed}, {args.trajectory} trajectory, "
+             f"CGM {'off' if guidance is None else 'on ' + guidance.describe_skills()}, "
              f"skill guidance {pipeline.describe_skill_guidance()}, "
              f"cleanup {'off' if args.no_cleanup else 'on'}{ball_note}")
     out = render_frames([generated_track(generated, clip), truth_track(clip, frames)], args.out,

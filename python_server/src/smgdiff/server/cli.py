@@ -11,7 +11,7 @@ import torch
 from ..atomic import atomic_path
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
-from ..models.guidance import GuidanceConfig
+from ..models.guidance import add_contact_guidance_option, contact_guidance_option
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from ..motion.cleanup import CleanupConfig
 from ..progress import Progress
@@ -54,7 +54,7 @@ def register_serve(commands):
                        help=f"largest client message (default {MAX_MESSAGE_BYTES})")
     serve.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
                        help="model execution path (default eager; compile uses torch.compile)")
-    serve.add_argument("--no-guidance", action="store_true", help="turn contact guidance (CGM) off")
+    add_contact_guidance_option(serve, "turn contact guidance (CGM) off")
     add_skill_guidance_option(serve)
     serve.add_argument("--no-cleanup", action="store_true",
                        help="send the model's raw frames, without the motion cleanup (seam inertialization, "
@@ -84,7 +84,7 @@ def run_serve(args) -> int:
                         format="%(asctime)s %(levelname)-7s %(message)s")
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
-    engine = Engine.load(args.model, execution=args.execution, guidance=None if args.no_guidance else GuidanceConfig(),
+    engine = Engine.load(args.model, execution=args.execution, guidance=contact_guidance_option(args),
                          cleanup=None if args.no_cleanup else CleanupConfig(), **skill_guidance_options(args))
     # The first generation pays for lazy initialisation; pay it before the first client does.
     engine.new_controller().step(Control((0.0, 1.0), 0.5, "dribble"))
