@@ -69,7 +69,7 @@ check-data: data
 # every skill drawn equally often (shots, tricks and celebrations are a tenth to a fifth of the
 # windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
 # TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS, each where the
-# evaluation was best (see models/demo/MODEL_CARD.md). The shipped model guides on the skill for shots only, on the first
+# evaluation was best (see models/demo/MODEL_CARD.md: later steps of both were measured too). The shipped model guides on the skill for shots only, on the first
 # 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*; the card has the measurements).
 TRAIN_OUT ?= out/train
 TRAJECTORY_STEPS ?= 1500

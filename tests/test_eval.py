@@ -266,15 +266,16 @@ def test_the_skill_guidance_ablation_is_there_when_the_pipeline_guides_on_the_sk
     assert guided["w/o skill guidance"].model.denoiser is guided["SMGDiff"].model.denoiser
 
 
-def test_the_every_skill_contact_guidance_row_is_there_when_the_guidance_leaves_a_skill_out(tiny_model_dir, database):
+def test_the_contact_guidance_row_guides_the_other_set_of_skills(tiny_model_dir, database):
     from smgdiff.models.guidance import GuidanceConfig
     from smgdiff.skills import SKILLS
     methods = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir), database)}
-    assert methods["SMGDiff"].model.contact_guidance.skills == GuidanceConfig().skills != SKILLS
-    assert methods["CGM on every skill"].model.contact_guidance == GuidanceConfig(skills=SKILLS)
-    assert methods["CGM on every skill"].model.denoiser is methods["SMGDiff"].model.denoiser
-    paper = comparison_methods(Pipeline.load(tiny_model_dir), database, GuidanceConfig(skills=SKILLS))
-    assert "CGM on every skill" not in [method.name for method in paper]
+    assert methods["SMGDiff"].model.contact_guidance == GuidanceConfig() and GuidanceConfig().skills == SKILLS
+    assert methods["CGM w/o dribbles"].model.contact_guidance == GuidanceConfig(skills=SKILLS[1:])
+    assert methods["CGM w/o dribbles"].model.denoiser is methods["SMGDiff"].model.denoiser
+    some = comparison_methods(Pipeline.load(tiny_model_dir), database, GuidanceConfig(skills=("trick",)))
+    assert [m.model.contact_guidance for m in some if m.name == "CGM on every skill"] == [GuidanceConfig()]
+    assert "CGM w/o dribbles" not in [method.name for method in some]
 
 
 def tiny_recording(path, frames: int = 75):
@@ -292,7 +293,7 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     report = json.loads((out / "eval.json").read_text())
     true = report["true_trajectories"]
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
-    methods = ["SMGDiff", "w/o skill guidance", "CGM on every skill", "w/o cleanup", "w/o TGM", "w/o CGM", "CM",
+    methods = ["SMGDiff", "w/o skill guidance", "CGM w/o dribbles", "w/o cleanup", "w/o TGM", "w/o CGM", "CM",
                "Motion matching"]
     assert list(true["methods"]) == methods and list(report["recorded_inputs"]["methods"]) == methods
     assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
@@ -322,7 +323,7 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
                  "--json", str(tmp_path / "contacts.json")]) == 0
     lines = capsys.readouterr().out.splitlines()
     variants = {f"{wrt} {rule} {events}" for wrt in ("x0", "x_t") for rule in ("polyak", "dsg") for events in ("label", "accel")}
-    variants |= {"x0 polyak smooth", "x_t polyak smooth", "x0 polyak all items", "x0 polyak all skills"}
+    variants |= {"x0 polyak smooth", "x_t polyak smooth", "x0 polyak all items", "x0 polyak no dribble"}
     for variant in variants | {"ground truth", "no CGM"}:
         assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())

@@ -176,10 +176,11 @@ def test_only_generations_that_begin_with_the_ball_in_reach_are_guided(tiny_payl
 
 
 def test_only_the_guided_skills_are_guided(tiny_payloads):
-    """By default dribbles are left out (GuidanceConfig.skills); 'all' is the paper's rule."""
+    """GuidanceConfig.skills: every skill by default (the paper's rule), or some of them."""
     from smgdiff.models.pipeline import Pipeline
     eager = GuidanceConfig(acceleration_threshold=0.0, distance_threshold=0.0)
-    configs = {"off": None, "default": eager, "every skill": GuidanceConfig(**{**eager.to_dict(), "skills": SKILLS}),
+    configs = {"off": None, "no dribbles": GuidanceConfig(**{**eager.to_dict(), "skills": SKILLS[1:]}),
+               "every skill": eager,
                "tricks only": GuidanceConfig(**{**eager.to_dict(), "skills": ("trick",)})}
     pipelines = {name: Pipeline(*tiny_payloads, contact_guidance=config) for name, config in configs.items()}
     stats = pipelines["off"].feature_stats
@@ -187,15 +188,15 @@ def test_only_the_guided_skills_are_guided(tiny_payloads):
     past[:, :, Slices.BALL_WEIGHT] = 0.8                       # every item has the ball in reach
     trajectory = pipelines["off"].motion_trajectory_stats.mean.expand(3, 45, -1)
     skill = torch.tensor([SKILL_INDEX["dribble"], SKILL_INDEX["trick"], SKILL_INDEX["shoot"]])
-    assert pipelines["default"].contact_guided(skill, past).tolist() == [False, True, True]
+    assert pipelines["no dribbles"].contact_guided(skill, past).tolist() == [False, True, True]
     assert pipelines["every skill"].contact_guided(skill, past).tolist() == [True, True, True]
     assert pipelines["tricks only"].contact_guided(skill, past).tolist() == [False, True, False]
     out = {name: p.future_motion(skill, past, trajectory, torch.Generator().manual_seed(0)) for name, p in pipelines.items()}
-    assert torch.equal(out["default"][0], out["off"][0])         # the dribble: as unguided
+    assert torch.equal(out["no dribbles"][0], out["off"][0])         # the dribble: as unguided
     assert not torch.allclose(out["every skill"][0], out["off"][0])
-    assert torch.equal(out["default"][1:], out["every skill"][1:])
-    assert torch.equal(out["tricks only"][2], out["off"][2]) and torch.equal(out["tricks only"][1], out["default"][1])
-    assert GuidanceConfig().describe_skills() == "all but dribble"
+    assert torch.equal(out["no dribbles"][1:], out["every skill"][1:])
+    assert torch.equal(out["tricks only"][2], out["off"][2]) and torch.equal(out["tricks only"][1], out["no dribbles"][1])
+    assert configs["no dribbles"].describe_skills() == "all but dribble" and GuidanceConfig().skills == SKILLS
     assert configs["every skill"].describe_skills() == "every skill" and configs["tricks only"].describe_skills() == "trick"
     with pytest.raises(ValueError, match="unknown skill.*dribl.*for contact guidance"):
         GuidanceConfig(skills=("dribl",))

@@ -18,17 +18,16 @@ from ..data.windows import PAST
 from ..models.pipeline import Pipeline
 from ..motion.features import decode_features
 from ..progress import Progress
-from ..skills import SKILLS
 from . import metrics
 from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
-from .methods import Method, sampling_view
+from .methods import NO_DRIBBLES, Method, sampling_view
 
 # (name, changes to the default GuidanceConfig; None: no guidance). "label" events also need the
 # model's own foot-ball contact prediction; "accel" events are the paper's, ball acceleration alone;
 # "smooth" events are the paper's on the ball smoothed as the cleanup shows it (event_sigma);
 # "all items" guides generations that begin without the ball in reach too (the paper's rule;
-# the others guide only those that begin with it, only_with_ball); "all skills" guides dribbles
-# too (the paper's rule; the others leave them out, GuidanceConfig.skills).
+# the others guide only those that begin with it, only_with_ball); "no dribble" leaves dribbles
+# unguided (GuidanceConfig.skills).
 VARIANTS = (("no CGM", None),
             ("x0 polyak label", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": True}),
             ("x0 dsg label", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": True}),
@@ -36,7 +35,7 @@ VARIANTS = (("no CGM", None),
             ("x_t dsg label", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": True}),
             ("x0 polyak accel", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": False}),
             ("x0 polyak all items", {"wrt": "x0", "step_rule": "polyak", "only_with_ball": False}),
-            ("x0 polyak all skills", {"wrt": "x0", "step_rule": "polyak", "skills": SKILLS}),
+            ("x0 polyak no dribble", {"wrt": "x0", "step_rule": "polyak", "skills": NO_DRIBBLES}),
             ("x0 dsg accel", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": False}),
             ("x_t polyak accel", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False}),
             ("x_t dsg accel", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": False}),

@@ -122,20 +122,30 @@ class Method:
                        cleanup=self.cleanup, skeleton=skeleton, ball_start=ball)
 
 
+NO_DRIBBLES = tuple(name for name in SKILLS if name != "dribble")
+
+
+def guidance_contrast(guidance: GuidanceConfig) -> tuple[str, GuidanceConfig]:
+    """The row that contact guidance's choice of skills is judged against: without dribbles when
+    it guides every skill (GuidanceConfig.skills has the measurements), else on every skill."""
+    if guidance.guides_every_skill():
+        return "CGM w/o dribbles", replace(guidance, skills=NO_DRIBBLES)
+    return "CGM on every skill", replace(guidance, skills=SKILLS)
+
+
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
                        guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
     """SMGDiff first, then its ablations and the baselines. (`smgdiff eval contacts` compares the
-    guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill,
-    "CGM on every skill" (the paper's rule) when `guidance` leaves some skill out."""
+    guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill;
+    `guidance_contrast` names the row of contact guidance on another set of skills."""
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
     skill_ablation = [Method("w/o skill guidance", sampling_view(pipeline, steps, guidance, 1.0), steps=steps)] \
         if pipeline.skill_guidance != 1.0 else []
-    every_skill = [Method("CGM on every skill", sampling_view(pipeline, steps, replace(guidance, skills=SKILLS)),
-                          steps=steps)] if not guidance.guides_every_skill() else []
+    contrast, contrast_guidance = guidance_contrast(guidance)
     return [Method("SMGDiff", guided, steps=steps),
             *skill_ablation,
-            *every_skill,
+            Method(contrast, sampling_view(pipeline, steps, contrast_guidance), steps=steps),
             Method("w/o cleanup", guided, steps=steps, cleanup=None),
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
             Method("w/o CGM", unguided, steps=steps),

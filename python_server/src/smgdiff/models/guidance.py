@@ -21,9 +21,9 @@
   contact to mean anything.
 - Only generations that begin with the ball in reach are guided (`only_with_ball`, the played
   ball's rule): without it the model's ball is never shown.
-- Only the skills in `skills` are guided: by default every skill but dribble, where the paper's
-  events fire on the generated ball's jitter on most frames and the pull bends the stride
-  (measurements at GuidanceConfig.skills).
+- Only the skills in `skills` are guided, by default all of them; leaving dribbles out, where
+  the paper's events fire on the generated ball's jitter on most frames, is measured at
+  GuidanceConfig.skills.
 
 Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
@@ -90,15 +90,19 @@ class GuidanceConfig:
     # contact error 7.1 / 6.9 / 6.9 / 7.0 cm against 7.0 / 6.8 / 7.0 / 6.9; celebrations read
     # worse (25 / 29 / 23 / 26% against 39 / 38 / 43 / 39%), stands and moves better.
     only_with_ball: bool = True
-    # The skills whose generations are guided; SKILLS is the paper's rule. Dribbles are left out:
-    # there the paper's events fire on 86% of the generated frames (3% of the data's), so the pull
-    # glued the ball to a foot and bent the stride. Measured with protocol 1 on the demo models
-    # (144 segments, cleanup, skill guidance, the played ball, seeds 0-3, means): without
-    # dribbles skill accuracy 62.9% against 60.0% (dribbles 77% against 65%, the other skills
-    # within a point or two), FID 1.13 against 1.12, the ball on a foot on 57% of the controlled
-    # frames against 74% (the data 40%); the contact error at the paper's events rises to 12.2 cm
-    # against 6.9 (18.3 without CGM), as dribbles' events go unguided.
-    skills: tuple = tuple(name for name in SKILLS if name != "dribble")
+    # The skills whose generations are guided; SKILLS, the default, is the paper's rule. On
+    # dribbles the paper's events fire on 86% of the generated frames (3% of the data's), so the
+    # pull glues the ball to a foot and bends the stride; leaving dribbles out (the evaluation's
+    # "CGM w/o dribbles" row) reads more dribbles as dribbles but costs the tricks and shots that
+    # follow a dribble. Measured on the demo models (cleanup, skill guidance, the played ball,
+    # seeds 0-3, means), w/o dribbles against every skill: protocol 1 (144 segments, each one
+    # skill from a true past) skill accuracy 62.9% against 60.0%, dribbles 77% against 65%, FID
+    # 1.13 against 1.12, the ball on a foot 57% of its controlled frames against 74% (the data
+    # 40%), contact error 12.2 cm against 6.9; protocol 2 (the recorded input streams, where
+    # tricks and shots come out of a dribble, as in play) the same 32.5% of the windows, dribbles
+    # 55% against 31%, but tricks 19% against 75% and shots 25% against 92%, FID 6.34 against
+    # 6.13. Play is protocol 2's case, so every skill is guided by default.
+    skills: tuple = SKILLS
 
     def __post_init__(self):
         self.skills = tuple(self.skills)
@@ -145,8 +149,8 @@ def add_contact_guidance_option(parser, no_guidance: str | None = None) -> None:
     if no_guidance:
         parser.add_argument("--no-guidance", action="store_true", help=no_guidance)
     parser.add_argument("--contact-guidance-skills", metavar="S,..", type=contact_guidance_skills,
-                        help=f"the skills whose generations contact guidance guides, comma-separated, or 'all' "
-                             f"(the paper's rule) (default: {','.join(GuidanceConfig().skills)})")
+                        help="the skills whose generations contact guidance guides, comma-separated, or 'all' "
+                             "(default: all, the paper's rule)")
 
 
 def contact_guidance_option(args) -> "GuidanceConfig | None":
