@@ -24,9 +24,12 @@ KNOWN_LIMITS = """\
 - The TGM's variety loss gives diversity from noise, but nothing checks that every hypothesis is
   plausible for every control.
 - Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
-  on the generated ball's jitter. It leaves dribbles out by default for that reason
-  (`GuidanceConfig.skills`); on the skills it guides, a foot still touches the ball more often
-  than in the data (`smgdiff eval`, "Foot on ball").
+  on the generated ball's jitter: a foot touches the ball on about three quarters of the frames it
+  is under control, where the data has two fifths (`smgdiff eval`, "Foot on ball"). Leaving
+  dribbles out (`GuidanceConfig.skills`) brings that down but costs the tricks and shots that
+  follow a dribble.
+- With the player standing and the ball in reach a metre away, the generated ball can creep to
+  his feet with no touch (`make samples`' stand and dribble clips).
 """
 
 
