@@ -31,11 +31,6 @@ class Reading:
         return self.shares.get(skill, 0.0)
 
 
-def readable(frames: int, evaluator: Evaluator, given: int = PAST) -> bool:
-    """Whether a clip of `frames` frames holds an evaluator window after its `given` frames."""
-    return len(window_starts(frames, evaluator.window, given)) > 0
-
-
 def read_clip(evaluator: Evaluator, features: torch.Tensor, skeleton: Skeleton, given: int = PAST) -> Reading:
     """The reading of world features [F, 160] of one clip played by the body `skeleton`, on the
     frames after the `given` ones (the evaluation's windows: `evaluator.window` frames every

@@ -9,7 +9,7 @@ from ..data.soccerx import MANIFEST, UnusableClip, read_clip_in_tree
 from ..data.windows import FUTURE, PAST
 from ..errors import UserError
 from ..eval.features import EVALUATOR_FILE, Evaluator
-from ..eval.reading import format_readings, read_clip, readable
+from ..eval.reading import format_readings, read_clip
 from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
@@ -160,16 +160,19 @@ def reading_evaluator(args) -> Evaluator | None:
     return Evaluator.load(DEFAULT_EVALUATOR) if (DEFAULT_EVALUATOR / EVALUATOR_FILE).is_file() else None
 
 
-def print_reading(evaluator: Evaluator | None, generated: torch.Tensor, clip: Clip, frames: int) -> None:
+def print_reading(evaluator: Evaluator | None, generated: torch.Tensor, truth: torch.Tensor, clip: Clip) -> None:
+    """How `evaluator` reads the generated features [F, 160] and the clip's own `truth` [F, 160]."""
     if evaluator is None:
         print(f"no evaluator at {DEFAULT_EVALUATOR}: pass --evaluator DIR to see how the sample reads")
         return
-    if not readable(frames, evaluator):
+    frames = generated.shape[0]
+    try:
+        readings = {"generated": read_clip(evaluator, generated, clip.skeleton),
+                    "ground truth": read_clip(evaluator, truth, clip.skeleton)}
+    except ValueError:
         print(f"{frames} frames hold no {evaluator.window}-frame evaluator window after the first {PAST}: "
               f"nothing to read (ask for more --frames)")
         return
-    readings = {"generated": read_clip(evaluator, generated, clip.skeleton),
-                "ground truth": read_clip(evaluator, encode_clip(clip)[:frames], clip.skeleton)}
     print(f"the evaluator's reading of frames {PAST}-{frames - 1} ({readings['generated'].windows} windows of "
           f"{evaluator.window} frames):")
     print(format_readings(readings, clip.skill))
@@ -206,5 +209,5 @@ def run_sample(args) -> int:
                         title=title, progress=True)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
     if not args.no_reading:
-        print_reading(evaluator, generated, clip, frames)
+        print_reading(evaluator, generated, features[0, :frames], clip)
     return 0
