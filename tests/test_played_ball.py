@@ -5,9 +5,12 @@ import torch
 
 from smgdiff.eval.harness import segment_conditions
 from smgdiff.motion.clip import BALL_RADIUS
-from smgdiff.motion.features import decode_ball, encode_clip
+from smgdiff.motion.features import decode_ball, decode_features, encode_clip
 from smgdiff.motion.layout import Slices
-from smgdiff.motion.played_ball import MAX_RELEASE_SPEED, PlayedBalls, next_ball, with_ball
+from smgdiff.motion.features import ContactParams
+from smgdiff.motion.played_ball import (HANDOVER_DISTANCE, MAX_RELEASE_SPEED, REST_SPEED, PlayedBalls, foot_touches,
+                                       next_ball, with_ball)
+from smgdiff.skeleton import JOINT_INDEX
 from smgdiff.physics import advance_free_ball
 
 
@@ -15,15 +18,15 @@ def test_the_model_moves_the_ball_while_it_has_it_and_physics_from_the_frame_it_
     position, velocity = np.array([[0.0, BALL_RADIUS, 0.5]] * 2), np.array([[0.0, 0.0, 3.0]] * 2)
     model_position, model_velocity = np.array([[0.1, 0.05, 0.6]] * 2), np.array([[0.0, 0.0, 2.0]] * 2)
     in_reach = np.array([True, False])            # the second generation began without the ball
-    p, v, control, still = next_ball(in_reach, np.array([0.7, 0.7]), model_position, model_velocity, position, velocity)
+    p, v, control, still, _ = next_ball(in_reach, np.array([0.7, 0.7]), model_position, model_velocity, position, velocity)
     assert np.allclose(p[0], [0.1, BALL_RADIUS, 0.6]) and np.allclose(v[0], [0.0, 0.0, 2.0])   # never below the pitch
     free_p, free_v = advance_free_ball(position[1], velocity[1])
     assert np.allclose(p[1], free_p) and np.allclose(v[1], free_v)
     assert control.tolist() == [0.7, 0.0] and still.tolist() == [True, False]
     # once the model's w_b falls to 0 physics takes over, and keeps the ball for the generation
-    p, v, control, still = next_ball(still, np.array([0.0, 0.9]), model_position, model_velocity, p, v)
+    p, v, control, still, _ = next_ball(still, np.array([0.0, 0.9]), model_position, model_velocity, p, v)
     assert still.tolist() == [False, False] and control.tolist() == [0.0, 0.0]
-    _, _, _, later = next_ball(still, np.array([0.9, 0.9]), model_position, model_velocity, p, v)
+    _, _, _, later, _ = next_ball(still, np.array([0.9, 0.9]), model_position, model_velocity, p, v)
     assert not later.any()
 
 
@@ -35,7 +38,7 @@ def test_a_released_ball_leaves_with_the_models_velocity_on_the_frame_it_lets_go
     velocity = np.array([[0.0, 0.0, 3.0]] * 3)                       # the dribble's ball
     kick = np.array([[0.0, 2.0, 18.0], [0.0, 0.0, 90.0], [0.0, 2.0, 18.0]])
     in_reach = np.array([True, True, False])
-    p, v, control, still = next_ball(in_reach, np.zeros(3), position, kick, position, velocity)
+    p, v, control, still, _ = next_ball(in_reach, np.zeros(3), position, kick, position, velocity)
     assert control.tolist() == [0.0, 0.0, 0.0] and not still.any()
     flown, flown_v = advance_free_ball(position[0], kick[0])
     assert np.allclose(p[0], flown) and np.allclose(v[0], flown_v)
@@ -44,8 +47,71 @@ def test_a_released_ball_leaves_with_the_models_velocity_on_the_frame_it_lets_go
     rolled, _ = advance_free_ball(position[2], velocity[2])
     assert np.allclose(p[2], rolled)                                  # not the model's: it never had it
     # on later frames the ball flies on under physics alone
-    p2, _, _, _ = next_ball(still, np.zeros(3), position, np.zeros((3, 3)), p, v)
+    p2, _, _, _, _ = next_ball(still, np.zeros(3), position, np.zeros((3, 3)), p, v)
     assert np.allclose(p2[0], advance_free_ball(p[0], v[0])[0])
+
+
+def test_a_still_ball_stays_where_it_lies_until_a_foot_touches_it():
+    """The model creeps a ball lying 1 m ahead towards a player who stands: untouched, it stays
+    (velocity 0, still the model's to move, and under its control); a touch hands it to the model where the
+    model's ball was near it the frame before, even when that touch shoots it away; a model
+    whose ball crept further waits; a rolling ball is the model's as before."""
+    lying = np.array([[0.0, BALL_RADIUS, 1.0]] * 5)
+    rest = np.zeros((5, 3))
+    crept = np.array([[0.0, BALL_RADIUS, 0.97]] * 5)                  # 3 cm nearer the player
+    creep = np.array([[0.0, 0.0, -0.3]] * 5)
+    shot = np.array([[0.0, 0.4, 1.8], [0.0, BALL_RADIUS, 0.98], [0.0, BALL_RADIUS, 0.97], [0.0, BALL_RADIUS, 0.97],
+                     [0.0, BALL_RADIUS, 0.97]])
+    before = np.array([lying[0], lying[0], lying[0], lying[0] - [0.0, 0.0, HANDOVER_DISTANCE + 0.05], lying[0]])
+    still = np.array([True, True, False, True, True])
+    touched = np.array([True, True, False, True, False])
+    velocity = np.where(still[:, None], rest, [[0.0, 0.0, -2 * REST_SPEED]])
+    p, v, control, in_reach, now_still = next_ball(np.ones(5, bool), np.full(5, 0.5), np.where([[1], [0], [0], [0], [0]], shot, crept),
+                                                   creep, lying, velocity, still, touched, before)
+    assert np.allclose(p[0], shot[0]) and control[0] == 0.5 and not now_still[0]      # a still ball shot away
+    assert np.allclose(p[1], crept[1]) and not now_still[1]      # touched: the model's, 3 cm in a frame (0.9 m/s)
+    assert np.allclose(p[2], crept[2]) and control[2] == 0.5                           # rolling: the model's
+    for held in (3, 4):                                                                 # too far / untouched: stays
+        assert np.allclose(p[held], lying[held]) and np.allclose(v[held], 0.0) and control[held] == 0.5
+        assert in_reach[held] and now_still[held]
+    assert in_reach.all()
+    # without the still-ball state the rule is the one before it: the model places every ball
+    p_old, *_ = next_ball(np.ones(5, bool), np.full(5, 0.5), crept, creep, lying, velocity)
+    assert np.allclose(p_old, crept)
+
+
+def test_a_foot_touches_the_ball_by_the_datasets_labelling_rule():
+    params = ContactParams()
+    joints = np.zeros((4, 24, 3))
+    ankle, foot = JOINT_INDEX["l_ankle"], JOINT_INDEX["l_foot"]
+    joints[..., :] = [5.0, 1.0, 5.0]                                   # every other joint far away
+    joints[:, ankle] = [0.0, 0.08, 0.0]
+    joints[:, foot] = [0.0, 0.025, 0.12]
+    joints[2:, ankle, 1] += 0.2                                       # a lifted foot
+    joints[2:, foot, 1] += 0.2
+    gap = np.array([params.ball_distance - 0.02, params.ball_distance + 0.05,
+                    params.lifted_ball_distance - 0.02, params.lifted_ball_distance + 0.02])
+    ball = joints[:, foot] + np.stack([gap, np.zeros(4), np.zeros(4)], axis=-1)
+    assert foot_touches(joints, ball).tolist() == [True, False, True, False]
+
+
+def test_a_crept_ball_is_played_where_the_data_left_it(tiny_clips):
+    """A stand clip's own frames with the model's ball rows made to creep 1 cm a frame towards
+    the player, as the demo model does: played, the ball stays where the data has it."""
+    clip = next(c for c in tiny_clips.values() if c.skill == "stand")
+    x = encode_clip(clip)[None, :60]
+    decoded = decode_features(x[0], clip.skeleton)
+    assert bool(decoded.ball_known.all())
+    crept = x.clone()
+    toward = decoded.root - decoded.ball
+    toward[:, 1] = 0
+    ball = decoded.ball + 0.01 * torch.arange(60)[:, None] * toward / toward.norm(dim=-1, keepdim=True)
+    crept[0] = with_ball(x[0], ball, torch.zeros(60, 3))
+    balls = PlayedBalls(x[:, 9], clip.ball_position[9][None].float(), clip.skeleton)
+    balls.start_generation(x[:, 9])
+    played = decode_ball(balls.play(crept[:, 10:]))[0][0]
+    assert float((ball[-1] - ball[10]).norm()) > 0.4
+    assert float((played - clip.ball_position[10:60]).norm(dim=-1).max()) < 0.02
 
 
 def test_ball_rows_are_made_from_the_ball_and_decode_back_to_it():

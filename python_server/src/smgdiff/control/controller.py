@@ -42,7 +42,7 @@ from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, Motion
 from ..motion.clip import FPS
 from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
-from ..motion.played_ball import next_ball, with_ball
+from ..motion.played_ball import foot_touches, next_ball, with_ball
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
@@ -133,6 +133,7 @@ class Controller:
         self.history = self.engine.start.clone()           # [10, 160] world, the model's past
         self.ball_position = self.engine.start_ball.copy()
         self.ball_velocity = np.zeros(3)
+        self.ball_still = True                             # it lies still until a foot touches it
         self.frame = 0
         self.generation: _Generation | None = None
         self.control = Control((0.0, 0.0), 0.0, "stand")
@@ -209,12 +210,15 @@ class Controller:
     def _play_frame(self, output: _Output) -> None:
         generation = self.generation
         index = generation.played
-        # The model's ball while this generation has it, physics from when it lets go
-        # (smgdiff.motion.played_ball); the past the model sees next carries the ball where it is.
-        position, velocity, control, in_reach = next_ball(
+        # The model's ball while this generation has it, physics from when it lets go, a still
+        # ball still until a foot touches it (smgdiff.motion.played_ball); the past the model sees
+        # next carries the ball where it is.
+        touched = foot_touches(generation.joints[index], self.ball_position)
+        before = np.nan_to_num(generation.ball[index - 1]) if index > 0 else self.ball_position
+        position, velocity, control, in_reach, still = next_ball(
             generation.ball_in_reach, generation.ball_weight[index], np.nan_to_num(generation.ball[index]),
-            generation.ball_velocity[index], self.ball_position, self.ball_velocity)
-        self.ball_position, self.ball_velocity = position, velocity
+            generation.ball_velocity[index], self.ball_position, self.ball_velocity, self.ball_still, touched, before)
+        self.ball_position, self.ball_velocity, self.ball_still = position, velocity, bool(still)
         generation.ball_in_reach, ball_control = bool(in_reach), float(control)
         features = with_ball(generation.features[index], self.ball_position, self.ball_velocity)   # a copy
         self.history = torch.cat([self.history[1:], features[None]])

@@ -46,7 +46,8 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     motion cleanup each generation goes through before its frames are kept (None: the model's raw
     output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
     body per item); played_ball: the kept frames carry the ball as the server plays it
-    (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go), else the
+    (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go, a still ball
+    still until a foot touches it), else the
     model's ball rows as they come; ball_start: [B, 3] the ball's world centre at start's last
     frame (None: from its features, which hold no position beyond the control radius).
     """
@@ -55,7 +56,7 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     motion = start
     cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
     lock_state, continuation = None, None
-    balls = PlayedBalls(start[:, -1], ball_start) if played_ball else None
+    balls = PlayedBalls(start[:, -1], ball_start, skeleton) if played_ball else None
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
