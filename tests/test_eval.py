@@ -278,6 +278,27 @@ def test_the_contact_guidance_row_guides_the_other_set_of_skills(tiny_model_dir,
     assert "CGM w/o dribbles" not in [method.name for method in some]
 
 
+def test_the_true_trajectory_row_follows_the_truth_and_the_others_the_waypoints(tiny_model_dir, tiny_clips, database):
+    """"on the true trajectory" is the rollout `smgdiff sample` makes (use_tgm off); SMGDiff's own
+    row regenerates each trajectory from the waypoints with the TGM."""
+    from smgdiff.models.rollout import rollout
+    methods = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir), database)}
+    truth = methods["on the true trajectory"]
+    assert truth.true_trajectory and truth.model is methods["SMGDiff"].model
+    assert not any(method.true_trajectory for name, method in methods.items() if name != "on the true trajectory")
+    test_clips = [clip for clip in tiny_clips.values() if clip.player not in TRAIN_PLAYERS]
+    c = segment_conditions(test_clips, frames=PAST + 2 * KEEP).part(slice(0, 1))
+
+    def generate(method, seed=4):
+        return method.generate(c.features[:, :PAST], c.trajectory, c.skill, c.frames,
+                               torch.Generator().manual_seed(seed), c.skeleton, c.ball)
+    sampled = rollout(truth.model, c.features[:, :PAST], c.trajectory, c.skill, c.frames, KEEP,
+                      torch.Generator().manual_seed(4), use_tgm=False, cleanup=truth.cleanup, skeleton=c.skeleton,
+                      ball_start=c.ball)
+    torch.testing.assert_close(generate(truth), sampled)
+    assert (generate(methods["SMGDiff"]) - sampled).abs().amax() > 1e-3
+
+
 def tiny_recording(path, frames: int = 75):
     controls = [Event((i + 1) / FPS, Control(seq=0, time=(i + 1) / FPS, direction=(0.0, 1.0), intensity=0.6,
                                              skill="dribble" if i < 40 else "trick")) for i in range(frames)]
@@ -295,7 +316,8 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
     methods = ["SMGDiff", "w/o skill guidance", "CGM w/o dribbles", "w/o cleanup", "w/o TGM", "w/o CGM", "CM",
                "Motion matching"]
-    assert list(true["methods"]) == methods and list(report["recorded_inputs"]["methods"]) == methods
+    assert list(true["methods"]) == methods[:5] + ["on the true trajectory"] + methods[5:]
+    assert list(report["recorded_inputs"]["methods"]) == methods
     assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
     for name, result in true["methods"].items():
         assert result["fid"] >= 0 and 0 <= result["skill_accuracy"] <= 1 and result["latency_p50_ms"] > 0

@@ -109,19 +109,24 @@ class Method:
     stochastic: bool = True    # False: the same condition always gives the same motion
     steps: int | None = None   # denoising steps, for the runtime table
     cleanup: CleanupConfig | None = CleanupConfig()   # None: the raw frames
+    # True: the rollout follows the true trajectory itself, not one the model or a planner makes
+    # from its waypoints (what `smgdiff sample` shows); protocol 1 only, as the recorded inputs
+    # have no true trajectory.
+    true_trajectory: bool = False
 
     def generate(self, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
                  generator=None, skeleton=None, ball=None) -> torch.Tensor:
         """World features [B, frames, 160] from the first 10 frames [B, 10, 160], following the
-        world trajectory [B, T, 4]. Every method is given only the trajectory's waypoints: the
-        rollout's use_tgm path hands them to the model's future_trajectory (the TGM for SMGDiff,
-        a planner for the others). `skeleton`: the bodies the cleanup's foot lock works on; `ball`:
+        world trajectory [B, T, 4]. Every method but one with `true_trajectory` is given only the
+        trajectory's waypoints: the rollout's use_tgm path hands them to the model's
+        future_trajectory (the TGM for SMGDiff, a planner for the others). `skeleton`: the bodies the cleanup's foot lock works on; `ball`:
         [B, 3] the ball's world centre at the last start frame (None: from the start's features).
         The ball is played as the server plays it (smgdiff.motion.played_ball)."""
-        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=True,
+        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=not self.true_trajectory,
                        cleanup=self.cleanup, skeleton=skeleton, ball_start=ball)
 
 
+TRUE_TRAJECTORY = "on the true trajectory"
 NO_DRIBBLES = tuple(name for name in SKILLS if name != "dribble")
 
 
@@ -148,6 +153,7 @@ def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
             Method(contrast, sampling_view(pipeline, steps, contrast_guidance), steps=steps),
             Method("w/o cleanup", guided, steps=steps, cleanup=None),
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
+            Method(TRUE_TRAJECTORY, guided, steps=steps, true_trajectory=True),
             Method("w/o CGM", unguided, steps=steps),
             Method("CM", PlannedTrajectory(unguided, camdm_trajectory), steps=steps),
             Method("Motion matching", PlannedTrajectory(MotionMatching(database), polyline_trajectory), stochastic=False,

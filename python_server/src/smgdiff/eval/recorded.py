@@ -111,10 +111,11 @@ def evaluate_recorded_inputs(settings: EvalSettings, setup: Setup, folder: Path 
     evaluator = setup.evaluator
     reference_inputs, reference_skills = clip_windows(setup.test_clips, evaluator.window, TEST_STRIDE)
     reference = WindowSet(*evaluator.embed(reference_inputs), reference_skills)
-    samples = {method.name: DIVERSITY_SAMPLES if method.stochastic else 1 for method in setup.methods}
+    methods = [method for method in setup.methods if not method.true_trajectory]
+    samples = {method.name: DIVERSITY_SAMPLES if method.stochastic else 1 for method in methods}
     bar = Progress(sum(samples.values()) * len(recordings), "recorded inputs") if settings.progress else None
     results = {}
-    for method in setup.methods:
+    for method in methods:
         plays = [sample_windows(method, recordings, settings.seed, sample, evaluator.window, bar)
                  for sample in range(samples[method.name])]
         windows, wished, skills = plays[0]
