@@ -340,3 +340,50 @@ def test_each_skill_gets_its_own_pose_smoothing(dribble):
 def test_bad_skill_pose_sigma_is_refused(pairs):
     with pytest.raises(ValueError, match="skill_pose_sigma takes"):
         CleanupConfig(skill_pose_sigma=pairs)
+
+
+@pytest.fixture(scope="module")
+def stand():
+    player = sample_players(1, np.random.default_rng(5))[0]
+    clip, _ = build_clip("cleanup", "stand", player, np.random.default_rng(2))
+    return encode_clip(clip)[None], clip.skeleton
+
+
+def test_a_floating_stance_is_grounded_for_the_skills_chosen_and_no_other(stand):
+    """A stand's frames lifted 7 cm, as the denoiser floats a short player: grounded, the lower
+    toe is back at the planted height wherever both toes are labelled planted; a dribble's
+    generation, a generation without skills and a body already on (or in) the pitch are left
+    alone."""
+    features, skeleton = stand
+    window = features[:, 20:65]
+    both = (window[0, :, Slices.FOOT_GROUND][:, 2:] > CleanupConfig().contact_on).all(dim=-1)
+    assert int(both.sum()) > 30
+    lifted = window.clone()
+    lifted[..., Slices.ROOT_POS.start + 1] += 0.07
+    only_ground = CleanupConfig(seam_halflife=0, pose_sigma=0, ball_sigma=0, foot_lock=False)
+    cleanup = MotionCleanup(only_ground, skeleton)
+    stand_skill, dribble_skill = torch.tensor([SKILLS.index("stand")]), torch.tensor([SKILLS.index("dribble")])
+
+    def lowest_toe(x):
+        return joints_of(x, skeleton)[0][:, [LEFT_TOE, JOINT_INDEX["r_foot"]], 1].amin(dim=-1)
+    assert float(lowest_toe(lifted)[both].min()) > PLANTED_TOE_HEIGHT + 0.06
+    grounded = cleanup(lifted, lifted[:, :2], skill=stand_skill).features
+    assert float((lowest_toe(grounded)[both] - PLANTED_TOE_HEIGHT).abs().max()) < 0.005
+    others = [i for i in range(features.shape[-1]) if i != Slices.ROOT_POS.start + 1]
+    assert torch.equal(grounded[..., others], lifted[..., others])        # only the root's height moves
+    assert torch.equal(cleanup(lifted, lifted[:, :2], skill=dribble_skill).features, lifted)
+    assert torch.equal(cleanup(lifted, lifted[:, :2]).features, lifted)
+    on_pitch = cleanup(window, window[:, :2], skill=stand_skill).features
+    assert float((on_pitch - window).abs().max()) < 1e-3
+    sunk = window.clone()
+    sunk[..., Slices.ROOT_POS.start + 1] -= 0.03
+    assert torch.equal(cleanup(sunk, sunk[:, :2], skill=stand_skill).features, sunk)    # never raised
+    off = dataclasses.replace(only_ground, ground_skills=())
+    assert torch.equal(MotionCleanup(off, skeleton)(lifted, lifted[:, :2], skill=stand_skill).features, lifted)
+
+
+def test_bad_ground_skills_are_refused():
+    with pytest.raises(ValueError, match="ground_skills takes skills of"):
+        CleanupConfig(ground_skills=("kick",))
+    with pytest.raises(ValueError, match="ground_sigma must be > 0"):
+        CleanupConfig(ground_sigma=0.0)

@@ -1,7 +1,7 @@
 """Motion cleanup: the stage a game puts between a motion model and the screen.
 
 A generation of 45 frames comes out of the denoiser in the world frame; before it is shown (and
-before its frames become the past of the next generation) five stages, each switchable, mend
+before its frames become the past of the next generation) six stages, each switchable, mend
 what an undertrained diffusion model gets wrong and a player sees at once. Motion that needs no
 mending (the dataset's own) comes through unchanged but for the pose smoothing, which moves a
 test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 cm
@@ -34,7 +34,14 @@ test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 
    five frames. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
    smoother ball but a much worse FID: the model's w_b and relative ball do not agree, and
    recomputing one from the other compounds the error.)
-5. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
+5. **Grounding the stance.** The denoiser does not know the body it is posed on: a standing
+   player's pelvis drifts towards the training players' usual height, so on a shorter player's
+   skeleton both feet float (in `make samples`' stand, 7.6 cm above the pitch after two seconds,
+   the toes too high to lock, and the evaluator reads a trick). On frames where the model's labels
+   say both toes are planted, the root is lowered by the height of the lower toe above the
+   planted height (never raised), that correction smoothed over time (`ground_sigma` frames)
+   across the frames without such a label. Only the skills in `ground_skills` get it (see there).
+6. **Foot lock.** While the model's own foot-ground label says a toe (the `l_foot`/`r_foot`
    joint) is planted, or the toe is on the ground, the toe is pinned where it touched down, at
    the planted height, by analytic two-bone IK on hip and knee (the ankle keeps its world
    orientation, so the foot does not tilt). It lets go when the label drops, the model lifts the
@@ -96,6 +103,14 @@ class CleanupConfig:
     # halves the root's jitter, but the TGM's trajectories for keyboard-like input zigzag, and
     # there the root pinned to them drifts 1.2 m from the wished path against 0.13 m for the
     # denoiser's own root (tests/recordings/dribble-and-turns.jsonl, the 5000-step demo models).
+    # Skills whose generations are grounded (stage 5; () turns it off) and the smoothing of the
+    # correction. Measured on the demo models, protocol 1, seeds 0-3 (means), stands only against
+    # none: FID 0.97 against 1.05, stands read 74.5% against 66.5%, every other skill within a
+    # point, protocol 2 unchanged (FID 5.99, 33.7%); make samples' stand 100% against 0%. Every
+    # skill grounded: FID 1.04, stands 74.5% but tricks 61.5% against 65.5% and moves 54% against
+    # 59.5%, so the others are left as the model has them.
+    ground_skills: tuple = ("stand",)
+    ground_sigma: float = 3.0        # frames
     foot_lock: bool = True
     contact_on: float = 0.55         # a toe locks when its label rises above this ...
     contact_off: float = 0.35        # ... and unlocks when it falls below this (hysteresis)
@@ -123,6 +138,10 @@ class CleanupConfig:
         if self.ball_sigma < 0 or not 0 < self.ball_min_weight < 1:
             raise ValueError(f"need ball_sigma >= 0 and 0 < ball_min_weight < 1, got {self.ball_sigma}, "
                              f"{self.ball_min_weight}")
+        unknown = [skill for skill in self.ground_skills if skill not in SKILL_INDEX]
+        if unknown or self.ground_sigma <= 0:
+            raise ValueError(f"ground_skills takes skills of {', '.join(SKILLS)} and ground_sigma must be > 0 frames; "
+                             f"got {tuple(self.ground_skills)!r}, {self.ground_sigma}")
         if self.lock_in_frames < 1 or self.release_frames < 1:
             raise ValueError("lock_in_frames and release_frames must be at least 1")
         if self.release_distance <= 0 or not 0 < self.ground_height <= self.lock_height:
@@ -306,6 +325,24 @@ def smooth_ball(previous: torch.Tensor, future: torch.Tensor, sigma: float, min_
     return out
 
 
+def ground_stance(features: torch.Tensor, skeleton: Skeleton, sigma: float, contact_on: float,
+                  toe_height: float = PLANTED_TOE_HEIGHT) -> torch.Tensor:
+    """Features [B, F, 160] with the root lowered where both toes are labelled planted (label
+    above `contact_on`) and float: by the lower toe's height above `toe_height`, smoothed over
+    time with a Gaussian of `sigma` frames over the frames that have such a label (the others
+    get their neighbours' correction, or none far from any). Never raises a root."""
+    rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
+    joints, _ = skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS])
+    toes = joints[..., [leg[3] for leg in LEGS], 1]                                       # [B, F, 2]
+    planted = (features[..., Slices.FOOT_GROUND][..., list(_TOE_LABELS)] > contact_on).all(dim=-1)
+    lift = (toes.amin(dim=-1) - toe_height).clamp_min(0.0) * planted
+    correction, weight = smooth_weighted(lift[..., None], planted.to(lift), sigma)
+    correction = torch.where(weight > 1e-3, correction[..., 0], torch.zeros_like(lift)).clamp_min(0.0)
+    out = features.clone()
+    out[..., 1] = out[..., 1] - correction
+    return out
+
+
 def _normalize(v: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
     norm = v.norm(dim=-1, keepdim=True)
     return torch.where(norm > 1e-6, v / norm.clamp_min(1e-12), fallback)
@@ -379,10 +416,27 @@ class MotionCleanup:
             out = inertialize_seam(continuation, out, config.seam_halflife)
         out = self._smooth_pose(previous, out, skill)
         out = smooth_ball(previous, out, config.ball_sigma, config.ball_min_weight, config.ball_edge_speed)
+        out = self._ground(out, skill)
         state = state or FootLockState.free(future.shape[0])
         if not config.foot_lock:
             return CleanupResult(out, _unchanging(state, future.shape[1]))
         return self._lock_feet(out, state)
+
+    def _ground(self, features: torch.Tensor, skill: torch.Tensor | None) -> torch.Tensor:
+        """Stage 5 on the items whose skill is in ground_skills (none without skills)."""
+        if skill is None or not self.config.ground_skills:
+            return features
+        chosen = torch.tensor([SKILL_INDEX[name] for name in self.config.ground_skills])
+        items = torch.isin(skill.reshape(-1).cpu(), chosen).nonzero()[:, 0].tolist()
+        if not items:
+            return features
+        skeleton = self.skeleton
+        if skeleton.offsets.dim() == 3:      # one body per item
+            skeleton = Skeleton(skeleton.offsets[items])
+        out = features.clone()
+        out[items] = ground_stance(features[items], skeleton, self.config.ground_sigma, self.config.contact_on,
+                                   self.config.toe_height)
+        return out
 
     # -- foot lock -------------------------------------------------------------------------------
 
