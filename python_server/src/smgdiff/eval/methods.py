@@ -119,11 +119,12 @@ class Method:
         """World features [B, frames, 160] from the first 10 frames [B, 10, 160], following the
         world trajectory [B, T, 4]. Every method but one with `true_trajectory` is given only the
         trajectory's waypoints: the rollout's use_tgm path hands them to the model's
-        future_trajectory (the TGM for SMGDiff, a planner for the others). `skeleton`: the bodies the cleanup's foot lock works on; `ball`:
-        [B, 3] the ball's world centre at the last start frame (None: from the start's features).
-        The ball is played as the server plays it (smgdiff.motion.played_ball)."""
-        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator, use_tgm=not self.true_trajectory,
-                       cleanup=self.cleanup, skeleton=skeleton, ball_start=ball)
+        future_trajectory (the TGM for SMGDiff, a planner for the others). `skeleton`: the bodies
+        the cleanup's foot lock works on; `ball`: [B, 3] the ball's world centre at the last start
+        frame (None: from the start's features). The ball is played as the server plays it
+        (smgdiff.motion.played_ball)."""
+        return rollout(self.model, start, trajectory, skill, frames, KEEP, generator,
+                       use_tgm=not self.true_trajectory, cleanup=self.cleanup, skeleton=skeleton, ball_start=ball)
 
 
 TRUE_TRAJECTORY = "on the true trajectory"

@@ -47,9 +47,9 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
     body per item); played_ball: the kept frames carry the ball as the server plays it
     (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go, a still ball
-    still until a foot touches it), else the
-    model's ball rows as they come; ball_start: [B, 3] the ball's world centre at start's last
-    frame (None: from its features, which hold no position beyond the control radius).
+    still until a foot touches it), else the model's ball rows as they come; ball_start: [B, 3]
+    the ball's world centre at start's last frame (None: from its features, which hold no
+    position beyond the control radius).
     """
     if not 1 <= keep <= FUTURE:
         raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")

@@ -28,8 +28,12 @@ KNOWN_LIMITS = """\
   is under control, where the data has two fifths (`smgdiff eval`, "Foot on ball"). Leaving
   dribbles out (`GuidanceConfig.skills`) brings that down but costs the tricks and shots that
   follow a dribble.
-- With the player standing and the ball in reach a metre away, the generated ball can creep to
-  his feet with no touch (`make samples`' stand and dribble clips).
+- With the player standing and the ball in reach, the model lets the ball creep to his feet with
+  no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
+  touches it, so what is shown is right, but the model's own ball rows still creep.
+- The denoiser is not told the body it is posed on: a short player's standing pelvis drifts up to
+  the usual height and his feet float. The cleanup grounds stands only (CleanupConfig.ground_skills);
+  grounding every skill cost tricks and moves 4-5 points of skill accuracy.
 """
 
 

@@ -24,7 +24,8 @@ UNKNOWN_DISTANCE = 1000.0
 # m/s: the fastest a released ball leaves the foot (a hard shot is about 30).
 MAX_RELEASE_SPEED = 40.0
 # m/s: a ball on the pitch moving slower than this lies still until a foot touches it. The model's
-# creep is about 0.2 m/s; the data's slowest rolling ball between two touches is faster than this.
+# creep is about 0.2 m/s; 1.6% of the built-in data's rolling frames are slower (a roll coming to
+# rest), and the data played this way keeps its ball (tests/test_played_ball.py).
 REST_SPEED = 0.5
 # m: a touch hands a still ball back to the model only where the model's ball, on the frame before
 # the touch, was this near the ball as it lies (the ball then jumps by that much as the foot meets
@@ -69,8 +70,8 @@ def next_ball(in_reach, weight, model_position, model_velocity, position, veloci
     bool: a foot touches the ball as it lies on this frame, `foot_touches`; `model_before`: the
     model's ball on the frame before, or the ball as it lies on a generation's first frame) ->
     (position, velocity, control: w_b where the model has the ball, moved or held still, else 0,
-    in_reach: False from the frame physics took over, still). Without `still`, `touched` and `model_before` no
-    ball is held (the rule before the still ball)."""
+    in_reach: False from the frame physics took over, still). Without `still`, `touched` and
+    `model_before` no ball is held (the rule before the still ball)."""
     in_reach = np.asarray(in_reach)
     position, velocity = np.asarray(position, np.float64), np.asarray(velocity, np.float64)
     placed = np.array(model_position, np.float64)
