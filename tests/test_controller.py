@@ -285,3 +285,35 @@ def test_cleanup_runs_in_the_controller_and_its_foot_lock_carries_across_generat
     across = [(frame, side) for frame, side in zip(*np.nonzero(both)) if frame + 1 in seams]
     assert across, "no toe was pinned across a seam; pick another seed"
     assert max(steps[frame, side] for frame, side in across) < 0.003
+
+
+def test_an_off_the_ball_move_leaves_the_ball_to_physics(engine):
+    """A move (OFF_BALL_SKILLS) asked for with the ball at the feet: the model is shown its past
+    without the ball, the generation does not move it and the ball lies where it was; the dribble
+    that follows takes it again."""
+    from smgdiff.skills import OFF_BALL_SKILLS
+    assert OFF_BALL_SKILLS == ("move",)
+    controller = engine.new_controller(seed=2)
+    assert controller.ball_in_reach()
+    start = controller.ball_position.copy()
+    shown = []
+    real = engine.pipeline.future_motion
+
+    def spy(skill, past, trajectory, generator=None):
+        shown.append(past.clone())
+        return real(skill, past, trajectory, generator)
+    engine.pipeline.future_motion = spy
+    try:
+        chunk = controller.step(Control((0.0, 1.0), 1.0, "move"), 10)
+        assert not controller.generation.ball_in_reach
+        assert np.all(chunk.ball_control == 0)
+        assert np.allclose(chunk.ball, start, atol=1e-6)            # at rest, untouched by the model
+        past = shown[-1]
+        for rows in (Slices.BALL_REL, Slices.BALL_WEIGHT, Slices.FOOT_BALL):
+            assert torch.equal(past[..., rows], torch.zeros_like(past[..., rows]))
+        controller.reset()
+        controller.step(FORWARD, 1)
+        assert controller.generation.ball_in_reach
+        assert float(shown[-1][0, -1, Slices.BALL_WEIGHT]) > 0      # a dribble sees the ball
+    finally:
+        engine.pipeline.future_motion = real

@@ -172,3 +172,31 @@ def test_a_rollout_shows_the_played_ball_and_on_request_the_models_own_rows(tiny
         reach = ball_control_weight(ball[known], frames[known][:, Slices.ROOT_POS])
         agrees = torch.allclose(reach, weight[known], atol=1e-4) and bool((ball[known][:, 1] >= BALL_RADIUS - 1e-4).all())
         assert agrees == consistent
+
+
+def test_a_rollout_of_a_skill_off_the_ball_leaves_the_ball_to_physics(tiny_clips, tiny_model_dir):
+    """A trick clip's start, generated as a move: whatever the model does with the ball rows,
+    the ball is the free ball from where it was, as in the server's controller."""
+    from smgdiff.models.pipeline import Pipeline
+    from smgdiff.models.rollout import rollout
+    from smgdiff.motion.played_ball import off_ball, without_ball
+    from smgdiff.motion.trajectory import trajectory_from_features
+    from smgdiff.skills import SKILL_INDEX
+    assert off_ball(torch.tensor([SKILL_INDEX["move"], SKILL_INDEX["dribble"]])).tolist() == [True, False]
+    clip = tiny_clips["synth_000001_trick"]
+    features = encode_clip(clip)[None]
+    assert bool(decode_ball(features[:, 9])[1].all())                # the ball is in reach at the start
+    frames = rollout(Pipeline.load(tiny_model_dir), features[:, :10], trajectory_from_features(features),
+                     torch.tensor([SKILL_INDEX["move"]]), 40, generator=torch.Generator().manual_seed(0),
+                     ball_start=clip.ball_position[9][None].float())[0, 10:]
+    position, velocity = clip.ball_position[9].double().numpy(), features[0, 9, Slices.BALL_VEL].double().numpy()
+    expected = []
+    for _ in range(30):
+        position, velocity = advance_free_ball(position, velocity)
+        expected.append(position)
+    ball, known, _ = decode_ball(frames)
+    assert bool(known.any())
+    assert np.allclose(ball[known].double().numpy(), np.array(expected)[known.numpy()], atol=1e-3)
+    hidden = without_ball(features[:, :10].expand(2, -1, -1), torch.tensor([True, False]))
+    assert torch.equal(hidden[0, :, Slices.BALL_WEIGHT], torch.zeros(10, 1)) and torch.equal(hidden[1], features[0, :10])
+    assert torch.equal(hidden[0, :, Slices.BALL_VEL], features[0, :10, Slices.BALL_VEL])

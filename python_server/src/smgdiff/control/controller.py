@@ -42,7 +42,7 @@ from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, Motion
 from ..motion.clip import FPS
 from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
-from ..motion.played_ball import foot_touches, next_ball, with_ball
+from ..motion.played_ball import foot_touches, next_ball, off_ball, with_ball, without_ball
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
@@ -312,6 +312,10 @@ class Engine:
         for controller, skill_name in zip(controllers, skills):
             controller._time_the_shot(skill_name)
         skill = torch.tensor([SKILLS.index(s) for s in skills])
+        # A skill played off the ball (OFF_BALL_SKILLS) is shown its past without the ball, and
+        # physics plays the ball through its generation.
+        off = off_ball(skill)
+        past = without_ball(past, off)
         wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
         past_trajectory = trajectory_from_features(past)
         generators = [c.generator for c in controllers]
@@ -337,7 +341,7 @@ class Engine:
                 joints=decoded.joints[i].numpy(), ball=decoded.ball[i].numpy(),
                 ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
                 contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
-                ball_in_reach=controller.ball_in_reach(),
+                ball_in_reach=controller.ball_in_reach() and not bool(off[i]),
                 trajectory={"frame": controller.frame, **trajectories},
                 cleanup=cleaned.item(i) if cleaned is not None else None)
             controller.playing_skill = skills[i]

@@ -13,7 +13,7 @@ import torch
 from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
-from ..motion.played_ball import PlayedBalls
+from ..motion.played_ball import PlayedBalls, off_ball, without_ball
 from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
                                  waypoints_from_trajectory)
 from ..progress import Progress
@@ -47,7 +47,8 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
     body per item); played_ball: the kept frames carry the ball as the server plays it
     (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go, a still ball
-    still until a foot touches it), else the model's ball rows as they come; ball_start: [B, 3]
+    still until a foot touches it, and skills played off the ball shown their past without it),
+    else the model's ball rows as they come; ball_start: [B, 3]
     the ball's world centre at start's last frame (None: from its features, which hold no
     position beyond the control radius).
     """
@@ -57,10 +58,13 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
     lock_state, continuation = None, None
     balls = PlayedBalls(start[:, -1], ball_start, skeleton) if played_ball else None
+    # skills played off the ball see their past without it, as the server's controller shows it
+    off = off_ball(skill) if played_ball else torch.zeros(len(start), dtype=torch.bool)
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
         past, anchor = to_canonical(motion[:, -PAST:], ANCHOR_FRAME)
+        past = without_ball(past, off)
         future_trajectory = to_canonical_trajectory(future_window(trajectory, length), anchor)
         if use_tgm:
             future_trajectory = pipeline.future_trajectory(skill, waypoints_from_trajectory(future_trajectory),
@@ -74,7 +78,7 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
             continuation = future[:, kept:kept + 2] if kept + 2 <= FUTURE else None
         shown = future[:, :kept]
         if balls is not None:
-            balls.start_generation(motion[:, -1])
+            balls.start_generation(motion[:, -1], off)
             shown = balls.play(shown).to(motion)
         motion = torch.cat([motion, shown], dim=1)
         if bar:

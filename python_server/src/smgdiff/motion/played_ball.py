@@ -1,7 +1,8 @@
 """The ball as it is played: the model's while the generation that moves it began with the ball in
 reach and keeps it (w_b above BALL_KNOWN), free-ball physics from the moment it lets go (the
 ball leaving with the velocity the model gives it on that frame), or for a whole generation that
-began without it. One exception, the still ball: a ball lying on the pitch stays where it lies
+began without it, or that plays a skill off the ball (OFF_BALL_SKILLS: the model is shown its
+past without the ball, `without_ball`, and physics moves the ball). One exception, the still ball: a ball lying on the pitch stays where it lies
 until a foot touches it, whatever the model does with it (the model, with a player standing near
 a ball, lets it creep to his feet; a ball in the data never moves untouched). The server's
 controller plays every frame this way, and offline rollouts (`smgdiff eval`, `smgdiff sample`)
@@ -16,6 +17,7 @@ from .features import ContactParams, ball_control_weight, ball_in_reach, decode_
 from .layout import Slices
 from ..physics import advance_free_ball
 from ..skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS, Skeleton
+from ..skills import OFF_BALL_SKILLS, SKILL_INDEX
 
 BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
 # Where a ball whose position the features do not hold (beyond the control radius) is put: far
@@ -101,6 +103,24 @@ def next_ball(in_reach, weight, model_position, model_velocity, position, veloci
             np.where(model | held, weight, 0.0), model | held, lies_still(new_position, moved))
 
 
+def off_ball(skill: torch.Tensor) -> torch.Tensor:
+    """[B] bool: the skill indices `skill` [B] are played off the ball (OFF_BALL_SKILLS)."""
+    chosen = torch.tensor([SKILL_INDEX[name] for name in OFF_BALL_SKILLS], dtype=torch.long)
+    return torch.isin(skill.reshape(-1).cpu().long(), chosen)
+
+
+def without_ball(features: torch.Tensor, items: torch.Tensor) -> torch.Tensor:
+    """Features [B, ..., 160] with the items `items` ([B] bool) shown as the data shows a ball out
+    of reach: w_b, the relative ball and the foot-ball contacts 0 (the ball's velocity kept)."""
+    if not bool(items.any()):
+        return features
+    out = features.clone()
+    where = items.to(features.device)
+    for rows in (Slices.BALL_REL, Slices.BALL_WEIGHT, Slices.FOOT_BALL):
+        out[where, ..., rows] = 0.0
+    return out
+
+
 def with_ball(features: torch.Tensor, position, velocity) -> torch.Tensor:
     """Features [..., 160] with their ball rows (w_b, relative ball, velocity) made from the ball
     at `position` moving at `velocity` ([..., 3])."""
@@ -134,11 +154,14 @@ class PlayedBalls:
         self.still = lies_still(self.position, self.velocity)
         self.skeleton = skeleton or Skeleton.default()
 
-    def start_generation(self, last_frame: torch.Tensor) -> None:
+    def start_generation(self, last_frame: torch.Tensor, off: torch.Tensor | None = None) -> None:
         """A new generation from the frame [B, 160] last shown: the model moves the ball only
-        where it is within reach now."""
+        where it is within reach now and the item's skill is not played off the ball (`off` [B]
+        bool, `off_ball`)."""
         root = last_frame[..., Slices.ROOT_POS].detach().cpu().double()
         self.in_reach = ball_in_reach(torch.from_numpy(self.position), root).numpy()
+        if off is not None:
+            self.in_reach &= ~off.cpu().numpy()
 
     def play(self, frames: torch.Tensor) -> torch.Tensor:
         """The generated frames [B, K, 160] about to be shown, in order, with the played ball's
