@@ -124,7 +124,9 @@ def test_the_report_measures_how_fast_the_ball_flies_near_a_shot():
 
 def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     assert main(["bench", "server", "--model", str(tiny_model_dir), "--clients", "1", "3", "--seconds", "1"]) == 0
-    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.strip()[:1].isdigit()]
+    printed = capsys.readouterr().out
+    assert "eager execution" in printed                  # the server's path, passed on as --execution
+    rows = [line.split() for line in printed.splitlines() if line.strip()[:1].isdigit()]
     assert [row[0] for row in rows] == ["1", "3"]
     assert all(int(row[1]) > 0 for row in rows)          # controls answered
     assert float(rows[1][-2]) > 1.0                      # three clients share generation batches

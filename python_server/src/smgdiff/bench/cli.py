@@ -75,6 +75,9 @@ def register_server(bench_commands):
     server.add_argument("--transport", choices=("zmq", "tcp"), default="zmq", help="how the clients connect (default zmq)")
     server.add_argument("--threads", metavar="T", type=int, default=1, help="the server's torch threads (default 1)")
     server.add_argument("--no-guidance", action="store_true", help="serve without contact guidance")
+    server.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
+                        help="the server's model execution path (default eager; compile compiles every "
+                             "skill's batch-1 generation at start, other batch sizes on first use)")
     server.set_defaults(run=run_server)
 
 
@@ -83,5 +86,6 @@ def run_server(args) -> int:
         raise UserError("--clients must be at least 1, --seconds positive and --threads at least 1")
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
-    run_server_bench(args.model, args.clients, args.seconds, args.transport, args.threads, not args.no_guidance)
+    run_server_bench(args.model, args.clients, args.seconds, args.transport, args.threads, not args.no_guidance,
+                     execution=args.execution)
     return 0

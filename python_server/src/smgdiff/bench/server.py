@@ -67,15 +67,16 @@ def _pair(figures: dict) -> str:
 
 
 def run_server_bench(model: Path, client_counts: list[int], seconds: float, transport: str, threads: int,
-                     guidance: bool = True, out=print) -> dict:
+                     guidance: bool = True, out=print, execution: str = "eager") -> dict:
     """Print one row per client count; returns {clients: figures}."""
     out("smgdiff bench server: a real server process; each client plays 30 controls/s (one frame each), "
         f"turning and switching skill every {SKILL_SECONDS:g} s")
     out(f"machine  {machine()}")
     out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
-        f"{transport} transport, {seconds:g} s per row")
+        f"{execution} execution, {transport} transport, {seconds:g} s per row")
     log_dir = tempfile.TemporaryDirectory(prefix="smgdiff-bench-server-")
-    options = ["--max-sessions", str(max(client_counts)), "--stats-every", "3600"] + ([] if guidance else ["--no-guidance"])
+    options = ["--max-sessions", str(max(client_counts)), "--stats-every", "3600", "--execution", execution]
+    options += [] if guidance else ["--no-guidance"]
     server = ServerProcess(model, Path(log_dir.name) / "serve.log", *options, threads=threads)
     results = {}
     try:

@@ -15,6 +15,7 @@ from ..models.guidance import add_contact_guidance_option, contact_guidance_opti
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from ..motion.cleanup import CleanupConfig
 from ..progress import Progress
+from ..skills import SKILLS
 from .client import Client, ClientError
 from .protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_SESSIONS
 from .recording import read_recording
@@ -86,9 +87,13 @@ def run_serve(args) -> int:
     began = time.perf_counter()
     engine = Engine.load(args.model, execution=args.execution, guidance=contact_guidance_option(args),
                          cleanup=None if args.no_cleanup else CleanupConfig(), **skill_guidance_options(args))
-    # The first generation pays for lazy initialisation; pay it before the first client does.
-    engine.new_controller().step(Control((0.0, 1.0), 0.5, "dribble"))
-    log.info("model %s loaded and warmed up in %.1f s", args.model, time.perf_counter() - began)
+    # The first generation pays for lazy initialisation (on the compiled path, each graph's
+    # compilation: with and without contact guidance, with the skill guidance's stacked batch, off
+    # the ball); pay it for every skill at batch 1 before the first client does.
+    for skill in SKILLS:
+        engine.new_controller().step(Control((0.0, 1.0), 0.5, skill))
+    log.info("model %s loaded and warmed up (one generation of each skill, %s) in %.1f s", args.model,
+             args.execution, time.perf_counter() - began)
     Server(engine, settings).run()
     return 0
 
