@@ -43,14 +43,18 @@ def frame_displacement(x: torch.Tensor) -> torch.Tensor:
     return torch.cat([step[..., :1, :], step], dim=-2)
 
 
-def foot_ground_contacts(joints: torch.Tensor, params: ContactParams = ContactParams()) -> torch.Tensor:
-    """[..., T, 4] labels for l_ankle, r_ankle, l_foot, r_foot: low and still."""
-    feet = joints[..., FOOT_JOINTS, :]
+def feet_low(joints: torch.Tensor, params: ContactParams = ContactParams()) -> torch.Tensor:
+    """[..., 4] bool for l_ankle, r_ankle, l_foot, r_foot of joints [..., 24, 3]: below their
+    contact heights."""
     limit = torch.tensor([params.ankle_height, params.ankle_height, params.foot_height, params.foot_height],
                          dtype=joints.dtype, device=joints.device)
-    low = feet[..., 1] < limit
-    still = frame_displacement(feet) < params.ground_speed
-    return (low & still).to(joints.dtype)
+    return joints[..., FOOT_JOINTS, 1] < limit
+
+
+def foot_ground_contacts(joints: torch.Tensor, params: ContactParams = ContactParams()) -> torch.Tensor:
+    """[..., T, 4] labels for l_ankle, r_ankle, l_foot, r_foot: low and still."""
+    still = frame_displacement(joints[..., FOOT_JOINTS, :]) < params.ground_speed
+    return (feet_low(joints, params) & still).to(joints.dtype)
 
 
 def foot_ball_contacts(joints: torch.Tensor, ball: torch.Tensor, ground: torch.Tensor,

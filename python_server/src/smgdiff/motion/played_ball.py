@@ -13,10 +13,11 @@ import numpy as np
 import torch
 
 from .clip import BALL_RADIUS, FPS
-from .features import ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features
+from .features import (ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features,
+                       feet_low, foot_ball_contacts)
 from .layout import Slices
 from ..physics import advance_free_ball
-from ..skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS, Skeleton
+from ..skeleton import Skeleton
 from ..skills import OFF_BALL_SKILLS, SKILL_INDEX
 
 BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
@@ -41,17 +42,11 @@ ON_PITCH = BALL_RADIUS + 1e-3   # m: a ball centre this low lies on the pitch
 def foot_touches(joints: np.ndarray, ball: np.ndarray, params: ContactParams = ContactParams()) -> np.ndarray:
     """[...] bool: a foot touches the ball on this frame, joints [..., 24, 3] and ball [..., 3]
     (world, metres). The dataset's labelling rule (smgdiff.motion.features.foot_ball_contacts) on
-    one frame: the ball centre within `ball_distance` of an ankle, a foot joint or their midpoint,
-    or within `lifted_ball_distance` of a foot whose two joints are both off the ground (by height
-    alone; one frame shows no speed)."""
-    joints, ball = np.asarray(joints, np.float64), np.asarray(ball, np.float64)
-    touching = np.zeros(ball.shape[:-1], bool)
-    for ankle, foot in (LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS):
-        a, f = joints[..., ankle, :], joints[..., foot, :]
-        nearest = np.linalg.norm(np.stack([a, f, 0.5 * (a + f)], axis=-2) - ball[..., None, :], axis=-1).min(axis=-1)
-        lifted = (a[..., 1] >= params.ankle_height) & (f[..., 1] >= params.foot_height)
-        touching |= (nearest < params.ball_distance) | (lifted & (nearest < params.lifted_ball_distance))
-    return touching
+    one frame, a foot on the ground by its height alone (one frame shows no speed)."""
+    joints = torch.as_tensor(np.asarray(joints, np.float64))
+    on_ground = feet_low(joints, params).to(joints.dtype)
+    touching = foot_ball_contacts(joints, torch.as_tensor(np.asarray(ball, np.float64)), on_ground, params)
+    return (touching.amax(dim=-1) > 0).numpy()
 
 
 def lies_still(position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
