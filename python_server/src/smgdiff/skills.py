@@ -1,4 +1,5 @@
 """The six soccer skills and how Soccer-X labels map onto them."""
+import torch
 
 SKILLS = ("dribble", "trick", "shoot", "stand", "celebrate", "move")
 SKILL_INDEX = {name: i for i, name in enumerate(SKILLS)}
@@ -10,6 +11,11 @@ SKILL_INDEX = {name: i for i, name in enumerate(SKILLS)}
 # Celebrations keep the ball: 13% of their frames have it in reach (a shot before the
 # celebration), and leaving them out changed nothing measured.
 OFF_BALL_SKILLS = ("move",)
+
+
+def skills_among(skill: torch.Tensor, names) -> torch.Tensor:
+    """Bool, shaped as the skill indices `skill`: which are among the skills `names`."""
+    return torch.isin(skill, torch.tensor([SKILL_INDEX[name] for name in names], dtype=skill.dtype, device=skill.device))
 
 # Soccer-X `motion_label` -> skill. "beat" is the paper's trick; "move" is off-the-ball movement.
 # Other labels that occur in Soccer-X ("fancy", "stop") are skipped, as the authors do.

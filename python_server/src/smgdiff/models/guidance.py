@@ -42,7 +42,7 @@ from ..motion.features import decode_features
 from ..motion.layout import Slices
 from ..physics import GRAVITY
 from ..skeleton import FOOT_JOINTS, Skeleton
-from ..skills import SKILL_INDEX, SKILLS
+from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .diffusion import GuidanceContext, Sampler
 
 
@@ -126,8 +126,7 @@ class GuidanceConfig:
 
     def guided_skills(self, skill: torch.Tensor) -> torch.Tensor:
         """[B] bool: which of the skill indices [B] this guidance guides."""
-        return torch.isin(skill, torch.tensor([SKILL_INDEX[name] for name in self.skills], dtype=skill.dtype,
-                                              device=skill.device))
+        return skills_among(skill, self.skills)
 
 
 def contact_guidance_skills(text: str) -> tuple:

@@ -60,7 +60,7 @@ import torch
 
 from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
 from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
-from ..skills import SKILL_INDEX, SKILLS
+from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .layout import Slices
 from .trajectory import gaussian_kernel
 
@@ -426,8 +426,7 @@ class MotionCleanup:
         """Stage 5 on the items whose skill is in ground_skills (none without skills)."""
         if skill is None or not self.config.ground_skills:
             return features
-        chosen = torch.tensor([SKILL_INDEX[name] for name in self.config.ground_skills])
-        items = torch.isin(skill.reshape(-1).cpu(), chosen).nonzero()[:, 0].tolist()
+        items = skills_among(skill.reshape(-1).cpu(), self.config.ground_skills).nonzero()[:, 0].tolist()
         if not items:
             return features
         skeleton = self.skeleton

@@ -18,7 +18,7 @@ from .features import (ContactParams, ball_control_weight, ball_in_reach, decode
 from .layout import Slices
 from ..physics import advance_free_ball
 from ..skeleton import Skeleton
-from ..skills import OFF_BALL_SKILLS, SKILL_INDEX
+from ..skills import OFF_BALL_SKILLS, skills_among
 
 BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
 # Where a ball whose position the features do not hold (beyond the control radius) is put: far
@@ -100,8 +100,7 @@ def next_ball(in_reach, weight, model_position, model_velocity, position, veloci
 
 def off_ball(skill: torch.Tensor) -> torch.Tensor:
     """[B] bool: the skill indices `skill` [B] are played off the ball (OFF_BALL_SKILLS)."""
-    chosen = torch.tensor([SKILL_INDEX[name] for name in OFF_BALL_SKILLS], dtype=torch.long)
-    return torch.isin(skill.reshape(-1).cpu().long(), chosen)
+    return skills_among(skill.reshape(-1).cpu(), OFF_BALL_SKILLS)
 
 
 def without_ball(features: torch.Tensor, items: torch.Tensor) -> torch.Tensor:
