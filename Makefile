@@ -62,16 +62,22 @@ data: setup
 check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)
 
-# Reproduces models/demo on the built-in dataset: each stage on one thread, side by side (two
-# processes on two cores; more torch threads than free cores slows training many times over).
+# Reproduces models/demo on the built-in dataset: four runs one after another, each on every
+# core (TRAIN_THREADS torch threads; two threads train a step 1.7 times as fast as one, so this
+# beats two one-thread runs side by side, whose longer one would leave a core idle for hours).
 # Each model trains in two runs. The first draws windows in the data's own mix: TRAJECTORY_STEPS
 # for the TGM, MOTION_STEPS for the motion denoiser. The second starts from those weights with
 # every skill drawn equally often (shots, tricks and celebrations are a tenth to a fifth of the
 # windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
 # TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS, each where the
-# evaluation was best (see models/demo/MODEL_CARD.md: later steps of both were measured too). The shipped model guides on the skill for shots only, on the first
-# 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*; the card has the measurements).
+# evaluation was best (see models/demo/MODEL_CARD.md: later steps of both were measured too).
+# The shipped model guides on the skill for shots only, on the first 2 of 8 steps, at weight 2
+# (SKILL_GUIDANCE*; the card has the measurements). It takes hours on a 2-core CPU, so every run
+# checkpoints each 250 steps and `--continue`s: `make train` again after an interruption goes on
+# where it stopped and skips the runs that finished (TRAIN_FRESH=1 starts all four over).
 TRAIN_OUT ?= out/train
+TRAIN_THREADS ?= $(shell nproc 2>/dev/null || echo 2)
+TRAIN_FRESH ?=
 TRAJECTORY_STEPS ?= 1500
 TGM_TUNE_STEPS ?= 1000
 TGM_TUNE_SCHEDULE ?= 1500
@@ -81,20 +87,15 @@ TUNE_SCHEDULE ?= 3000
 SKILL_GUIDANCE ?= 2
 SKILL_GUIDANCE_SKILLS ?= shoot
 SKILL_GUIDANCE_SHARE ?= 0.25
+TRAIN = OMP_NUM_THREADS=$(TRAIN_THREADS) $(VENV)/bin/smgdiff train
+TRAIN_RUN = --data $(DATA) $(if $(TRAIN_FRESH),--force,--continue) --batch-size 128 --save-every 250 --val-every 250
 train: data
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT)/base --force \
-		--steps $(TRAJECTORY_STEPS) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT)/base --force \
-		--steps $(MOTION_STEPS) --batch-size 128 --save-every 250 --val-every 250 & motion=$$!; \
-	wait $$trajectory && wait $$motion
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train trajectory --data $(DATA) --out $(TRAIN_OUT) --force \
-		--init-from $(TRAIN_OUT)/base/trajectory.pt --balance-skills 1 --lr 1.5e-4 \
-		--steps $(TGM_TUNE_STEPS) --schedule-steps $(TGM_TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250 & trajectory=$$!; \
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff train motion --data $(DATA) --out $(TRAIN_OUT) --force \
-		--init-from $(TRAIN_OUT)/base/motion.pt --balance-skills 1 --lr 2e-4 \
-		--steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE) --batch-size 128 --save-every 250 --val-every 250 \
-		& motion=$$!; \
-	wait $$trajectory && wait $$motion
+	$(TRAIN) trajectory --out $(TRAIN_OUT)/base $(TRAIN_RUN) --steps $(TRAJECTORY_STEPS)
+	$(TRAIN) trajectory --out $(TRAIN_OUT) $(TRAIN_RUN) --init-from $(TRAIN_OUT)/base/trajectory.pt \
+		--balance-skills 1 --lr 1.5e-4 --steps $(TGM_TUNE_STEPS) --schedule-steps $(TGM_TUNE_SCHEDULE)
+	$(TRAIN) motion --out $(TRAIN_OUT)/base $(TRAIN_RUN) --steps $(MOTION_STEPS)
+	$(TRAIN) motion --out $(TRAIN_OUT) $(TRAIN_RUN) --init-from $(TRAIN_OUT)/base/motion.pt \
+		--balance-skills 1 --lr 2e-4 --steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE)
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
 		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE)
 

@@ -10,6 +10,7 @@ from smgdiff.models.diffusion import ALLOWED_STEPS, GuidanceBatch, RescaledSteps
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
+from smgdiff.models.transformer import Block, dropout_attention
 
 
 def closed_form_alpha_bar(t: int, steps: int, s: float = 0.008) -> float:
@@ -165,6 +166,43 @@ def test_fast_cache_is_exact():
             x_t = torch.randn(2, 45, 160)
             t = torch.full((2,), step)
             assert torch.allclose(model(x_t, t, encoded), model.forward_full_sequence(x_t, t, condition), atol=1e-5)
+
+
+def test_training_attention_is_scaled_dot_product_attention_with_dropout():
+    """The written-out training attention: without dropout it is F.scaled_dot_product_attention
+    (mask included); with dropout a masked key still gets no weight, and the weights it keeps are
+    scaled up by 1 / (1 - p)."""
+    torch.manual_seed(0)
+    q, k, v = torch.randn(2, 4, 7, 8), torch.randn(2, 4, 9, 8), torch.randn(2, 4, 9, 8)
+    mask = torch.rand(7, 9) > 0.4
+    mask[:, 0] = True
+    torch.testing.assert_close(dropout_attention(q, k, v, mask, 0.0),
+                               torch.nn.functional.scaled_dot_product_attention(q, k, v, attn_mask=mask))
+    mask[:, 3] = False                       # no query may look at key 3
+    v_masked = v.clone()
+    v_masked[:, :, 3] = 1e6
+    dropped = dropout_attention(q, k, v_masked, mask, 0.5)
+    assert dropped.abs().max() < 100, "a masked key's value reached the output"
+    # Values of 1: each output is the kept weights' sum times 2, so between 0 and 2, and not 1
+    # (1 on average: 1024 rows over 64 keys each).
+    q, k = torch.randn(8, 4, 32, 8), torch.randn(8, 4, 64, 8)
+    ones = dropout_attention(q, k, torch.ones(8, 4, 64, 8), None, 0.5)
+    assert not torch.allclose(ones, torch.ones_like(ones))
+    assert ones.min() >= 0 and ones.max() <= 2 + 1e-5
+    torch.testing.assert_close(ones.mean(), torch.tensor(1.0), atol=0.15, rtol=0)
+
+
+def test_a_blocks_forward_keeping_gives_its_forward_and_its_keys_and_values():
+    """The condition encoder's one-projection pass equals the two it replaces, in both norm orders
+    and with a context."""
+    torch.manual_seed(0)
+    x, context = torch.randn(2, 6, 16), (torch.randn(2, 2, 3, 8), torch.randn(2, 2, 3, 8))
+    for norm_first in (True, False):
+        block = Block(16, 2, 32, 0.1, norm_first).eval()
+        out, (k, v) = block.forward_keeping(x, context)
+        torch.testing.assert_close(out, block(x, context))
+        for mine, theirs in zip((k, v), block.keys_values(x)):
+            assert torch.equal(mine, theirs)
 
 
 def test_fast_condition_tokens_ignore_the_noisy_input():

@@ -177,6 +177,52 @@ def test_resume_continues_from_the_saved_step(dataset, tmp_path):
         train(settings(dataset, tmp_path, "motion", steps=5, resume=True, config=None))
 
 
+def test_continue_resumes_an_unfinished_run_and_leaves_a_finished_one(dataset, tmp_path):
+    """`make train` again after an interruption: --continue starts where nothing is, goes on with
+    an unfinished run, and leaves a finished one as it is."""
+    path = tmp_path / MOTION_FILE
+    # A 5-step run cut short at step 3 (a run of 3 steps on the 5-step schedule is that run's
+    # state then), then the recipe again.
+    first = train(settings(dataset, tmp_path, "motion", steps=3, schedule_steps=5, keep_going=True))
+    assert first["steps"] == 3 and "unchanged" not in first
+    more = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True))
+    payload = load_checkpoint(path, "motion")
+    assert more["steps"] == payload["model"]["step"] == payload["model"]["ema_updates"] == 5
+    assert more["wall_seconds"] > first["wall_seconds"]
+    written = path.read_bytes()
+    again = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True))
+    assert again["unchanged"] and again["steps"] == 5 and path.read_bytes() == written
+
+
+def test_continue_goes_on_with_a_fine_tune_from_its_own_start(dataset, tmp_path):
+    """An unfinished --init-from run is resumed, not started again from the base weights."""
+    train(settings(dataset, tmp_path / "base", "trajectory", steps=3))
+    tune = dict(init_from=tmp_path / "base" / TRAJECTORY_FILE, config=None, balance_skills=1.0, keep_going=True,
+                schedule_steps=6)
+    train(settings(dataset, tmp_path, "trajectory", steps=2, **tune))
+    # Gone, the base cannot be started from again: only a resumed run can finish.
+    (tmp_path / "base" / TRAJECTORY_FILE).unlink()
+    meta = train(settings(dataset, tmp_path, "trajectory", steps=4, **tune))
+    four = load_checkpoint(tmp_path / TRAJECTORY_FILE, "trajectory")
+    assert four["model"]["step"] == four["model"]["ema_updates"] == 4
+    assert meta["init_from"]["path"] == str(tmp_path / "base" / TRAJECTORY_FILE)
+    assert {float(p["step"]) for p in four["model"]["optimizer"]["state"].values()} == {4.0}
+
+
+def test_continue_refuses_a_run_of_other_settings_and_writes_nothing(dataset, tmp_path, capsys):
+    path = tmp_path / MOTION_FILE
+    train(settings(dataset, tmp_path, "motion", steps=2))
+    written = path.read_bytes()
+    for changed, named in ((dict(lr=1e-3), "learning_rate"), (dict(balance_skills=1.0), "balance_skills"),
+                           (dict(seed=4), "seed"), (dict(init_from=path), "init_from")):
+        options = dict(dict(config=None) if "init_from" in changed else {}, **changed)
+        with pytest.raises(UserError, match=f"other settings.*{named}"):
+            train(settings(dataset, tmp_path, "motion", steps=4, keep_going=True, **options))
+    assert path.read_bytes() == written
+    common = ("--data", dataset, "--out", tmp_path, "--steps", "4", "--batch-size", "8", "--continue")
+    assert "leave out --resume and --force" in run_cli_error(capsys, "motion", *common, "--force")
+
+
 def test_cli_trains_both_stages_into_a_folder_the_pipeline_loads(dataset, tmp_path, capsys):
     for kind in ("trajectory", "motion"):
         assert main(["train", kind, "--data", str(dataset), "--out", str(tmp_path), "--config", "tiny",

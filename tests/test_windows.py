@@ -55,6 +55,22 @@ def test_item_shapes_and_labels():
     torch.testing.assert_close(item["waypoints"], item["future_trajectory"][[14, 29, 44]])
 
 
+def test_a_batch_of_items_is_the_items_one_by_one():
+    """The DataLoader's batched cut (__getitems__) gives each item as its own cut does: windows of
+    clips of other lengths, headings, players and smoothing choices in one batch."""
+    clips = [walking_clip("a", frames=70, heading=2.5, player="a", skill="shoot", seed=1),
+             walking_clip("b", frames=120, heading=-1.0, player="b", seed=2),
+             walking_clip("c", frames=90, heading=0.3, skill="trick", seed=3)]
+    dataset = WindowDataset(clips, stride=3, seed=5)
+    indices = [len(dataset) - 1, 0, 17, 3, 9, 17]
+    assert len({dataset.smoothing_choice(index) for index in indices}) > 1
+    for batched, index in zip(dataset.__getitems__(indices), indices):
+        single = dataset[index]
+        assert batched.keys() == single.keys()
+        for name in single:
+            assert torch.equal(batched[name], single[name]), name
+
+
 def test_window_is_in_the_last_past_frame_canonical_frame():
     dataset = WindowDataset([walking_clip(heading=2.5)], seed=3)
     for index in (0, 7, len(dataset) - 1):

@@ -74,22 +74,37 @@ class WindowDataset(Dataset):
         return int(rng.choice(len(SMOOTHING_SIGMAS), p=SMOOTHING_PROBABILITIES))
 
     def __getitem__(self, index: int) -> dict:
-        clip_index, start = self.windows[index]
-        clip = self.clips[clip_index]
-        frames = slice(start, start + WINDOW)
-        features, anchor = to_canonical(self.features[clip_index][frames], ANCHOR_FRAME)
-        raw, chosen = (to_canonical_trajectory(self.trajectories[clip_index][k][frames], anchor)
-                       for k in (0, self.smoothing_choice(index)))
-        future = chosen[PAST:]
+        batch = self.batch([index])
+        return {name: value[0] for name, value in batch.items()}
+
+    def __getitems__(self, indices: list[int]) -> list[dict]:
+        """The items `indices` names, cut in one batched transform (a DataLoader calls this for
+        a whole batch; item by item, the canonical transform's small tensor operations cost ten
+        times as much)."""
+        batch = self.batch(indices)
+        return [{name: value[row] for name, value in batch.items()} for row in range(len(indices))]
+
+    def batch(self, indices: list[int]) -> dict:
+        """The items `indices` names, stacked: each value gets a leading batch dimension."""
+        windows = [self.windows[index] for index in indices]
+        frames = [slice(start, start + WINDOW) for _, start in windows]
+        features, anchor = to_canonical(torch.stack([self.features[clip][cut] for (clip, _), cut in
+                                                     zip(windows, frames)]), ANCHOR_FRAME)
+        raw = torch.stack([self.trajectories[clip][0][cut] for (clip, _), cut in zip(windows, frames)])
+        chosen = torch.stack([self.trajectories[clip][self.smoothing_choice(index)][cut]
+                              for index, (clip, _), cut in zip(indices, windows, frames)])
+        raw, chosen = (to_canonical_trajectory(trajectory, anchor) for trajectory in (raw, chosen))
+        future = chosen[:, PAST:]
+        clips = [self.clips[clip] for clip, _ in windows]
         return {
             "features": features,
-            "past_trajectory": raw[:PAST],
+            "past_trajectory": raw[:, :PAST],
             "future_trajectory": future,
             "waypoints": waypoints_from_trajectory(future),
-            "skill": torch.tensor(SKILL_INDEX[clip.skill]),
-            "clip_index": torch.tensor(clip_index),
-            "player_index": torch.tensor(self._player_index.get(clip.player, -1)),
-            "start": torch.tensor(start),
+            "skill": torch.tensor([SKILL_INDEX[clip.skill] for clip in clips]),
+            "clip_index": torch.tensor([clip for clip, _ in windows]),
+            "player_index": torch.tensor([self._player_index.get(clip.player, -1) for clip in clips]),
+            "start": torch.tensor([start for _, start in windows]),
         }
 
     def canonical_windows(self, clip_index: int, batch: int = 1024):

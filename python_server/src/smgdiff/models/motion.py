@@ -164,9 +164,10 @@ class FastMotionDenoiser(nn.Module):
         """Run the condition tokens through the layers once; keep each layer's keys and values."""
         h = self.condition_tokens(condition)
         cache = []
-        for block in self.blocks:
-            cache.append(block.keys_values(h))
-            h = block(h)
+        for block in self.blocks[:-1]:
+            h, keys_values = block.forward_keeping(h)
+            cache.append(keys_values)
+        cache.append(self.blocks[-1].keys_values(h))   # the last block's output is not needed
         return EncodedCondition(condition, cache, self.embed.skill_bias(condition))
 
     def noisy_tokens(self, x_t: torch.Tensor, t: torch.Tensor, skill_bias: torch.Tensor) -> torch.Tensor:

@@ -134,6 +134,9 @@ class TrainSettings:
     save_every: int = 1000
     resume: bool = False
     force: bool = False            # start over even if OUT already holds a checkpoint of this kind
+    # For a recipe that may be cut short: resume OUT's checkpoint if it is an unfinished run of
+    # these settings, leave it if it has trained `steps` already, else start a new run.
+    keep_going: bool = False
     init_from: Path | None = None  # start from this checkpoint's EMA weights, config and statistics
     # How windows are drawn; None: as the resumed run drew them, else 0 and 1 (the data's own mix).
     balance_skills: float | None = None   # 0: windows as they come; 1: each skill drawn equally often
@@ -355,6 +358,48 @@ def resume_payload(settings: TrainSettings, path: Path) -> dict:
     return payload
 
 
+# What a run's meta records of the settings that --continue must find unchanged to go on with it.
+CONTINUED_SETTINGS = ("data", "seed", "batch_size", "processes", "learning_rate", "balance_skills",
+                      "kick_weight", "schedule_steps")
+
+
+def continued_settings(settings: TrainSettings, processes: int) -> dict:
+    """The CONTINUED_SETTINGS these settings give a run (as its meta records them)."""
+    return {"data": str(settings.data), "seed": settings.seed, "batch_size": settings.batch_size,
+            "processes": processes, "learning_rate": settings.lr or TASKS[settings.kind].learning_rate,
+            "balance_skills": first_given(settings.balance_skills, 0.0),
+            "kick_weight": first_given(settings.kick_weight, 1.0),
+            "schedule_steps": settings.schedule_steps or settings.steps}
+
+
+def keep_going(settings: TrainSettings, path: Path, processes: int) -> tuple[TrainSettings, dict | None]:
+    """--continue: (the settings to run with, None), or (settings, the finished run's meta) when
+    `path` has trained `steps` already. An unfinished run is resumed only if it was started with
+    the same settings (and --init-from checkpoint); anything else in the way is an error, never
+    overwritten."""
+    if not path.exists():
+        return replace(settings, keep_going=False), None
+    payload = load_checkpoint(path, kind=settings.kind)
+    meta = payload.get("meta", {})
+    if "model" not in payload:
+        raise UserError(f"{path} holds inference weights only, not a run --continue can go on with; "
+                        "pass another --out, or --force to start over")
+    wanted = continued_settings(settings, processes)
+    if settings.config is not None:
+        wanted["config_name"] = settings.config
+    wanted["init_from"] = str(settings.init_from) if settings.init_from else None
+    found = {name: meta.get(name) for name in CONTINUED_SETTINGS + ("config_name",)}
+    found["init_from"] = meta.get("init_from", {}).get("path")
+    differ = [f"{name} {found[name]!r} (now {wanted[name]!r})" for name in wanted if found[name] != wanted[name]]
+    if differ:
+        raise UserError(f"{path} is a run with other settings, so --continue will not go on with it: "
+                        f"{'; '.join(differ)}. Pass another --out, or --force to start over")
+    step = payload["model"]["step"]
+    if step >= settings.steps:
+        return settings, meta
+    return replace(settings, keep_going=False, resume=True, init_from=None), None
+
+
 def check_settings(settings: TrainSettings):
     for option, value, least in (("--steps", settings.steps, 1), ("--batch-size", settings.batch_size, 1),
                                  ("--val-every", settings.val_every, 1), ("--save-every", settings.save_every, 1),
@@ -374,6 +419,9 @@ def check_settings(settings: TrainSettings):
             raise UserError("--loss-ball weighs the motion denoiser's ball rows; the trajectory model has none")
         if not settings.loss_ball >= 0:
             raise UserError(f"--loss-ball must be at least 0, got {settings.loss_ball}")
+    if settings.keep_going and (settings.resume or settings.force):
+        raise UserError("--continue already resumes an unfinished run and starts one where there is none; "
+                        "leave out --resume and --force")
     if settings.init_from is not None:
         if settings.resume:
             raise UserError("--init-from starts a new run from another checkpoint and --resume continues "
@@ -471,6 +519,17 @@ def train(settings: TrainSettings) -> dict:
     started = time.monotonic()
     check_settings(settings)
     path = Path(settings.out) / TASKS[settings.kind].file
+    distributed = distributed_from_environment()
+    if settings.keep_going:
+        starting_init_from = settings.init_from
+        settings, finished = keep_going(settings, path, distributed.world_size)
+        if finished is not None:
+            if settings.progress and distributed.is_main:
+                print(f"{path} has trained {finished['steps']} steps already (--steps {settings.steps}): "
+                      "nothing to do")
+            return dict(finished, unchanged=True)
+        if settings.resume and settings.progress and distributed.is_main:
+            print(f"continuing {path}" + (f" (started from {starting_init_from})" if starting_init_from else ""))
     resumed = resume_payload(settings, path) if settings.resume else None
     initial = init_payload(settings)
     drawn = resumed["meta"] if resumed else {}
@@ -478,7 +537,6 @@ def train(settings: TrainSettings) -> dict:
                        kick_weight=first_given(settings.kick_weight, drawn.get("kick_weight"), 1.0))
     if resumed is None and path.exists() and not settings.force:
         raise UserError(f"{path} exists; pass --resume to continue it or --force to start over")
-    distributed = distributed_from_environment()
     device = choose_device(settings.device, distributed)
     show = settings.progress and distributed.is_main
     train_set, val_set = load_windows(Path(settings.data), settings.stride, show)

@@ -62,6 +62,10 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--resume", action="store_true",
                          help=f"continue OUT/{task.file}: its config, weights, optimiser, EMA and step")
     command.add_argument("--force", action="store_true", help=f"start over even if OUT/{task.file} exists")
+    command.add_argument("--continue", dest="keep_going", action="store_true",
+                         help=f"for a recipe that may be cut short (`make train`): resume OUT/{task.file} if it "
+                              "is an unfinished run of these settings, leave it as it is if it has trained "
+                              "--steps already, else start; a checkpoint of other settings is an error")
     command.add_argument("--init-from", metavar="CKPT", type=Path,
                          help="start a new run (fresh optimiser and learning-rate schedule, step 0) from this "
                               f"{kind} checkpoint's EMA weights, config and statistics: fine-tuning")
@@ -80,12 +84,12 @@ def run_train(args) -> int:
     settings = TrainSettings(kind=args.kind, data=args.data, out=args.out, config=args.config, steps=args.steps,
                              batch_size=args.batch_size, lr=args.lr, seed=args.seed, device=args.device,
                              workers=args.workers, stride=args.stride, val_every=args.val_every,
-                             save_every=args.save_every, resume=args.resume, force=args.force,
+                             save_every=args.save_every, resume=args.resume, force=args.force, keep_going=args.keep_going,
                              init_from=args.init_from, balance_skills=args.balance_skills,
                              schedule_steps=args.schedule_steps, kick_weight=args.kick_weight,
                              loss_ball=getattr(args, "loss_ball", None))
     meta = train(settings)
-    if "train_loss" in meta:  # under torchrun only the first process saves and reports
+    if "train_loss" in meta and not meta.get("unchanged"):  # under torchrun only the first process saves and reports
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
         print(f"wrote {args.out / TASKS[args.kind].file}: {meta['steps']} steps, train loss "
               f"{meta['train_loss']:.4f}{val}, {meta['wall_seconds']:.0f} s")

@@ -42,11 +42,30 @@ class Attention(nn.Module):
         return self.qkv(x).view(b, n, 3, self.heads, -1).permute(2, 0, 3, 1, 4).unbind(0)
 
     def forward(self, x: torch.Tensor, context: tuple | None = None, mask: torch.Tensor | None = None):
-        q, k, v = self.split(x)
+        return self.attend(*self.split(x), context, mask)
+
+    def attend(self, q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, context: tuple | None = None,
+               mask: torch.Tensor | None = None) -> torch.Tensor:
+        """The attention of queries q over keys k and values v (from `split`), after the context's."""
         if context is not None:
             k, v = torch.cat([context[0], k], dim=2), torch.cat([context[1], v], dim=2)
-        y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0)
+        if self.training and self.dropout > 0:
+            y = dropout_attention(q, k, v, mask, self.dropout)
+        else:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
         return self.out(y.transpose(1, 2).flatten(2))
+
+
+def dropout_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: torch.Tensor | None,
+                      dropout: float) -> torch.Tensor:
+    """Scaled dot-product attention with dropout on the weights, written out: what
+    F.scaled_dot_product_attention computes in training, without its guard against rows that
+    mask every key (none of ours does), which costs a tenth of a CPU training step. mask: bool,
+    True where a query may attend to a key."""
+    scores = (q * q.shape[-1] ** -0.5) @ k.transpose(-2, -1)
+    if mask is not None:
+        scores = scores.masked_fill(~mask, float("-inf"))
+    return F.dropout(scores.softmax(dim=-1), dropout, training=True) @ v
 
 
 class Block(nn.Module):
@@ -65,11 +84,18 @@ class Block(nn.Module):
         return self.norm1(x) if self.norm_first else x
 
     def forward(self, x: torch.Tensor, context: tuple | None = None, mask: torch.Tensor | None = None):
+        return self.forward_keeping(x, context, mask)[0]
+
+    def forward_keeping(self, x: torch.Tensor, context: tuple | None = None,
+                        mask: torch.Tensor | None = None) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """(forward(x), keys_values(x)) from one projection of x."""
+        q, k, v = self.attention.split(self.attention_input(x))
+        attended = self.drop(self.attention.attend(q, k, v, context, mask))
         if self.norm_first:
-            x = x + self.drop(self.attention(self.norm1(x), context, mask))
-            return x + self.drop(self.mlp(self.norm2(x)))
-        x = self.norm1(x + self.drop(self.attention(x, context, mask)))
-        return self.norm2(x + self.drop(self.mlp(x)))
+            x = x + attended
+            return x + self.drop(self.mlp(self.norm2(x))), (k, v)
+        x = self.norm1(x + attended)
+        return self.norm2(x + self.drop(self.mlp(x))), (k, v)
 
     def keys_values(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Keys and values this block's attention makes from tokens x (for a cache)."""
