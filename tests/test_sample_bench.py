@@ -327,3 +327,26 @@ def test_sample_prints_how_the_evaluator_reads_the_sample_and_the_truth(tiny_mod
     assert main(command + ["--frames", "100", "--evaluator", str(tmp_path / "none")]) == 2
     error = capsys.readouterr().err
     assert "no evaluator at" in error and "Traceback" not in error
+
+
+def test_bench_train_times_a_step_of_each_stage(tiny_data, capsys):
+    threads = torch.get_num_threads()
+    try:
+        assert main(["bench", "train", "--data", str(tiny_data), "--config", "tiny", "--batch-size", "8",
+                     "--steps", "2", "--warmup", "0", "--threads", "1"]) == 0
+    finally:
+        torch.set_num_threads(threads)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("smgdiff bench train: ") and "1 torch thread(s), batch 8, 2 timed steps" in lines[0]
+    rows = {line.split()[0]: line.split() for line in lines[2:]}
+    assert set(rows) == {"trajectory", "motion"}
+    for fields in rows.values():
+        # stage config batch cut-p50 / cut-p99 ms step-p50 / step-p99 ms total ms minutes
+        assert fields[1] == "tiny" and fields[2] == "8"
+        cut, step, total = (float(fields[3]), float(fields[5])), (float(fields[7]), float(fields[9])), float(fields[11])
+        assert 0 < cut[0] <= cut[1] and 0 < step[0] <= step[1]
+        assert total == pytest.approx(cut[0] + step[0], abs=1) and float(fields[13]) == pytest.approx(total / 60, abs=0.1)
+    assert main(["bench", "train", "--data", str(tiny_data), "--config", "default"]) == 2
+    assert "no motion config 'default'" in capsys.readouterr().err
+    assert main(["bench", "train", "--data", str(tiny_data), "--steps", "0"]) == 2
+    assert "--steps must be at least 1" in capsys.readouterr().err

@@ -97,12 +97,15 @@ class Skeleton:
         offsets = self.offsets.to(local_rotations)
         if offsets.dim() == 3 and len(lead) > 1:  # [B, 24, 3] against [B, T, ...]
             offsets = offsets.reshape(offsets.shape[:1] + (1,) * (len(lead) - 1) + offsets.shape[1:])
-        offsets = offsets.expand(lead + (NUM_JOINTS, 3))
-        rotations = [local_rotations[..., 0, :, :]]
+        offsets = offsets.expand(lead + (NUM_JOINTS, 3)).unbind(-2)
+        # unbind, not one index per joint: the backward of 24 indexings writes 24 zero tensors of
+        # the whole input's size, a fifth of a motion training step's time.
+        local = local_rotations.unbind(-3)
+        rotations = [local[0]]
         positions = [root_translation]
         for joint in range(1, NUM_JOINTS):
             parent = PARENTS[joint]
             parent_rotation = rotations[parent]
-            positions.append(positions[parent] + (parent_rotation @ offsets[..., joint, :, None])[..., 0])
-            rotations.append(parent_rotation @ local_rotations[..., joint, :, :])
+            positions.append(positions[parent] + (parent_rotation @ offsets[joint][..., None])[..., 0])
+            rotations.append(parent_rotation @ local[joint])
         return torch.stack(positions, dim=-2), torch.stack(rotations, dim=-3)

@@ -8,6 +8,7 @@ from ..models.fastpath import EXECUTION_PATHS
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from .model import run_model_bench
 from .server import run_server_bench
+from .train import run_train_bench
 
 
 def register(commands):
@@ -18,6 +19,7 @@ def register(commands):
     bench_commands = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", required=True)
     register_model(bench_commands)
     register_server(bench_commands)
+    register_train(bench_commands)
 
 
 def register_model(bench_commands):
@@ -88,4 +90,46 @@ def run_server(args) -> int:
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, args.threads, not args.no_guidance,
                      execution=args.execution)
+    return 0
+
+
+def register_train(bench_commands):
+    from ..models.train import TASKS
+
+    train = bench_commands.add_parser(
+        "train", help="cost of a training step of each stage, and so of a recipe",
+        description="Time training steps of the trajectory model and the motion denoiser on the real "
+                    "training windows of DIR (random weights, each stage's default config unless "
+                    "--config): cutting a batch and one optimiser step, p50 and p99 in ms, and minutes "
+                    "per 1000 steps. `make train` runs 2500 TGM steps and 10000 motion steps.")
+    train.add_argument("--data", metavar="DIR", type=Path, default=Path("data/builtin"),
+                       help="a Soccer-X folder (default data/builtin, from `make data`)")
+    train.add_argument("--kind", choices=(*TASKS, "both"), default="both", help="which stage (default both)")
+    train.add_argument("--config", metavar="NAME", help="a named config of the stage (default: its default)")
+    train.add_argument("--batch-size", metavar="B", type=int, default=128, help="windows per step (default 128)")
+    train.add_argument("--steps", metavar="N", type=int, default=10, help="timed steps per stage (default 10)")
+    train.add_argument("--warmup", metavar="N", type=int, default=2, help="untimed steps first (default 2)")
+    train.add_argument("--threads", metavar="T", type=int,
+                       help="torch intra-op threads (default: torch's choice, one per core)")
+    train.set_defaults(run=run_train)
+
+
+def run_train(args) -> int:
+    from ..models.train import TASKS
+
+    for option in ("batch_size", "steps", "threads"):
+        value = getattr(args, option)
+        if value is not None and value < 1:
+            raise UserError(f"--{option.replace('_', '-')} must be at least 1, got {value}")
+    if args.warmup < 0:
+        raise UserError(f"--warmup must be at least 0, got {args.warmup}")
+    kinds = tuple(TASKS) if args.kind == "both" else (args.kind,)
+    if args.config is not None:
+        unknown = [kind for kind in kinds if args.config not in TASKS[kind].configs]
+        if unknown:
+            raise UserError(f"no {unknown[0]} config {args.config!r}; choose from {', '.join(TASKS[unknown[0]].configs)}"
+                            + (" (or pick one stage with --kind)" if len(kinds) > 1 else ""))
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    run_train_bench(args.data, kinds, args.batch_size, args.steps, args.warmup, args.config)
     return 0
