@@ -189,6 +189,12 @@ def test_continue_resumes_an_unfinished_run_and_leaves_a_finished_one(dataset, t
     payload = load_checkpoint(path, "motion")
     assert more["steps"] == payload["model"]["step"] == payload["model"]["ema_updates"] == 5
     assert more["wall_seconds"] > first["wall_seconds"]
+    # Made in two pieces: the card says so, with each piece's steps and minutes.
+    assert [(piece["from_step"], piece["to_step"]) for piece in more["pieces"]] == [(0, 3), (3, 5)]
+    assert sum(piece["seconds"] for piece in more["pieces"]) == pytest.approx(more["wall_seconds"])
+    card = _section("Motion denoiser", payload, 1.0)
+    assert "in 2 pieces (resumed after interruptions): steps 0-3 in " in card and "; steps 3-5 in " in card
+    assert "pieces" not in _section("Motion denoiser", load_checkpoint(path, "motion") | {"meta": first}, 1.0)
     written = path.read_bytes()
     again = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True))
     assert again["unchanged"] and again["steps"] == 5 and path.read_bytes() == written

@@ -62,6 +62,18 @@ def _history(meta: dict) -> list[str]:
     return lines
 
 
+def _training_time(meta: dict, minutes: float) -> str:
+    """The card's line for how long the run took, and where; a run resumed after interruptions
+    lists its pieces."""
+    line = f"- Training time: {minutes:.1f} min on {meta.get('hardware', '?')} (torch {meta.get('torch', '?')})."
+    pieces = meta.get("pieces") or []
+    if len(pieces) < 2:
+        return line
+    parts = [f"steps {piece['from_step']}-{piece['to_step']} in {(piece['seconds'] or 0.0) / 60:.1f} min"
+             + ("" if piece["hardware"] == meta.get("hardware") else f" on {piece['hardware']}") for piece in pieces]
+    return line[:-1] + f", in {len(pieces)} pieces (resumed after interruptions): " + "; ".join(parts) + "."
+
+
 def _section(name: str, payload: dict, size_mb: float) -> str:
     meta, config = payload.get("meta", {}), payload["config"]
     minutes = meta.get("wall_seconds", 0.0) / 60
@@ -73,7 +85,7 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
              f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
              *_history(meta),
-             f"- Training time: {minutes:.1f} min on {meta.get('hardware', '?')} (torch {meta.get('torch', '?')}).",
+             _training_time(meta, minutes),
              f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (held-out players, EMA "
              f"weights) {_fmt(meta.get('val_loss'))}: " +
              ", ".join(f"{k} {_fmt(v)}" for k, v in (meta.get("val_losses") or {}).items()), ""]

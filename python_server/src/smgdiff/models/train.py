@@ -509,6 +509,12 @@ def train_step(task, model, state: TrainingState, batch: dict, learning_rate: fl
     return loss.item()
 
 
+def _first_piece(meta: dict) -> dict:
+    """A checkpoint's training as one piece, for a run saved before pieces were recorded."""
+    return {"from_step": 0, "to_step": meta.get("steps"), "seconds": meta.get("wall_seconds"),
+            "hardware": meta.get("hardware")}
+
+
 def dataset_meta(dataset: WindowDataset) -> dict:
     return {"clips": len(dataset.clips), "frames": sum(clip.frames for clip in dataset.clips), "windows": len(dataset)}
 
@@ -576,6 +582,11 @@ def train(settings: TrainSettings) -> dict:
     elif resumed and "init_from" in resumed["meta"]:
         meta["init_from"] = resumed["meta"]["init_from"]
     previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
+    # A run resumed after an interruption is made in pieces, perhaps on other machines: each
+    # piece's steps, time and hardware are kept (a run from before this was recorded: one piece).
+    pieces = list(resumed["meta"].get("pieces") or [_first_piece(resumed["meta"])]) if resumed else []
+    piece = {"from_step": state.step, "to_step": state.step, "seconds": 0.0, "hardware": meta["hardware"]}
+    meta["pieces"] = pieces + [piece]
     recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
     bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None
     state.network.train()
@@ -587,8 +598,10 @@ def train(settings: TrainSettings) -> dict:
         if validation is not None and (state.step % settings.val_every == 0 or last):
             val_losses = validate(task, state.ema.model, validation, device)
         if state.step % settings.save_every == 0 or last:
+            piece.update(to_step=state.step, seconds=time.monotonic() - started)
             meta.update(steps=state.step, train_loss=sum(recent) / len(recent), val_loss=val_losses.get("total"),
-                        val_losses=val_losses, wall_seconds=previous_seconds + time.monotonic() - started)
+                        val_losses=val_losses, wall_seconds=previous_seconds + piece["seconds"],
+                        pieces=[dict(each) for each in meta["pieces"]])
             save_checkpoint(path, checkpoint_payload(task, state, dict(meta)))
         if bar:
             val = f", val {val_losses['total']:.4f}" if val_losses else ""
