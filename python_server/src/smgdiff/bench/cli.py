@@ -6,6 +6,7 @@ import torch
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
+from ..models.train import TASKS
 from .model import run_model_bench
 from .server import run_server_bench
 from .train import run_train_bench
@@ -94,8 +95,6 @@ def run_server(args) -> int:
 
 
 def register_train(bench_commands):
-    from ..models.train import TASKS
-
     train = bench_commands.add_parser(
         "train", help="cost of a training step of each stage, and so of a recipe",
         description="Time training steps of the trajectory model and the motion denoiser on the real "
@@ -115,8 +114,6 @@ def register_train(bench_commands):
 
 
 def run_train(args) -> int:
-    from ..models.train import TASKS
-
     for option in ("batch_size", "steps", "threads"):
         value = getattr(args, option)
         if value is not None and value < 1:
