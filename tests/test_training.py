@@ -21,7 +21,7 @@ from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.models.ship import _history, _section
 from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
                                   WeightedDistributedSampler, checkpoint_payload, kick_windows, learning_rate_factor,
-                                  load_windows, sampling_weights, skill_weights, train)
+                                  load_windows, recorded_pieces, sampling_weights, skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
 from smgdiff.motion.layout import BALL_ROWS, FEATURE_DIM, Slices
@@ -183,9 +183,10 @@ def test_continue_resumes_an_unfinished_run_and_leaves_a_finished_one(dataset, t
     path = tmp_path / MOTION_FILE
     # A 5-step run cut short at step 3 (a run of 3 steps on the 5-step schedule is that run's
     # state then), then the recipe again.
-    first = train(settings(dataset, tmp_path, "motion", steps=3, schedule_steps=5, keep_going=True))
+    first = train(settings(dataset, tmp_path, "motion", steps=3, schedule_steps=5, keep_going=True, save_every=1))
     assert first["steps"] == 3 and "unchanged" not in first
-    more = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True))
+    assert [(piece["from_step"], piece["to_step"]) for piece in first["pieces"]] == [(0, 3)]
+    more = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True, save_every=1))
     payload = load_checkpoint(path, "motion")
     assert more["steps"] == payload["model"]["step"] == payload["model"]["ema_updates"] == 5
     assert more["wall_seconds"] > first["wall_seconds"]
@@ -195,6 +196,11 @@ def test_continue_resumes_an_unfinished_run_and_leaves_a_finished_one(dataset, t
     card = _section("Motion denoiser", payload, 1.0)
     assert "in 2 pieces (resumed after interruptions): steps 0-3 in " in card and "; steps 3-5 in " in card
     assert "pieces" not in _section("Motion denoiser", load_checkpoint(path, "motion") | {"meta": first}, 1.0)
+    # A record that does not end at the run's step (66f61ee's kept the first save's piece only)
+    # is taken as one piece of the run's whole time.
+    stale = dict(more, pieces=[dict(more["pieces"][0], to_step=1)])
+    assert recorded_pieces(stale) == [{"from_step": 0, "to_step": 5, "seconds": more["wall_seconds"],
+                                      "hardware": more["hardware"]}]
     written = path.read_bytes()
     again = train(settings(dataset, tmp_path, "motion", steps=5, keep_going=True))
     assert again["unchanged"] and again["steps"] == 5 and path.read_bytes() == written

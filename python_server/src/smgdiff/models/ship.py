@@ -9,6 +9,7 @@ from pathlib import Path
 from ..atomic import atomic_path, atomic_torch_save
 from ..errors import UserError
 from .checkpoint import load_checkpoint
+from .train import recorded_pieces
 from .pipeline import MOTION_FILE, TRAJECTORY_FILE, add_skill_guidance_option, check_skill_guidance, skill_guidance_options
 
 CARD = "MODEL_CARD.md"
@@ -66,7 +67,7 @@ def _training_time(meta: dict, minutes: float) -> str:
     """The card's line for how long the run took, and where; a run resumed after interruptions
     lists its pieces."""
     line = f"- Training time: {minutes:.1f} min on {meta.get('hardware', '?')} (torch {meta.get('torch', '?')})."
-    pieces = meta.get("pieces") or []
+    pieces = recorded_pieces(meta)
     if len(pieces) < 2:
         return line
     parts = [f"steps {piece['from_step']}-{piece['to_step']} in {(piece['seconds'] or 0.0) / 60:.1f} min"

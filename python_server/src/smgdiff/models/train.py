@@ -509,10 +509,15 @@ def train_step(task, model, state: TrainingState, batch: dict, learning_rate: fl
     return loss.item()
 
 
-def _first_piece(meta: dict) -> dict:
-    """A checkpoint's training as one piece, for a run saved before pieces were recorded."""
-    return {"from_step": 0, "to_step": meta.get("steps"), "seconds": meta.get("wall_seconds"),
-            "hardware": meta.get("hardware")}
+def recorded_pieces(meta: dict) -> list[dict]:
+    """The pieces a checkpoint's run was made in (see `train`). A run saved before pieces were
+    recorded, or whose record does not end at its step (commit 66f61ee kept the first save's
+    piece only), counts as one piece of its whole time on its hardware."""
+    pieces = meta.get("pieces") or []
+    if pieces and pieces[-1].get("to_step") == meta.get("steps"):
+        return [dict(piece) for piece in pieces]
+    return [{"from_step": 0, "to_step": meta.get("steps"), "seconds": meta.get("wall_seconds"),
+             "hardware": meta.get("hardware")}]
 
 
 def dataset_meta(dataset: WindowDataset) -> dict:
@@ -584,9 +589,8 @@ def train(settings: TrainSettings) -> dict:
     previous_seconds = resumed["meta"]["wall_seconds"] if resumed else 0.0
     # A run resumed after an interruption is made in pieces, perhaps on other machines: each
     # piece's steps, time and hardware are kept (a run from before this was recorded: one piece).
-    pieces = list(resumed["meta"].get("pieces") or [_first_piece(resumed["meta"])]) if resumed else []
+    pieces = recorded_pieces(resumed["meta"]) if resumed else []
     piece = {"from_step": state.step, "to_step": state.step, "seconds": 0.0, "hardware": meta["hardware"]}
-    meta["pieces"] = pieces + [piece]
     recent, val_losses = deque(maxlen=RECENT_LOSSES), {}
     bar = Progress(settings.steps - state.step, f"training {task.kind}") if show else None
     state.network.train()
@@ -601,7 +605,7 @@ def train(settings: TrainSettings) -> dict:
             piece.update(to_step=state.step, seconds=time.monotonic() - started)
             meta.update(steps=state.step, train_loss=sum(recent) / len(recent), val_loss=val_losses.get("total"),
                         val_losses=val_losses, wall_seconds=previous_seconds + piece["seconds"],
-                        pieces=[dict(each) for each in meta["pieces"]])
+                        pieces=[dict(each) for each in pieces + [piece]])
             save_checkpoint(path, checkpoint_payload(task, state, dict(meta)))
         if bar:
             val = f", val {val_losses['total']:.4f}" if val_losses else ""
