@@ -14,9 +14,9 @@ from smgdiff.eval.reading import read_clip
 from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
 from smgdiff.models.motion import MotionCondition
-from smgdiff.models.checkpoint import load_checkpoint
+from smgdiff.models.checkpoint import load_checkpoint, save_checkpoint
 from smgdiff.errors import UserError
-from smgdiff.models.pipeline import MOTION_FILE, Pipeline
+from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.models.ship import ship
 from smgdiff.models.rollout import rollout
 from smgdiff.motion.canonical import to_canonical
@@ -350,3 +350,42 @@ def test_bench_train_times_a_step_of_each_stage(tiny_data, capsys):
     assert "no motion config 'default'" in capsys.readouterr().err
     assert main(["bench", "train", "--data", str(tiny_data), "--steps", "0"]) == 2
     assert "--steps must be at least 1" in capsys.readouterr().err
+
+
+def test_a_card_notes_file_goes_into_the_card_and_a_bad_one_writes_nothing(tiny_model_dir, tmp_path, capsys):
+    notes = tmp_path / "NOTES.md"
+    notes.write_text("## Speed and the choice of default\n\nfast: 21.8 ms p50 (measured on step 1000)\n\n"
+                     "## Evaluation\n\nFID 0.89\n")
+    target = tmp_path / "demo"
+    assert main(["models", "ship", str(tiny_model_dir), str(target), "--notes-file", str(notes)]) == 0
+    card = (target / "MODEL_CARD.md").read_text()
+    # The notes sit between the models' generated sections and the known limits, word for word.
+    motion, speed, evaluation, limits = (card.index(h) for h in ("## Motion denoiser", "## Speed and the choice",
+                                                                  "## Evaluation", "## Known limits"))
+    assert motion < speed < evaluation < limits and "fast: 21.8 ms p50 (measured on step 1000)" in card
+    assert f"written by hand in `{notes}`" in card
+    assert card.count("## Speed and the choice of default") == 1 and "Run `smgdiff bench model`" not in card
+    # Without notes the card says where speed figures come from.
+    assert main(["models", "ship", str(tiny_model_dir), str(tmp_path / "plain")]) == 0
+    assert "Run `smgdiff bench model` for this machine's figures." in (tmp_path / "plain" / "MODEL_CARD.md").read_text()
+    before = {path.name: path.read_bytes() for path in target.iterdir()}
+    headless = tmp_path / "headless.md"
+    headless.write_text("fast is faster\n")
+    empty = tmp_path / "empty.md"
+    empty.write_text("\n \n")
+    for args, message in (([str(tmp_path / "missing.md")], "cannot read the card notes"),
+                          ([str(empty)], "are empty"), ([str(headless)], "must start with a '## ' section heading")):
+        assert main(["models", "ship", str(tiny_model_dir), str(target), "--notes-file", *args]) == 2
+        assert message in capsys.readouterr().err
+    assert main(["models", "ship", str(tiny_model_dir), str(target), "--notes-file", str(notes), "--notes", "x"]) == 2
+    assert "not both" in capsys.readouterr().err
+    # A motion file that is not a checkpoint leaves the shipped pair and card as they were.
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    other = load_checkpoint(tiny_model_dir / TRAJECTORY_FILE, "trajectory")
+    other["meta"] = {**other.get("meta", {}), "seed": 99}   # a trajectory file that differs from the shipped one
+    save_checkpoint(broken / TRAJECTORY_FILE, other)
+    (broken / MOTION_FILE).write_bytes(b"not a checkpoint")
+    assert main(["models", "ship", str(broken), str(target), "--notes-file", str(notes)]) == 2
+    capsys.readouterr()
+    assert {path.name: path.read_bytes() for path in target.iterdir()} == before

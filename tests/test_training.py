@@ -318,6 +318,9 @@ def test_init_from_starts_a_new_run_from_another_checkpoints_weights(dataset, tm
     assert f"`{dataset}` ({GENERATOR})" in card
     assert f"data {GENERATOR};" in card
     assert "data version not recorded" in _history({"init_from": {"steps": 1}})[0]
+    base, own = meta["init_from"]["wall_seconds"] / 60, meta["wall_seconds"] / 60
+    assert f"- With the run it started from: 3 + 2 steps, {base:.1f} + {own:.1f} = {base + own:.1f} min." in card
+    assert "With the run it started from" not in _section("Motion denoiser", source, 1.0)
     assert tuned["config"] == source["config"]
     assert torch.equal(tuned["feature_stats"]["mean"], source["feature_stats"]["mean"])
     # A learning rate of 1e-9 leaves the weights where the source's EMA had them.

@@ -2,7 +2,10 @@
 
 `smgdiff models ship SRC DST` copies SRC/trajectory.pt and SRC/motion.pt to DST without the
 resume state (raw weights and optimizer moments: three of the four copies of the weights) and
-writes DST/MODEL_CARD.md from what the checkpoints record.
+writes DST/MODEL_CARD.md from what the checkpoints record. The card's measured sections (speed,
+the evaluation, the decisions behind the settings) are written by hand in a notes file
+(`--notes-file`, models/demo/NOTES.md for the demo pair) that a retrain leaves alone, so they
+survive `make train`; every figure in it should say which checkpoint it was measured on.
 """
 from pathlib import Path
 
@@ -75,6 +78,17 @@ def _training_time(meta: dict, minutes: float) -> str:
     return line[:-1] + f", in {len(pieces)} pieces (resumed after interruptions): " + "; ".join(parts) + "."
 
 
+def _chain_time(meta: dict, minutes: float) -> list[str]:
+    """For a run started from another checkpoint (--init-from): the time of the two together, what
+    `make train` spends on this model."""
+    start = meta.get("init_from")
+    if not start or start.get("wall_seconds") is None:
+        return []
+    base = start["wall_seconds"] / 60
+    return [f"- With the run it started from: {start.get('steps')} + {meta.get('steps')} steps, "
+            f"{base:.1f} + {minutes:.1f} = {base + minutes:.1f} min."]
+
+
 def _section(name: str, payload: dict, size_mb: float) -> str:
     meta, config = payload.get("meta", {}), payload["config"]
     minutes = meta.get("wall_seconds", 0.0) / 60
@@ -87,18 +101,42 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
              *_history(meta),
              _training_time(meta, minutes),
+             *_chain_time(meta, minutes),
              f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (held-out players, EMA "
              f"weights) {_fmt(meta.get('val_loss'))}: " +
              ", ".join(f"{k} {_fmt(v)}" for k, v in (meta.get("val_losses") or {}).items()), ""]
     return "\n".join(lines)
 
 
+def read_notes(notes: str = "", notes_file=None) -> str:
+    """The card's hand-written part: `notes_file`'s Markdown (its own `##` sections) or, without
+    one, `notes` under a Speed heading; an unreadable or empty file is refused."""
+    if notes and notes_file:
+        raise UserError("give --notes or --notes-file, not both")
+    if notes_file is None:
+        return "\n".join(["## Speed and the choice of default", "",
+                          notes or "Run `smgdiff bench model` for this machine's figures.", ""])
+    path = Path(notes_file)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        raise UserError(f"cannot read the card notes {path}: {error}") from None
+    if not text.strip():
+        raise UserError(f"the card notes {path} are empty")
+    if not text.lstrip().startswith("## "):
+        raise UserError(f"the card notes {path} must start with a '## ' section heading "
+                        "(they go into the card between the models' sections and the known limits)")
+    return text.strip() + "\n"
+
+
 def ship(source, target, notes: str = "", skill_guidance: float | None = None, skill_guidance_skills=None,
-         skill_guidance_share: float | None = None) -> Path:
+         skill_guidance_share: float | None = None, notes_file=None) -> Path:
     """Copy the pair to `target` and write its card; `skill_guidance`, `skill_guidance_skills` and
     `skill_guidance_share` set the motion model's default guidance on the skill: its weight, the
-    skills it applies to, the share of the steps it runs on (None: as trained)."""
+    skills it applies to, the share of the steps it runs on (None: as trained). The card's
+    hand-written part is `notes_file` (Markdown with its own sections) or the text `notes`."""
     source, target = Path(source), Path(target)
+    written_notes = read_notes(notes, notes_file)   # before anything is written
     try:
         check_skill_guidance(skill_guidance, skill_guidance_skills, skill_guidance_share)
     except ValueError as error:
@@ -106,22 +144,26 @@ def ship(source, target, notes: str = "", skill_guidance: float | None = None, s
     settings = {name: value for name, value in (("skill_guidance", skill_guidance),
                                                 ("skill_guidance_skills", skill_guidance_skills),
                                                 ("skill_guidance_share", skill_guidance_share)) if value is not None}
-    sections = []
-    for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
+    payloads = {}   # both loaded before either is written: a bad motion file leaves DST's pair as it was
+    for file in (TRAJECTORY_FILE, MOTION_FILE):
         payload = load_checkpoint(source / file, "trajectory" if file == TRAJECTORY_FILE else "motion")
         payload.pop("model", None)
         if file == MOTION_FILE:
             payload["config"] = {**payload["config"], **settings}
-        atomic_torch_save(payload, target / file)
-        sections.append(_section(name, payload, (target / file).stat().st_size / 1e6))
+        payloads[file] = payload
+    sections = []
+    for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
+        atomic_torch_save(payloads[file], target / file)
+        sections.append(_section(name, payloads[file], (target / file).stat().st_size / 1e6))
     card = "\n".join([
         "# SMGDiff-RT demo models", "",
         "A trajectory model and a motion denoiser trained on the built-in dataset; together they are",
         "the default `models/demo` that the server (`make serve`, `make demo`), `smgdiff eval`,",
         "`smgdiff sample` and the benchmarks load.",
-        "Reproduce with `make train` (it writes here and rewrites this card).", "",
-        *sections, "## Speed and the choice of default", "", notes or "Run `smgdiff bench model` for this machine's figures.", "",
-        "## Known limits", "", KNOWN_LIMITS])
+        "Reproduce with `make train` (it writes here and rewrites this card).",
+        *([f"The sections after the models' are written by hand in `{notes_file}`, which the ship puts back "
+           "into the card; each figure there says which checkpoint it was measured on."] if notes_file else []), "",
+        *sections, written_notes, "## Known limits", "", KNOWN_LIMITS])
     with atomic_path(target / CARD) as temporary:
         temporary.write_text(card)
     return target / CARD
@@ -137,5 +179,8 @@ def register(commands):
     command.add_argument("source", metavar="SRC", help="folder that `smgdiff train` wrote")
     command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/demo")
     command.add_argument("--notes", default="", help="text for the card's Speed section (e.g. bench figures)")
+    command.add_argument("--notes-file", metavar="FILE", default=None,
+                         help="Markdown put into the card between the models' sections and the known limits, "
+                              "starting with its own '## ' heading (the demo pair's: models/demo/NOTES.md)")
     add_skill_guidance_option(command)   # kept in the motion model's config as its default
-    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, **skill_guidance_options(args))}"))
+    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, **skill_guidance_options(args), notes_file=args.notes_file)}"))
