@@ -75,6 +75,8 @@ check-data: data
 # (SKILL_GUIDANCE*; the card has the measurements). It takes hours on a 2-core CPU, so every run
 # checkpoints each 250 steps and `--continue`s: `make train` again after an interruption goes on
 # where it stopped and skips the runs that finished (TRAIN_FRESH=1 starts all four over).
+# The card's generated sections come from the checkpoints; its measurements and decisions are
+# written by hand in models/demo/NOTES.md, which the ship puts into the card unchanged.
 TRAIN_OUT ?= out/train
 TRAIN_THREADS ?= $(shell nproc 2>/dev/null || echo 2)
 TRAIN_FRESH ?=
@@ -97,7 +99,8 @@ train: data
 	$(TRAIN) motion --out $(TRAIN_OUT) $(TRAIN_RUN) --init-from $(TRAIN_OUT)/base/motion.pt \
 		--balance-skills 1 --lr 2e-4 --steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE)
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
-		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE)
+		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE) \
+		--notes-file models/demo/NOTES.md
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
 # players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes

@@ -35,6 +35,10 @@ KNOWN_LIMITS = """\
 - With the player standing and the ball in reach, the model lets the ball creep to his feet with
   no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
   touches it, so what is shown is right, but the model's own ball rows still creep.
+- A shot's strike is softer than the data's. The largest one-frame rise of ball speed is 11.6 m/s
+  over protocol 1's seeds 0-3 (the data: 22.2). On some seeds the model carries the struck ball a
+  few frames and turns it before letting it go, so its flight bends (`make samples`' shot, seeds
+  0 and 1). The previous pair, a longer chain begun on version 1 of the data, struck at 15.8 m/s.
 - The denoiser is not told the body it is posed on: a short player's standing pelvis drifts up to
   the usual height and his feet float. The cleanup grounds stands only (CleanupConfig.ground_skills);
   grounding every skill cost tricks and moves 4-5 points of skill accuracy.
