@@ -16,6 +16,8 @@ from .train import recorded_pieces
 from .pipeline import MOTION_FILE, TRAJECTORY_FILE, add_skill_guidance_option, check_skill_guidance, skill_guidance_options
 
 CARD = "MODEL_CARD.md"
+# The pair's files, in the card's order: (file, checkpoint kind, the card's section name).
+PARTS = ((TRAJECTORY_FILE, "trajectory", "Trajectory model (TGM)"), (MOTION_FILE, "motion", "Motion denoiser"))
 
 KNOWN_LIMITS = """\
 - Trained on the built-in procedural dataset only (`smgdiff data synth`, seed 0): its motion is
@@ -149,14 +151,14 @@ def ship(source, target, notes: str = "", skill_guidance: float | None = None, s
                                                 ("skill_guidance_skills", skill_guidance_skills),
                                                 ("skill_guidance_share", skill_guidance_share)) if value is not None}
     payloads = {}   # both loaded before either is written: a bad motion file leaves DST's pair as it was
-    for file in (TRAJECTORY_FILE, MOTION_FILE):
-        payload = load_checkpoint(source / file, "trajectory" if file == TRAJECTORY_FILE else "motion")
+    for file, kind, _ in PARTS:
+        payload = load_checkpoint(source / file, kind)
         payload.pop("model", None)
-        if file == MOTION_FILE:
+        if kind == "motion":
             payload["config"] = {**payload["config"], **settings}
         payloads[file] = payload
     sections = []
-    for name, file in (("Trajectory model (TGM)", TRAJECTORY_FILE), ("Motion denoiser", MOTION_FILE)):
+    for file, _, name in PARTS:
         atomic_torch_save(payloads[file], target / file)
         sections.append(_section(name, payloads[file], (target / file).stat().st_size / 1e6))
     card = "\n".join([
