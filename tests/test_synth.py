@@ -10,7 +10,7 @@ from smgdiff.cli import main
 from smgdiff.data.soccerx import MANIFEST, read_tree
 from smgdiff.data.synth import generate
 from smgdiff.data.synth.dataset import GENERATOR, stale_note, update_action, write_dataset
-from smgdiff.models.train import manifest_test_players
+from smgdiff.data.splits import manifest_groups
 from smgdiff.data.synth.players import sample_players
 from smgdiff.errors import UserError
 from smgdiff.motion.clip import BALL_RADIUS, FPS
@@ -72,12 +72,12 @@ def test_reader_loads_every_clip_every_skill_and_the_manifest_agrees(dataset):
     assert report.skipped == [] and report.broken == []
     assert len(report.clips) == SET_CLIPS == len(manifest["clips"])
     assert {clip.skill for clip in report.clips} == set(SKILLS)
-    train, test = set(manifest["split"]["train"]), set(manifest["split"]["test"])
-    assert train and test and not train & test and train | test == set(manifest["players"])
+    groups = [set(manifest["split"][group]) for group in ("train", "validation", "test")]
+    assert all(groups) and sum(map(len, groups)) == len(set.union(*groups)) == len(manifest["players"])
     for entry in manifest["clips"]:
         clip = clips[entry["name"]]
         assert (clip.player, clip.skill, clip.frames) == (entry["player"], entry["skill"], entry["frames"])
-        assert manifest["players"][entry["player"]]["split"] in ("train", "test")
+        assert entry["player"] in manifest["split"][manifest["players"][entry["player"]]["split"]]
         assert entry["file"].startswith("clip/Part1/") and (out / entry["file"]).is_file()
         assert 3 * FPS <= clip.frames <= 20 * FPS, f"{clip.name} ({entry['kind']}) has {clip.frames} frames"
     assert manifest["totals"]["frames"] == sum(clip.frames for clip in report.clips)
@@ -171,7 +171,7 @@ def test_a_set_made_by_an_older_generator_is_pointed_out(dataset, tmp_path, caps
     old = tmp_path / "old"
     old.mkdir()
     (old / MANIFEST).write_text(json.dumps({**manifest, "generator": "smgdiff-synth 1"}))
-    assert manifest_test_players(old) == manifest["split"]["test"]
+    assert manifest_groups(old)["test"] == manifest["split"]["test"]
     assert "was made by smgdiff-synth 1" in capsys.readouterr().err
     assert stale_note(old, {"generator": "mocap"}) is None        # someone else's Soccer-X folder
 

@@ -241,7 +241,7 @@ def test_cli_trains_both_stages_into_a_folder_the_pipeline_loads(dataset, tmp_pa
                      "--steps", "3", "--batch-size", "8", "--val-every", "2"]) == 0
         assert f"wrote {tmp_path / (TRAJECTORY_FILE if kind == 'trajectory' else MOTION_FILE)}: 3 steps" in capsys.readouterr().out
     pipeline = Pipeline.load(tmp_path)
-    assert pipeline.meta["motion"]["val_loss"] is not None and pipeline.meta["motion"]["test"]["clips"] > 0
+    assert pipeline.meta["motion"]["val_loss"] is not None and pipeline.meta["motion"]["validation"]["clips"] > 0
     generator = torch.Generator().manual_seed(0)
     skills = torch.tensor([0, 4])
     trajectory = pipeline.future_trajectory(skills, torch.randn(2, 3, 4), torch.randn(2, 10, 4), generator)

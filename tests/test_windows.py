@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from smgdiff.data.windows import (ANCHOR_FRAME, FUTURE, PAST, SMOOTHING_PROBABILITIES, SMOOTHING_SIGMAS,
-                                  FeatureStats, WindowDataset, compute_stats, split_clips, window_count)
+                                  FeatureStats, WindowDataset, compute_stats, window_count)
+from smgdiff.data.splits import split_clips
 from smgdiff.errors import UserError
 from smgdiff.motion.canonical import to_canonical
 from smgdiff.motion.clip import Clip
@@ -68,7 +69,8 @@ def test_a_batch_of_items_is_the_items_one_by_one():
         single = dataset[index]
         assert batched.keys() == single.keys()
         for name in single:
-            assert torch.equal(batched[name], single[name]), name
+            # float32 rounding may differ between a batched and a single cut (torch 2.16 does)
+            torch.testing.assert_close(batched[name], single[name], rtol=1e-6, atol=1e-6, msg=name)
 
 
 def test_window_is_in_the_last_past_frame_canonical_frame():
@@ -156,40 +158,18 @@ def players_clips(players: int = 10, per_player: int = 3, frames: int = 60, spee
             for p in range(players) for c in range(per_player)]
 
 
-def test_split_by_player_keeps_players_whole():
-    clips = players_clips()
-    train, test = split_clips(clips, test_fraction=0.2, seed=0)
-    train_players, test_players = {c.player for c in train}, {c.player for c in test}
-    assert len(test_players) == 2 and not train_players & test_players
-    assert sorted(c.name for c in train + test) == sorted(c.name for c in clips)
-    again = split_clips(clips, seed=0)
-    assert [[c.name for c in side] for side in again] == [[c.name for c in side] for side in (train, test)]
-
-    train, test = split_clips(clips, test_players={"p3"})
-    assert {c.player for c in test} == {"p3"} and "p3" not in {c.player for c in train}
-
-
-def test_split_without_players_uses_clip_names():
-    clips = [walking_clip(f"clip{i}", frames=56) for i in range(200)]
-    train, test = split_clips(clips, test_fraction=0.2, seed=0)
-    assert not {c.name for c in train} & {c.name for c in test}
-    assert 20 < len(test) < 60
-    # A clip's side depends on its name only, so adding clips never moves another across.
-    _, fewer_test = split_clips(clips[:100], test_fraction=0.2, seed=0)
-    assert {c.name for c in fewer_test} == {c.name for c in test if c.name in {d.name for d in clips[:100]}}
-
-
 def test_stats_come_from_the_training_split_only():
     clips = players_clips(players=5)
-    train, test = split_clips(clips, seed=0)
+    split = split_clips(clips, seed=0)
+    train, test = split.train, split.validation + split.test
     features, trajectory = compute_stats(WindowDataset(train))
 
     test_names = {c.name for c in test}
     changed = [walking_clip(c.name, frames=60, speed=0.2, player=c.player, seed=99) if c.name in test_names else c
                for c in clips]
-    changed_train, changed_test = split_clips(changed, seed=0)
-    assert {c.name for c in changed_test} == test_names
-    changed_features, changed_trajectory = compute_stats(WindowDataset(changed_train))
+    changed_split = split_clips(changed, seed=0)
+    assert {c.name for c in changed_split.validation + changed_split.test} == test_names
+    changed_features, changed_trajectory = compute_stats(WindowDataset(changed_split.train))
     torch.testing.assert_close(changed_features.mean, features.mean)
     torch.testing.assert_close(changed_trajectory.std, trajectory.std)
     everything, _ = compute_stats(WindowDataset(changed))

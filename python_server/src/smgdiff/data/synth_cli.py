@@ -13,21 +13,22 @@ def register_synth(data_commands):
         "synth", help="write the built-in procedural soccer dataset",
         description="Write the built-in procedural dataset as a Soccer-X folder: DIR/clip/PartK/"
                     "<clip>.pt (100 clips a Part) and DIR/manifest.json (generator version, seed, "
-                    "every player's body and style, the train/test split by player, and per clip "
+                    "every player's body and style, the train/validation/test groups of players, and per clip "
                     "its skill, kind, player, frames, skill segments and scripted events). Clips "
                     "hold one skill or pass from one to another (e.g. stand>dribble; the clip is "
                     "labelled with the skill it ends in). The same seed gives the same files, with "
                     f"any number of workers. The defaults ({DEFAULT_CLIPS} clips, {DEFAULT_PLAYERS} "
-                    "players) make about 100k frames (about an hour at 30 fps) in well under a "
-                    "minute on 2 cores. The set is written to a hidden folder next to DIR and "
+                    "players: 24 train, 6 validation, 6 test) make about 150k frames (about 80 minutes at "
+                    "30 fps) in about a minute on 2 cores. The set is written to a hidden folder next to DIR and "
                     "moved into place when complete, so a failure or Ctrl-C leaves DIR as it was.",
         epilog="Example: smgdiff data synth --out data/builtin && smgdiff data check data/builtin")
     synth.add_argument("--out", metavar="DIR", type=Path, required=True,
                        help="the folder to write; must be missing or empty unless --force")
     synth.add_argument("--clips", metavar="N", type=int, default=DEFAULT_CLIPS,
-                       help=f"how many clips (default {DEFAULT_CLIPS}, about 100k frames)")
+                       help=f"how many clips (default {DEFAULT_CLIPS}, about 150k frames)")
     synth.add_argument("--players", metavar="P", type=int, default=DEFAULT_PLAYERS,
-                       help=f"how many players, a quarter of them held out for test (default {DEFAULT_PLAYERS})")
+                       help=f"how many players, a sixth of them held out for validation and as many for test "
+                            f"(default {DEFAULT_PLAYERS})")
     synth.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
     synth.add_argument("--skills", metavar="SKILL", nargs="+",
                        help=f"only clips ending in these skills: {', '.join(SKILLS)} (Soccer-X's 'beat' "
@@ -63,8 +64,8 @@ def run_synth(args) -> int:
                             overwrite=overwrite, workers=args.workers)
     split = summary["split"]
     print(f"wrote {args.out}: {summary['clips']} clips, {summary['frames']} frames "
-          f"({summary['frames'] / FPS / 60:.1f} minutes at {FPS} fps), {split['train'] + split['test']} players "
-          f"({split['train']} train, {split['test']} test), seed {summary['seed']}, in {summary['seconds']:.1f} s\n")
+          f"({summary['frames'] / FPS / 60:.1f} minutes at {FPS} fps), {sum(split.values())} players "
+          f"({split['train']} train, {split['validation']} validation, {split['test']} test), seed {summary['seed']}, in {summary['seconds']:.1f} s\n")
     _print_counts(summary["skills"])
     print(f"\nnext: smgdiff data check {args.out}   (loads it and prints the sanity figures)")
     return 0

@@ -1,11 +1,9 @@
-"""Training windows (10 past + 45 future frames) in the canonical frame, splits and statistics.
+"""Training windows (10 past + 45 future frames) in the canonical frame and their statistics.
 
 Each clip is encoded and its trajectory smoothed once; a window is then only a slice and a
 canonical transform, so an item costs little and any stride is cheap.
 """
-import hashlib
 import pickle
-import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,37 +115,6 @@ class WindowDataset(Dataset):
             index = torch.tensor(starts[first:first + batch])[:, None] + torch.arange(WINDOW)
             canonical, anchor = to_canonical(features[index], ANCHOR_FRAME)
             yield canonical, to_canonical_trajectory(trajectory[index], anchor)
-
-
-def _name_fraction(name: str, seed: int) -> float:
-    """A stable pseudo-random number in [0, 1) for a clip name (Python's hash() is salted)."""
-    digest = hashlib.blake2b(f"{seed}:{name}".encode(), digest_size=8).digest()
-    return int.from_bytes(digest, "big") / 2**64
-
-
-def split_clips(clips: list[Clip], test_players=None, test_fraction: float = 0.2,
-                seed: int = 0) -> tuple[list[Clip], list[Clip]]:
-    """(train, test) clips. Whole players go to test, so no test window overlaps a training
-    window or shows a player seen in training; `test_players` names them, else a seeded
-    `test_fraction` of the players is drawn. Clips without a player, or data with fewer than
-    two players, are split by a hash of the clip name."""
-    if test_players is None:
-        players = sorted({clip.player for clip in clips if clip.player is not None})
-        test_players = set()
-        if len(players) >= 2:
-            count = min(len(players) - 1, max(1, round(test_fraction * len(players))))
-            test_players = set(random.Random(seed).sample(players, count))
-    test_players = set(test_players)
-    by_player = bool(test_players)
-
-    def is_test(clip: Clip) -> bool:
-        if by_player and clip.player is not None:
-            return clip.player in test_players
-        return _name_fraction(clip.name, seed) < test_fraction
-
-    train = [clip for clip in clips if not is_test(clip)]
-    test = [clip for clip in clips if is_test(clip)]
-    return train, test
 
 
 @dataclass

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import torch
 
+from ..data.splits import GROUPS
 from ..errors import UserError
 from ..models.guidance import add_contact_guidance_option, contact_guidance_option
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
@@ -28,8 +29,9 @@ def add_condition_options(parser, subset: int | None):
                         help=f"model folder with trajectory.pt and motion.pt (default {EVAL_DEFAULTS.model})")
     parser.add_argument("--data", metavar="DIR", type=Path, default=EVAL_DEFAULTS.data,
                         help=f"Soccer-X folder (holds clip/Part*/); default {EVAL_DEFAULTS.data}, made by `make data`")
-    parser.add_argument("--split", choices=("test", "train"), default=EVAL_DEFAULTS.split,
-                        help="whose clips the conditions come from: the held-out test players (default) or "
+    parser.add_argument("--split", choices=GROUPS, default=EVAL_DEFAULTS.split,
+                        help="whose clips the conditions come from: the held-out test players (default: what "
+                             "is reported), the validation players (every tuning choice is made on them) or "
                              "the training players (to see how much is memorised)")
     parser.add_argument("--subset", metavar="N", type=int, default=subset,
                         help=f"use N segments, drawn evenly over the skills (default {subset or 'all'}; "

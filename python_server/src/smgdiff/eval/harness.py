@@ -23,13 +23,14 @@ import torch
 
 from ..bench.latency import summarise
 from ..data.soccerx import read_tree
-from ..data.windows import PAST, split_clips
+from ..data import splits as data_splits
+from ..data.splits import GROUPS, Split
+from ..data.windows import PAST
 from ..errors import UserError
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import generations_needed
-from ..models.train import manifest_test_players
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip
 from ..motion.layout import Slices
@@ -260,22 +261,21 @@ class EvalSettings:
     progress: bool = True
 
 
-def load_split(settings: EvalSettings) -> tuple[list[Clip], list[Clip]]:
-    """(training players' clips, test players' clips) of the dataset, split as for training."""
-    if settings.split not in ("test", "train"):
-        raise UserError(f"--split must be test or train, got {settings.split!r}")
+def load_split(settings: EvalSettings) -> Split:
+    """The dataset's clips in train, validation and test groups, split as for training."""
+    if settings.split not in GROUPS:
+        raise UserError(f"--split must be one of {', '.join(GROUPS)}, got {settings.split!r}")
     if settings.subset is not None and settings.subset < 2:
         raise UserError(f"--subset must be at least 2 (FID needs two windows a skill), got {settings.subset}")
     report = read_tree(settings.data, progress=settings.progress)
     if not report.clips:
         raise UserError(f"no usable clips in {settings.data}; `smgdiff data check {settings.data}` says why")
-    return split_clips(report.clips, test_players=manifest_test_players(Path(settings.data)))
+    return data_splits.load_split(Path(settings.data), report.clips)
 
 
 def load_conditions(settings: EvalSettings) -> Conditions:
-    """The conditions of the chosen split (test or train players)."""
-    train_clips, test_clips = load_split(settings)
-    return segment_conditions(test_clips if settings.split == "test" else train_clips, settings.segment_frames,
+    """The conditions of the chosen split's players."""
+    return segment_conditions(load_split(settings).group(settings.split), settings.segment_frames,
                               settings.subset, settings.seed)
 
 
@@ -296,8 +296,7 @@ class Setup:
 
     pipeline: Pipeline
     evaluator: Evaluator
-    train_clips: list[Clip]
-    test_clips: list[Clip]
+    split: Split
     methods: list[Method]        # the comparison (SMGDiff first)
     step_methods: list[Method]   # SMGDiff at the other step counts of settings.steps
 
@@ -308,12 +307,12 @@ def prepare(settings: EvalSettings) -> Setup:
         raise UserError(f"diffusion steps must be among {ALLOWED_STEPS}, got {unknown}")
     pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
     evaluator = Evaluator.load(settings.evaluator)
-    train_clips, test_clips = load_split(settings)
+    split = load_split(settings)
     if settings.progress:
-        print(f"building the motion matching database from {len(train_clips)} training clips")
+        print(f"building the motion matching database from {len(split.train)} training clips")
     trained_steps = pipeline.denoiser.config.steps
-    return Setup(pipeline, evaluator, train_clips, test_clips,
-                 comparison_methods(pipeline, MotionDatabase(train_clips), settings.guidance),
+    return Setup(pipeline, evaluator, split,
+                 comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance),
                  step_methods(pipeline, tuple(s for s in settings.steps if s != trained_steps), settings.guidance))
 
 
@@ -322,8 +321,8 @@ def evaluate_true_trajectories(settings: EvalSettings, setup: Setup) -> dict:
     machine): per-method metrics, the ground truth's own figures, the runtime table."""
     started = time.monotonic()
     evaluator, methods, extra_steps = setup.evaluator, setup.methods, setup.step_methods
-    conditions = segment_conditions(setup.test_clips if settings.split == "test" else setup.train_clips,
-                                    settings.segment_frames, settings.subset, settings.seed)
+    conditions = segment_conditions(setup.split.group(settings.split), settings.segment_frames, settings.subset,
+                                    settings.seed)
     if settings.progress:
         print(f"{len(conditions)} conditions of {conditions.frames} frames of the {settings.split} players")
     smgdiff, trained_steps = methods[0], setup.pipeline.denoiser.config.steps

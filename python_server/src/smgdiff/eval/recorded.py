@@ -109,7 +109,7 @@ def evaluate_recorded_inputs(settings: EvalSettings, setup: Setup, folder: Path 
     """Every method through every recording; returns per-method metrics."""
     recordings = [read_recording(path) for path in recording_files(folder)]
     evaluator = setup.evaluator
-    reference_inputs, reference_skills = clip_windows(setup.test_clips, evaluator.window, TEST_STRIDE)
+    reference_inputs, reference_skills = clip_windows(setup.split.group(settings.split), evaluator.window, TEST_STRIDE)
     reference = WindowSet(*evaluator.embed(reference_inputs), reference_skills)
     methods = [method for method in setup.methods if not method.true_trajectory]
     samples = {method.name: DIVERSITY_SAMPLES if method.stochastic else 1 for method in methods}

@@ -11,9 +11,8 @@ import torch.nn.functional as F
 from ..atomic import atomic_path
 from ..bench.latency import machine
 from ..data.soccerx import read_tree
-from ..data.windows import split_clips
+from ..data.splits import load_split
 from ..errors import UserError
-from ..models.train import manifest_test_players
 from ..motion.clip import Clip
 from ..motion.features import encode_clip
 from ..progress import Progress
@@ -77,13 +76,15 @@ def train_evaluator(settings: EvaluatorSettings) -> dict:
     report = read_tree(settings.data, progress=settings.progress)
     if not report.clips:
         raise UserError(f"no usable clips in {settings.data}; `smgdiff data check {settings.data}` says why")
-    train_clips, test_clips = split_clips(report.clips, test_players=manifest_test_players(Path(settings.data)))
+    split = load_split(Path(settings.data), report.clips)
+    train_clips, test_clips = split.train, split.test
     config = EvaluatorConfig()
     train_inputs, train_skills = clip_windows(train_clips, config.window, settings.stride)
+    validation_inputs, validation_skills = clip_windows(split.validation, config.window, TEST_STRIDE)
     test_inputs, test_skills = clip_windows(test_clips, config.window, TEST_STRIDE)
-    if len(train_inputs) == 0 or len(test_inputs) == 0:
-        raise UserError(f"{settings.data} has no {config.window}-frame windows for training or testing; "
-                        f"the evaluator needs clips of {config.window} frames or more of both training and test players")
+    if min(len(train_inputs), len(validation_inputs), len(test_inputs)) == 0:
+        raise UserError(f"{settings.data} has no {config.window}-frame windows for training, validation or "
+                        f"testing; the evaluator needs clips of {config.window} frames or more of all three groups")
 
     torch.manual_seed(settings.seed)
     model = SkillClassifier(config)
@@ -111,8 +112,8 @@ def train_evaluator(settings: EvaluatorSettings) -> dict:
             schedule.step()
             if bar:
                 bar.update(note=f"epoch {epoch + 1}, loss {loss.item():.3f}")
-        # Reported per epoch, never used to choose weights: the test players stay unseen.
-        history.append(accuracy_figures(model, test_inputs, test_skills)["accuracy"])
+        # Reported per epoch on the validation players, never used to choose weights.
+        history.append(accuracy_figures(model, validation_inputs, validation_skills)["accuracy"])
     if bar:
         bar.close()
     model.eval()
@@ -121,7 +122,7 @@ def train_evaluator(settings: EvaluatorSettings) -> dict:
             "train": {"clips": len(train_clips), "windows": len(train_inputs)},
             "test": {"clips": len(test_clips), **accuracy_figures(model, test_inputs, test_skills)},
             "train_accuracy": accuracy_figures(model, train_inputs, train_skills)["accuracy"],
-            "test_accuracy_by_epoch": history, "wall_seconds": time.monotonic() - started,
+            "split_rule": split.rule, "validation_accuracy_by_epoch": history, "wall_seconds": time.monotonic() - started,
             "machine": machine(), "threads": torch.get_num_threads(), "torch": str(torch.__version__)}
     save_evaluator(path, model, meta)
     write_card(Path(settings.out), model, meta)
@@ -145,8 +146,8 @@ def write_card(folder: Path, model: SkillClassifier, meta: dict) -> Path:
         f"accuracy **{100 * test['accuracy']:.1f}%**, balanced (mean over skills) "
         f"{100 * test['balanced_accuracy']:.1f}%; training windows {100 * meta['train_accuracy']:.1f}%.",
         "- Per skill: " + ", ".join(f"{skill} {100 * value:.1f}%" for skill, value in test["per_skill"].items()),
-        "- Test accuracy after each epoch (reported, not used to pick weights): " +
-        ", ".join(f"{100 * value:.1f}" for value in meta["test_accuracy_by_epoch"]), "",
+        "- Validation-player accuracy after each epoch (reported, not used to pick weights): " +
+        ", ".join(f"{100 * value:.1f}" for value in meta["validation_accuracy_by_epoch"]), "",
         *rows, "",
         "Clips carry one label each (as in Soccer-X), so the windows of a transition clip (stand>dribble",
         "and the like) all carry the skill it ends in: part of the confusion is the labels', not the",

@@ -95,6 +95,15 @@ def _chain_time(meta: dict, minutes: float) -> list[str]:
             f"{base:.1f} + {minutes:.1f} = {base + minutes:.1f} min."]
 
 
+def _group(group: dict | None) -> str:
+    """One group of a checkpoint's data: its clips, frames, windows and players."""
+    if not group:
+        return "not recorded"
+    players = group.get("players")
+    return (f"{group.get('clips')} clips, {group.get('frames')} frames, {group.get('windows')} windows"
+            + (f" of players {', '.join(players)}" if players else ""))
+
+
 def _section(name: str, payload: dict, size_mb: float) -> str:
     meta, config = payload.get("meta", {}), payload["config"]
     minutes = meta.get("wall_seconds", 0.0) / 60
@@ -102,13 +111,13 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
              f"- File size: {size_mb:.1f} MB (EMA weights, config and feature statistics).",
              f"- Config `{meta.get('config_name', '?')}`: " + ", ".join(f"{k}={v}" for k, v in config.items()),
              f"- Data: `{meta.get('data', '?')}` ({meta.get('data_generator') or 'version not recorded'}); "
-             f"train {meta.get('train', {})}; held-out players {meta.get('test', {})}.",
+             f"train {_group(meta.get('train'))}; validation {_group(meta.get('validation', meta.get('test')))}.",
              f"- Seed {meta.get('seed')}, {meta.get('steps')} steps at batch {meta.get('batch_size')} x "
              f"{meta.get('processes', 1)} process(es), peak learning rate {meta.get('learning_rate')}.",
              *_history(meta),
              _training_time(meta, minutes),
              *_chain_time(meta, minutes),
-             f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (held-out players, EMA "
+             f"- Final training loss {_fmt(meta.get('train_loss'))}; validation loss (validation players, EMA "
              f"weights) {_fmt(meta.get('val_loss'))}: " +
              ", ".join(f"{k} {_fmt(v)}" for k, v in (meta.get("val_losses") or {}).items()), ""]
     return "\n".join(lines)

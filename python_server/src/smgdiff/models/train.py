@@ -11,7 +11,6 @@ import json
 import math
 import os
 import platform
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass, replace
@@ -23,8 +22,8 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler, Sampler, Subset
 
 from ..data.soccerx import MANIFEST, read_tree
-from ..data.synth.dataset import stale_note
-from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats, split_clips
+from ..data.splits import load_split
+from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
 from ..motion.layout import Slices
 from ..errors import UserError
 from ..progress import Progress
@@ -207,38 +206,26 @@ def choose_device(name: str, distributed: Distributed) -> torch.device:
     return torch.device("cpu")
 
 
-def _manifest(data: Path) -> dict:
-    path = data / MANIFEST
-    return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def manifest_test_players(data: Path) -> list[str] | None:
-    """The test players a dataset's manifest names (the built-in set has them), else None; says so
-    on stderr when the built-in set was made by an older generator."""
-    manifest = _manifest(data)
-    note = stale_note(data, manifest)
-    if note:
-        print(note, file=sys.stderr)
-    return manifest.get("split", {}).get("test")
-
-
 def manifest_generator(data: Path) -> str | None:
     """What wrote the dataset, as its manifest says (the built-in set: "smgdiff-synth N"), else None."""
-    return _manifest(data).get("generator")
+    path = data / MANIFEST
+    return json.loads(path.read_text()).get("generator") if path.is_file() else None
 
 
 def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:
-    """(training windows, validation windows): whole players held out for validation."""
+    """(training windows, validation windows): the validation players' (data.splits), never the
+    test players'."""
     report = read_tree(data, progress=progress)
     if not report.clips:
         raise UserError(f"no usable clips in {data}; `smgdiff data check {data}` says why")
-    train_clips, test_clips = split_clips(report.clips, test_players=manifest_test_players(data))
+    split = load_split(data, report.clips)
     if progress:
-        print(f"{len(train_clips)} training clips, {len(test_clips)} validation clips: cutting windows")
-    train_set = WindowDataset(train_clips, stride=stride)
+        print(f"{len(split.train)} training clips, {len(split.validation)} validation clips "
+              f"(split by {split.rule}; the {len(split.test)} test clips are left out): cutting windows")
+    train_set = WindowDataset(split.train, stride=stride)
     if len(train_set) == 0:
         raise UserError(f"no training windows in {data}: the training clips need at least {WINDOW} frames each")
-    return train_set, WindowDataset(test_clips, stride=VALIDATION_STRIDE)
+    return train_set, WindowDataset(split.validation, stride=VALIDATION_STRIDE)
 
 
 def skill_weights(dataset: WindowDataset, balance: float) -> torch.Tensor:
@@ -521,7 +508,8 @@ def recorded_pieces(meta: dict) -> list[dict]:
 
 
 def dataset_meta(dataset: WindowDataset) -> dict:
-    return {"clips": len(dataset.clips), "frames": sum(clip.frames for clip in dataset.clips), "windows": len(dataset)}
+    return {"clips": len(dataset.clips), "frames": sum(clip.frames for clip in dataset.clips), "windows": len(dataset),
+            "players": sorted({clip.player for clip in dataset.clips if clip.player is not None})}
 
 
 def train(settings: TrainSettings) -> dict:
@@ -574,7 +562,7 @@ def train(settings: TrainSettings) -> dict:
     validation = validation_loader(val_set, settings) if distributed.is_main else None
     schedule_steps = settings.schedule_steps or settings.steps
     meta = {"data": str(settings.data), "data_generator": manifest_generator(Path(settings.data)),
-            "train": dataset_meta(train_set), "test": dataset_meta(val_set),
+            "train": dataset_meta(train_set), "validation": dataset_meta(val_set),
             "config_name": config_name, "seed": settings.seed, "batch_size": settings.batch_size,
             "processes": distributed.world_size, "learning_rate": learning_rate,
             "hardware": hardware(device, distributed), "torch": str(torch.__version__),

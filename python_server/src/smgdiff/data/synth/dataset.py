@@ -28,11 +28,12 @@ from .players import Player, sample_players
 
 # Bumped whenever the same seed would give different clips. 2: shots out of a dribble and the
 # approach to a trick are dribbled (in 1 the scripted touch kept every dribble touch out).
-GENERATOR = "smgdiff-synth 2"
+# 3: 36 players in train, validation and test groups (24 / 6 / 6; 2 had 18 train and 6 test).
+GENERATOR = "smgdiff-synth 3"
 
 CLIPS_PER_PART = 100
-DEFAULT_CLIPS = 380      # about 100k frames: the default kind mix averages about 265 frames a clip
-DEFAULT_PLAYERS = 24
+DEFAULT_CLIPS = 570      # about 150k frames: the default kind mix averages about 265 frames a clip
+DEFAULT_PLAYERS = 36     # about 16 clips a player
 
 
 def built_in_version(manifest: dict) -> str | None:
@@ -199,7 +200,7 @@ def _manifest(roster: list[Player], entries: list[dict], request: dict) -> dict:
         "generator": GENERATOR,
         "seed": request["seed"],
         "created_with": request,
-        "split": {split: [p.player_id for p in roster if p.split == split] for split in ("train", "test")},
+        "split": {split: [p.player_id for p in roster if p.split == split] for split in ("train", "validation", "test")},
         "totals": {"clips": len(entries), "frames": sum(e["frames"] for e in entries), "skills": skill_totals(entries)},
         "players": {p.player_id: p.to_json() for p in roster},
         "clips": entries,
@@ -210,7 +211,7 @@ def _check_request(clips: int, players: int, seed: int, workers: int):
     if clips < 1:
         raise UserError(f"--clips must be at least 1, got {clips}")
     if players < 2:
-        raise UserError(f"--players must be at least 2 (train and test players are disjoint), got {players}")
+        raise UserError(f"--players must be at least 2 (train and held-out players are disjoint), got {players}")
     if seed < 0:
         raise UserError(f"--seed must be 0 or more, got {seed}")
     if workers < 1:

@@ -16,15 +16,26 @@ class Player:
     step_width: float        # lateral foot placement, metres (half the distance between feet)
     touch_rate: float        # dribble touch frequency factor
     shot_power: float        # ball speed of a full shot, m/s
-    split: str               # "train" or "test"
+    split: str               # "train", "validation" or "test"
 
     def to_json(self) -> dict:
         return asdict(self)
 
 
-def sample_players(count: int, rng: np.random.Generator, test_fraction: float = 0.25) -> list[Player]:
-    """`count` players; the last quarter (at least one) are test players, disjoint from train."""
-    test_count = max(1, int(round(count * test_fraction))) if count > 1 else 0
+def split_of(index: int, count: int, held_out_fraction: float) -> str:
+    """The group of player `index` of `count`: the last `held_out_fraction` (at least one) are
+    test players, as many before them validation players (when three or more), the rest train.
+    By position alone, so the players' draws do not depend on the split."""
+    held = max(1, int(round(count * held_out_fraction))) if count > 1 else 0
+    validation = held if count - 2 * held >= 1 else 0
+    if index >= count - held:
+        return "test"
+    return "validation" if index >= count - held - validation else "train"
+
+
+def sample_players(count: int, rng: np.random.Generator, held_out_fraction: float = 1 / 6) -> list[Player]:
+    """`count` players in three disjoint groups (`split_of`): 36 give 24 train, 6 validation and
+    6 test players."""
     players = []
     for index in range(count):
         players.append(Player(
@@ -38,6 +49,6 @@ def sample_players(count: int, rng: np.random.Generator, test_fraction: float = 
             step_width=float(rng.uniform(0.07, 0.11)),
             touch_rate=float(rng.uniform(0.8, 1.2)),
             shot_power=float(rng.uniform(18.0, 30.0)),
-            split="test" if index >= count - test_count else "train",
+            split=split_of(index, count, held_out_fraction),
         ))
     return players
