@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup mono test test-csharp demo serve bench data check-data train eval samples clean clean-data
+.PHONY: setup mono test test-csharp demo serve bench data check-data train train-cm eval samples clean clean-data
 
 setup: $(STAMP) mono
 
@@ -101,6 +101,14 @@ train: data
 	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
 		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE) \
 		--notes-file models/demo/NOTES.md
+
+# The CM baseline of the evaluation, trained as its own model (CAMDM's condition: past motion,
+# skill, a target direction, speed and heading; CAMDM's recipe scaled to 2 cores, the defaults of
+# `smgdiff train cm`): out/train-cm, shipped to models/cm with its card. About 80 minutes on 2 cores.
+CM_OUT ?= out/train-cm
+train-cm: data
+	$(TRAIN) cm --data $(DATA) --out $(CM_OUT) $(if $(TRAIN_FRESH),--force,--continue)
+	$(VENV)/bin/smgdiff models ship-cm $(CM_OUT) models/cm
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
 # players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes

@@ -52,6 +52,35 @@ def test_a_toe_dragged_at_half_the_root_speed_slides_one_half():
     assert math.isnan(metrics.foot_slide(still_body(5)))          # no root motion to compare with
 
 
+def test_camdm_foot_slide_grounds_each_clip_and_averages_clips():
+    """CAMDM's definition worked by hand on three clips of 11 frames.
+    Clip 0: the body travels 4 cm a frame; the left toe is 30 cm up on frames 0-5 (the lowest toe
+    height: after grounding that is the ground) and drags 1 cm a frame from 0 to 5, then lifts
+    5 cm and stays; the right toe stays at 30 cm, still. Contact toe-frames: left 0-5, right all
+    11 = 17; slides 5 x 1 cm; the root moves 4 cm a frame.
+    Clip 1: the left toe rises 5 cm a frame from 30 cm: only its frame 0 is in contact, and it
+    moves 4 cm with the body to frame 1; the right toe is far up.
+    Clip 2: the root is still (the divisor is 1); the left toe slides 2 mm a frame on the ground
+    on all 11 frames (the last has no step)."""
+    joints = still_body(11).repeat(3, 1, 1, 1)
+    frame = torch.arange(11.0)
+    left, right = metrics.TOE_JOINTS
+    joints[0, :, :, 0] = 0.04 * frame[:, None]
+    joints[0, :, left, 1] = torch.where(frame <= 5, 0.3, 0.35)
+    joints[0, :, left, 0] = 0.01 * frame.clamp(max=5)
+    joints[0, :, right] = torch.tensor([0.0, 0.3, 0.0])
+    joints[1, :, :, 0] = 0.04 * frame[:, None]
+    joints[1, :, left, 1] = 0.3 + 0.05 * frame
+    joints[1, :, right, 1] = 0.5
+    joints[2, :, left, 1] = 0.0
+    joints[2, :, left, 0] = 0.002 * frame
+    expected = torch.tensor([(5 * 0.01 / 17) / 0.04, (0.04 / 1) / 0.04, (10 * 0.002 / 11) / 1.0], dtype=torch.float64)
+    per_clip = metrics.camdm_foot_slide_per_clip(joints)
+    torch.testing.assert_close(per_clip, expected, rtol=1e-5, atol=1e-7)
+    assert metrics.camdm_foot_slide(joints) == pytest.approx(float(expected.mean()), rel=1e-5)
+    assert metrics.camdm_foot_slide_per_clip(still_body(4)).tolist() == [0.0]   # still feet: no slide
+
+
 def test_identical_feature_sets_have_no_fid_and_a_shift_costs_its_square():
     generator = torch.Generator().manual_seed(0)
     features = torch.randn(400, 8, generator=generator)
@@ -291,7 +320,7 @@ def test_the_true_trajectory_row_follows_the_truth_and_the_others_the_waypoints(
 
     def generate(method, seed=4):
         return method.generate(c.features[:, :PAST], c.trajectory, c.skill, c.frames,
-                               torch.Generator().manual_seed(seed), c.skeleton, c.ball)
+                               torch.Generator().manual_seed(seed), c.skeleton, c.ball)[0]
     sampled = rollout(truth.model, c.features[:, :PAST], c.trajectory, c.skill, c.frames, KEEP,
                       torch.Generator().manual_seed(4), use_tgm=False, cleanup=truth.cleanup, skeleton=c.skeleton,
                       ball_start=c.ball)
@@ -314,18 +343,33 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     report = json.loads((out / "eval.json").read_text())
     true = report["true_trajectories"]
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
-    methods = ["SMGDiff", "w/o skill guidance", "CGM w/o dribbles", "w/o cleanup", "w/o TGM", "w/o CGM", "CM",
-               "Motion matching"]
+    methods = ["SMGDiff", "w/o skill guidance", "CGM w/o dribbles", "w/o cleanup", "w/o TGM", "w/o CGM",
+               "CM (SMGDiff denoiser)", "Motion matching", "Motion matching (raw)"]
     assert list(true["methods"]) == methods[:5] + ["on the true trajectory"] + methods[5:]
     assert list(report["recorded_inputs"]["methods"]) == methods
     assert [row["steps"] for row in true["runtime"]] == [2, 4, 8, 16, 32]
+    assert report["split"]["rule"] == "manifest" and report["split"]["test"]["players"] == ["p02"]
+    assert report["settings"]["split"] == "test"
     for name, result in true["methods"].items():
-        assert result["fid"] >= 0 and 0 <= result["skill_accuracy"] <= 1 and result["latency_p50_ms"] > 0
-        assert (result["diversity"] > 0) == (name != "Motion matching")
-        assert set(result["skill_accuracy_per_skill"]) == set(result["foot_slide_per_skill"]) == {"trick", "celebrate"}
-    assert report["machine"]["torch"] and report["machine"]["commit"] and report["seeds"]
+        figures = result["figures"]
+        for metric in ("fid", "camdm_foot_slide", "skill_accuracy", "ghost_touch_rate"):
+            figure = figures[metric]
+            assert figure["low"] <= figure["value"] <= figure["high"] or metric == "fid", (name, metric, figure)
+        assert figures["fid"]["value"] >= 0 and 0 <= figures["skill_accuracy"]["value"] <= 1
+        assert result["latency_p50_ms"] > 0
+        assert (figures["diversity"]["value"] > 0) == (not name.startswith("Motion matching"))
+        if name == "SMGDiff":
+            assert "vs_baseline" not in figures["fid"]
+        else:
+            difference = figures["camdm_foot_slide"]["vs_baseline"]
+            assert difference["separable"] == (not difference["low"] <= 0 <= difference["high"])
+        assert set(result["per_skill"]["skill_accuracy"]) == {"trick", "celebrate"}
+    floor = true["fid_floor"]
+    assert floor["dimension"] == 16 and set(floor["train_vs_test"]) == {"value", "low", "high"}
+    assert report["machine"]["torch"] and report["machine"]["commit"] and "bootstrap" in report["seeds"]
     markdown = (out / "eval.md").read_text()
-    assert "| Method | FID | Foot slide |" in markdown and "| Motion matching |" in markdown
+    assert "| Method | FID | Foot slide (CAMDM) | Toe slide (5 cm) |" in markdown and "| Motion matching |" in markdown
+    assert "FID floor, real against real" in markdown and "| Ghost touches (% frames) |" in markdown
     assert "| Steps | FID | ms p50 | ms p99 |" in markdown and "Protocol 2: recorded input streams" in markdown
     assert "Skill accuracy per skill" in markdown and "| Method | trick | celebrate |" in markdown
 

@@ -58,10 +58,10 @@ def test_clips_without_performers_go_by_name_and_never_move():
         assert {c.name for c in fewer.group(group)} == {c.name for c in split.group(group) if c in clips[:150]}
 
 
-def test_built_in_players_fall_in_24_6_6_by_position_without_changing_their_draws():
-    groups = [split_of(index, 36, 1 / 6) for index in range(36)]
-    assert [groups.count(group) for group in GROUPS] == [24, 6, 6]
-    assert groups[:24] == ["train"] * 24 and groups[-6:] == ["test"] * 6
+def test_built_in_players_fall_in_40_10_10_by_position_without_changing_their_draws():
+    groups = [split_of(index, 60, 1 / 6) for index in range(60)]
+    assert [groups.count(group) for group in GROUPS] == [40, 10, 10]
+    assert groups[:40] == ["train"] * 40 and groups[-10:] == ["test"] * 10
     # The split does not consume random draws: a player's body is the same whatever the count.
     body = [{**p.to_json(), "split": None} for p in sample_players(36, np.random.default_rng(1))[:5]]
     assert body == [{**p.to_json(), "split": None} for p in sample_players(5, np.random.default_rng(1))]

@@ -9,7 +9,7 @@ from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from ..models.train import TASKS
 from .model import run_model_bench
 from .server import run_server_bench
-from .train import run_train_bench
+from .train import STAGES, run_train_bench
 
 
 def register(commands):
@@ -96,14 +96,16 @@ def run_server(args) -> int:
 
 def register_train(bench_commands):
     train = bench_commands.add_parser(
-        "train", help="cost of a training step of each stage, and so of a recipe",
-        description="Time training steps of the trajectory model and the motion denoiser on the real "
-                    "training windows of DIR (random weights, each stage's default config unless "
+        "train", help="cost of a training step of each stage (or the CM baseline), and so of a recipe",
+        description="Time training steps of the trajectory model and the motion denoiser (or, with --kind "
+                    "cm, the CM baseline) on the real training windows of DIR (random weights, each "
+                    "one's default config unless "
                     "--config): cutting a batch and one optimiser step, p50 and p99 in ms, and minutes "
                     "per 1000 steps. `make train` runs 2500 TGM steps and 10000 motion steps.")
     train.add_argument("--data", metavar="DIR", type=Path, default=Path("data/builtin"),
                        help="a Soccer-X folder (default data/builtin, from `make data`)")
-    train.add_argument("--kind", choices=(*TASKS, "both"), default="both", help="which stage (default both)")
+    train.add_argument("--kind", choices=(*TASKS, "both"), default="both",
+                       help="which stage, or cm (default both stages)")
     train.add_argument("--config", metavar="NAME", help="a named config of the stage (default: its default)")
     train.add_argument("--batch-size", metavar="B", type=int, default=128, help="windows per step (default 128)")
     train.add_argument("--steps", metavar="N", type=int, default=10, help="timed steps per stage (default 10)")
@@ -120,7 +122,7 @@ def run_train(args) -> int:
             raise UserError(f"--{option.replace('_', '-')} must be at least 1, got {value}")
     if args.warmup < 0:
         raise UserError(f"--warmup must be at least 0, got {args.warmup}")
-    kinds = tuple(TASKS) if args.kind == "both" else (args.kind,)
+    kinds = STAGES if args.kind == "both" else (args.kind,)
     if args.config is not None:
         unknown = [kind for kind in kinds if args.config not in TASKS[kind].configs]
         if unknown:

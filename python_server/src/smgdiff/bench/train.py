@@ -14,6 +14,8 @@ from torch.utils.data import DataLoader, RandomSampler
 from ..models.train import TASKS, TrainSettings, load_windows, make_task, start_state, to_device, train_step
 from .latency import machine, summarise
 
+# What `--kind both` times: the two stages of SMGDiff.
+STAGES = ("trajectory", "motion")
 ROW = "{:<11} {:<8} {:>6} {:>14} {:>14} {:>14} {:>13}"
 
 
@@ -42,7 +44,7 @@ def time_steps(kind: str, data: Path, batch_size: int, steps: int, warmup: int, 
     return {"cut": summarise(cut), "step": summarise(step)}
 
 
-def run_train_bench(data: Path, kinds=tuple(TASKS), batch_size: int = 128, steps: int = 10, warmup: int = 2,
+def run_train_bench(data: Path, kinds=STAGES, batch_size: int = 128, steps: int = 10, warmup: int = 2,
                     config: str | None = None, out=print) -> dict:
     """Time each stage's step and print a row per stage: ms per cut and step, and minutes per 1000
     steps (from the p50s)."""

@@ -18,14 +18,14 @@ def register_synth(data_commands):
                     "hold one skill or pass from one to another (e.g. stand>dribble; the clip is "
                     "labelled with the skill it ends in). The same seed gives the same files, with "
                     f"any number of workers. The defaults ({DEFAULT_CLIPS} clips, {DEFAULT_PLAYERS} "
-                    "players: 24 train, 6 validation, 6 test) make about 150k frames (about 80 minutes at "
+                    "players: 40 train, 10 validation, 10 test) make about 250k frames (about 2.3 hours at "
                     "30 fps) in about a minute on 2 cores. The set is written to a hidden folder next to DIR and "
                     "moved into place when complete, so a failure or Ctrl-C leaves DIR as it was.",
         epilog="Example: smgdiff data synth --out data/builtin && smgdiff data check data/builtin")
     synth.add_argument("--out", metavar="DIR", type=Path, required=True,
                        help="the folder to write; must be missing or empty unless --force")
     synth.add_argument("--clips", metavar="N", type=int, default=DEFAULT_CLIPS,
-                       help=f"how many clips (default {DEFAULT_CLIPS}, about 150k frames)")
+                       help=f"how many clips (default {DEFAULT_CLIPS}, about 250k frames)")
     synth.add_argument("--players", metavar="P", type=int, default=DEFAULT_PLAYERS,
                        help=f"how many players, a sixth of them held out for validation and as many for test "
                             f"(default {DEFAULT_PLAYERS})")

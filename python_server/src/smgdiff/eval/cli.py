@@ -20,7 +20,8 @@ TRAIN_DEFAULTS = EvaluatorSettings(data=Path(), out=Path())
 SEEDS = ("true trajectories: condition i, sample s draws from its own generator seeded with "
          "numpy SeedSequence([seed, s, i]), the same for every method; recorded inputs: the controller "
          "of sample s of a recording is seeded with SeedSequence([seed, s, recording seed]), and at a "
-         "reset with SeedSequence([seed, s, reset seed])")
+         "reset with SeedSequence([seed, s, reset seed]); intervals: 1000 bootstrap resamples of the items "
+         "drawn by a torch generator seeded 0, the same rows for every method (smgdiff.eval.scoring)")
 
 
 def add_condition_options(parser, subset: int | None):
@@ -62,6 +63,10 @@ def register(commands):
     evaluation.add_argument("--evaluator", metavar="DIR", type=Path, default=EVAL_DEFAULTS.evaluator,
                             help=f"folder with {EVALUATOR_FILE} (default {EVAL_DEFAULTS.evaluator}; "
                                  "`smgdiff train evaluator` makes one)")
+    evaluation.add_argument("--cm", metavar="DIR", type=Path, default=EVAL_DEFAULTS.cm,
+                            help=f"the trained CM baseline's folder (cm.pt; default {EVAL_DEFAULTS.cm}, made by "
+                                 "`make train-cm`; without one there the CM row is SMGDiff's denoiser on CAMDM's "
+                                 "hand-made trajectory)")
     evaluation.add_argument("--out", metavar="DIR", type=Path, default=Path("reports"),
                             help="folder for eval.md and eval.json (default reports)")
     evaluation.add_argument("--protocol", choices=("true", "recorded", "both"), default="both",
@@ -93,7 +98,8 @@ def settings_of(args) -> EvalSettings:
     torch.set_num_threads(args.threads)
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
                         split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
-                        skill_guidance=skill_guidance_options(args), guidance=contact_guidance_option(args))
+                        skill_guidance=skill_guidance_options(args), guidance=contact_guidance_option(args),
+                        cm=getattr(args, "cm", None))
 
 
 def run_eval(args) -> int:
@@ -103,9 +109,10 @@ def run_eval(args) -> int:
         recording_files(args.recordings)   # missing recordings stop the run before it starts
     setup = prepare(settings)
     evaluator = setup.evaluator.meta
-    options = ("model", "data", "evaluator", "split", "subset", "seed", "batch", "threads", "protocol", "recordings", "out")
+    options = ("model", "data", "evaluator", "cm", "split", "subset", "seed", "batch", "threads", "protocol",
+               "recordings", "out")
     report = {"settings": {name: str(getattr(args, name)) for name in options},
-              "seeds": SEEDS, "machine": machine_info(),
+              "split": setup.split.describe(), "seeds": SEEDS, "machine": machine_info(),
               "evaluator": {"test_accuracy": evaluator["test"]["accuracy"],
                             "test_balanced_accuracy": evaluator["test"]["balanced_accuracy"],
                             "trained_on": evaluator["data"]}}

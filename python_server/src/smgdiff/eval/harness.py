@@ -27,28 +27,33 @@ from ..data import splits as data_splits
 from ..data.splits import GROUPS, Split
 from ..data.windows import PAST
 from ..errors import UserError
+from ..models.cm import CM_FILE, load_cm
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import generations_needed
 from ..motion.clip import Clip
-from ..motion.features import decode_features, encode_clip
-from ..motion.layout import Slices
+from ..motion.features import encode_clip
 from ..motion.trajectory import trajectory_from_features
 from ..progress import Progress
 from ..skeleton import Skeleton
 from ..skills import SKILL_INDEX, SKILLS
-from . import metrics
 from .features import Evaluator, evaluator_input
+from .fid import DEFAULT_DIMENSION as FID_DIMENSIONS
+from .fid import FeatureSpace, Windows, fit_feature_space, floors
 from .methods import KEEP, Method, comparison_methods, step_methods
 from .motion_matching import MotionDatabase
+from .scoring import GROUND_TRUTH, ItemScores, WindowSet, score_items
+from .scoring import summarise as summarise_rows
+from .training import TEST_STRIDE, clip_windows
 
+DEFAULT_CM = Path("models/cm")
 GENERATIONS = 8
 SEGMENT_FRAMES = PAST + GENERATIONS * KEEP   # 130: 10 given + 120 generated
 WINDOW_STRIDE = 15                            # frames between the evaluator windows of a segment
-# All 144 segments of the built-in test players: the default `smgdiff eval` took 4 minutes on the
-# 2-core development machine with other jobs on both cores (README, Evaluation); 15 is the limit.
-DEFAULT_SUBSET = 144
+# Every segment of the evaluated players (the built-in set's test players hold 256); a smaller
+# stratified subset is for quick looks, its intervals are wider.
+DEFAULT_SUBSET = None
 DIVERSITY_SAMPLES = 2
 TIMING_REPEATS = 20
 TIMING_WARMUP = 3
@@ -66,6 +71,8 @@ class Conditions:
     # [N, 3] world ball centre at the last given frame (the clip's own): the features hold no
     # position for a ball beyond the control radius, and a rollout plays it from there
     ball: torch.Tensor | None = None
+    # [N, F, 3] the clip's ball centre on every frame (the ground truth's, for the physics checks)
+    ball_path: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -80,7 +87,8 @@ class Conditions:
 
     def part(self, index: slice) -> "Conditions":
         return Conditions(self.features[index], self.skill[index], Skeleton(self.skeleton.offsets[index]),
-                          self.names[index], self.ids[index], None if self.ball is None else self.ball[index])
+                          self.names[index], self.ids[index], None if self.ball is None else self.ball[index],
+                          None if self.ball_path is None else self.ball_path[index])
 
 
 def stratified_subset(skills: list[int], count: int, seed: int) -> list[int]:
@@ -119,22 +127,14 @@ def segment_conditions(clips: list[Clip], frames: int = SEGMENT_FRAMES, subset: 
                       torch.tensor([SKILL_INDEX[clip.skill] for clip, _ in chosen]),
                       Skeleton(torch.stack([clip.skeleton.offsets for clip, _ in chosen])),
                       [f"{clip.name}@{start}" for clip, start in chosen], ids,
-                      torch.stack([clip.ball_position[start + PAST - 1] for clip, start in chosen]).float())
+                      torch.stack([clip.ball_position[start + PAST - 1] for clip, start in chosen]).float(),
+                      torch.stack([clip.ball_position[start:start + frames] for clip, start in chosen]).float())
 
 
 def item_generators(seed: int, sample: int, ids: list[int]) -> list[torch.Generator]:
     """One generator per condition, seeded from (seed, sample, condition id)."""
     return [torch.Generator().manual_seed(int(np.random.SeedSequence([seed, sample, i]).generate_state(1)[0]))
             for i in ids]
-
-
-@dataclass
-class WindowSet:
-    """Evaluator features and predictions of windows, with the skill each was made for."""
-
-    features: torch.Tensor    # [W, D]
-    logits: torch.Tensor      # [W, skills]
-    skill: torch.Tensor       # [W]
 
 
 def window_starts(frames: int, window: int, given: int = PAST, stride: int = WINDOW_STRIDE) -> list[int]:
@@ -151,45 +151,20 @@ def embed_windows(evaluator: Evaluator, motion: torch.Tensor, conditions: Condit
                         f"after the {given} given frames")
     windows = motion[:, starts[:, None] + torch.arange(evaluator.window)]
     features, logits = evaluator.embed(evaluator_input(windows, conditions.skeleton).flatten(0, 1))
-    return WindowSet(features, logits, conditions.skill.repeat_interleave(len(starts)))
+    return WindowSet(features, logits, conditions.skill.repeat_interleave(len(starts)),
+                     torch.arange(len(motion)).repeat_interleave(len(starts)))
 
 
-def score(motion: torch.Tensor, conditions: Conditions, evaluator: Evaluator, reference: WindowSet,
-          wished: torch.Tensor, other_sample: torch.Tensor | None = None, given: int = PAST) -> dict:
-    """Every metric of `motion` [N, F, 160] made for `conditions`, on the frames after the `given`
-    ones: FID (mean over skills) and per skill against `reference` windows, diversity against
-    `other_sample` (0 without one), and the motion, trajectory (against `wished` [N, F, 4]) and
-    contact metrics."""
-    decoded = decode_features(motion[:, given:], conditions.skeleton)
-    joints, ball, known = decoded.joints, decoded.ball, decoded.ball_known
-    trajectory, target = trajectory_from_features(motion)[:, given:], wished[:, given:]
+def score(motion: torch.Tensor, conditions: Conditions, evaluator: Evaluator, wished: torch.Tensor,
+          ball_path: torch.Tensor | None = None, other_sample: torch.Tensor | None = None,
+          given: int = PAST) -> ItemScores:
+    """Every per-item metric (smgdiff.eval.scoring) of `motion` [N, F, 160] made for
+    `conditions`, on the frames after the `given` ones; diversity against `other_sample` (0
+    without one), trajectories against `wished` [N, F, 4], the physics checks on `ball_path`
+    [N, F, 3] (None: the features' ball)."""
     windows = embed_windows(evaluator, motion, conditions, given)
-    per_skill = metrics.fid_per_skill(windows.features, windows.skill, reference.features, reference.skill)
-    contact_error, contact_events = metrics.contact_error(joints, ball, known)
-    pair = embed_windows(evaluator, other_sample, conditions, given).features if other_sample is not None else None
-    return {
-        "fid": sum(per_skill.values()) / len(per_skill) if per_skill else math.nan,
-        "fid_per_skill": {SKILLS[skill]: value for skill, value in per_skill.items()},
-        "foot_slide": metrics.foot_slide(joints),
-        "acceleration": metrics.acceleration(joints),
-        "diversity": metrics.diversity(windows.features, pair) if pair is not None else 0.0,
-        "trajectory_error": metrics.trajectory_error(trajectory, target),
-        "orientation_error": metrics.orientation_error(trajectory, target),
-        "root_error": metrics.root_position_error(trajectory, target),
-        "skill_accuracy": metrics.skill_accuracy(windows.logits, windows.skill),
-        "skill_accuracy_per_skill": {SKILLS[s]: value for s, value in
-                                     metrics.per_skill(windows.logits, windows.skill, metrics.skill_accuracy).items()},
-        "foot_slide_per_skill": {SKILLS[s]: value for s, value in
-                                 metrics.per_skill(joints, conditions.skill, lambda j, _: metrics.foot_slide(j)).items()},
-        "contact_error": contact_error,
-        "contact_events": contact_events,
-        "ball_touch_share": metrics.ball_touch_share(joints, ball, known),
-        "foot_penetration": metrics.foot_penetration(joints),
-        "ball_penetration": metrics.ball_penetration(ball, known),
-        "ball_acceleration": metrics.ball_acceleration(ball, known),
-        "strike_speed_jump": metrics.strike_speed_jump(motion[conditions.skill == SKILL_INDEX["shoot"], given:,
-                                                              Slices.BALL_VEL]),
-    }
+    other = embed_windows(evaluator, other_sample, conditions, given).features if other_sample is not None else None
+    return score_items(motion, conditions.skill, conditions.skeleton, windows, wished, ball_path, other, given)
 
 
 def cost_of(method: Method) -> int:
@@ -203,12 +178,13 @@ class Run:
     """One method's samples on all conditions."""
 
     samples: list[torch.Tensor]          # [N, F, 160] world, one per sample
+    ball_paths: list[torch.Tensor]       # [N, F, 3] the ball's world centre, one per sample
     seconds: float                       # wall time of all of them
 
 
 def run_method(method: Method, conditions: Conditions, samples: int, seed: int, batch: int,
                bar: Progress | None = None) -> Run:
-    started, outputs = time.perf_counter(), []
+    started, outputs, paths = time.perf_counter(), [], []
     for sample in range(samples):
         parts = []
         for first in range(0, len(conditions), batch):
@@ -217,8 +193,9 @@ def run_method(method: Method, conditions: Conditions, samples: int, seed: int, 
                                          item_generators(seed, sample, part.ids), part.skeleton, part.ball))
             if bar:
                 bar.update(cost_of(method), note=f"{method.name}, sample {sample + 1}")
-        outputs.append(torch.cat(parts))
-    return Run(outputs, time.perf_counter() - started)
+        outputs.append(torch.cat([motion for motion, _ in parts]))
+        paths.append(torch.cat([path for _, path in parts]))
+    return Run(outputs, paths, time.perf_counter() - started)
 
 
 def generation_latencies(methods: list[Method], conditions: Conditions, seed: int, repeats: int = TIMING_REPEATS,
@@ -259,6 +236,9 @@ class EvalSettings:
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     skill_guidance: dict = field(default_factory=dict)   # Pipeline keywords (skill_guidance=2.0, ...); {}: the model's own
     progress: bool = True
+    # The trained CM baseline's folder (smgdiff.models.cm); None, or the default folder without
+    # one: the CM row stands in with SMGDiff's denoiser
+    cm: Path | None = DEFAULT_CM
 
 
 def load_split(settings: EvalSettings) -> Split:
@@ -279,29 +259,54 @@ def load_conditions(settings: EvalSettings) -> Conditions:
                               settings.subset, settings.seed)
 
 
-def run_and_score(method: Method, samples: int, conditions: Conditions, evaluator: Evaluator, reference: WindowSet,
-                  settings: "EvalSettings", bar: Progress | None) -> dict:
-    """Generate `samples` samples of every condition and score the first (diversity from the second)."""
+def run_and_score(method: Method, samples: int, conditions: Conditions, evaluator: Evaluator,
+                  settings: "EvalSettings", bar: Progress | None) -> tuple[ItemScores, float]:
+    """Generate `samples` samples of every condition and score the first (diversity from the
+    second); returns the scores and the batched ms per generation."""
     run = run_method(method, conditions, samples, settings.seed, settings.batch, bar)
-    result = score(run.samples[0], conditions, evaluator, reference, conditions.trajectory,
+    scores = score(run.samples[0], conditions, evaluator, conditions.trajectory, run.ball_paths[0],
                    run.samples[1] if samples > 1 else None)
     generations = samples * len(conditions) * generations_needed(conditions.frames, KEEP)
-    result["batched_ms_per_generation"] = 1000 * run.seconds / generations
-    return result
+    return scores, 1000 * run.seconds / generations
 
 
 @dataclass
 class Setup:
-    """What both protocols use, loaded once: the models, the evaluator, the split, the methods."""
+    """What both protocols use, loaded once: the models, the evaluator and its fixed feature
+    space for FID, the split, the methods."""
 
     pipeline: Pipeline
     evaluator: Evaluator
     split: Split
     methods: list[Method]        # the comparison (SMGDiff first)
     step_methods: list[Method]   # SMGDiff at the other step counts of settings.steps
+    space: FeatureSpace          # fitted on the training players' real windows
+    train_windows: WindowSet     # the training players' real windows (the train-vs-test FID floor)
+
+
+def training_windows(evaluator: Evaluator, clips: list[Clip]) -> WindowSet:
+    """The evaluator's windows of the training players' clips (one every TEST_STRIDE frames), each
+    clip its own item."""
+    inputs, skills, items = clip_windows(clips, evaluator.window, TEST_STRIDE, with_clip_index=True)
+    features, logits = evaluator.embed(inputs)
+    return WindowSet(features, logits, skills, items)
+
+
+def load_baseline_cm(settings: EvalSettings):
+    """The trained CM baseline of settings.cm; None (the stand-in row) when none is asked for, or
+    when the default folder holds none (said on stdout): another folder must hold one."""
+    if settings.cm is None:
+        return None
+    if Path(settings.cm) == DEFAULT_CM and not (DEFAULT_CM / CM_FILE).is_file():
+        if settings.progress:
+            print(f"no trained CM baseline in {DEFAULT_CM} (`make train-cm` makes one): its row is SMGDiff's "
+                  "denoiser on CAMDM's hand-made trajectory")
+        return None
+    return load_cm(settings.cm)
 
 
 def prepare(settings: EvalSettings) -> Setup:
+    """Load what both protocols need."""
     unknown = [steps for steps in settings.steps if steps not in ALLOWED_STEPS]
     if unknown:
         raise UserError(f"diffusion steps must be among {ALLOWED_STEPS}, got {unknown}")
@@ -311,14 +316,18 @@ def prepare(settings: EvalSettings) -> Setup:
     if settings.progress:
         print(f"building the motion matching database from {len(split.train)} training clips")
     trained_steps = pipeline.denoiser.config.steps
+    train_windows = training_windows(evaluator, split.train)
     return Setup(pipeline, evaluator, split,
-                 comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance),
-                 step_methods(pipeline, tuple(s for s in settings.steps if s != trained_steps), settings.guidance))
+                 comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance,
+                                    load_baseline_cm(settings)),
+                 step_methods(pipeline, tuple(s for s in settings.steps if s != trained_steps), settings.guidance),
+                 fit_feature_space(train_windows.features, FID_DIMENSIONS), train_windows)
 
 
 def evaluate_true_trajectories(settings: EvalSettings, setup: Setup) -> dict:
     """The paper's protocol on every method; returns the results (what eval.json holds, less the
-    machine): per-method metrics, the ground truth's own figures, the runtime table."""
+    machine): per-method figures with intervals and paired differences from SMGDiff, the ground
+    truth's own figures, FID's real-against-real floors, the runtime table."""
     started = time.monotonic()
     evaluator, methods, extra_steps = setup.evaluator, setup.methods, setup.step_methods
     conditions = segment_conditions(setup.split.group(settings.split), settings.segment_frames, settings.subset,
@@ -330,20 +339,21 @@ def evaluate_true_trajectories(settings: EvalSettings, setup: Setup) -> dict:
     work = sum(samples[m.name] * cost_of(m) for m in methods) + sum(cost_of(m) for m in extra_steps)
     bar = Progress(math.ceil(len(conditions) / settings.batch) * work, "evaluating") if settings.progress else None
     reference = embed_windows(evaluator, conditions.features, conditions)
-    results = {m.name: run_and_score(m, samples[m.name], conditions, evaluator, reference, settings, bar) for m in methods}
-    step_fids = {m.steps: run_and_score(m, 1, conditions, evaluator, reference, settings, bar)["fid"] for m in extra_steps}
+    runs = {m.name: run_and_score(m, samples[m.name], conditions, evaluator, settings, bar) for m in methods}
+    step_runs = {m.name: run_and_score(m, 1, conditions, evaluator, settings, bar)[0] for m in extra_steps}
     if bar:
         bar.close()
         print(f"timing one generation of each method, {settings.timing_repeats} times")
     latencies = generation_latencies(methods + extra_steps, conditions, settings.seed, settings.timing_repeats)
-    for method in methods:
-        results[method.name].update(latency_p50_ms=latencies[method.name]["p50"],
-                                    latency_p99_ms=latencies[method.name]["p99"])
-    if trained_steps in settings.steps:
-        step_fids[trained_steps] = results[smgdiff.name]["fid"]
-    step_latency = {m.steps: latencies[m.name] for m in extra_steps} | {trained_steps: latencies[smgdiff.name]}
-    runtime = [{"steps": steps, "fid": step_fids[steps], "p50_ms": step_latency[steps]["p50"],
-                "p99_ms": step_latency[steps]["p99"]} for steps in sorted(step_fids)]
+    truth = score(conditions.features, conditions, evaluator, conditions.trajectory, conditions.ball_path)
+    rows = {GROUND_TRUTH: truth, **{name: scores for name, (scores, _) in runs.items()}, **step_runs}
+    summary = summarise_rows(rows, reference, setup.space, smgdiff.name)
+    results = {name: {**summary[name], "batched_ms_per_generation": ms, "latency_p50_ms": latencies[name]["p50"],
+                      "latency_p99_ms": latencies[name]["p99"]} for name, (_, ms) in runs.items()}
+    step_rows = {m.steps: m.name for m in extra_steps} | {trained_steps: smgdiff.name}
+    runtime = [{"steps": steps, "fid": summary[name]["figures"]["fid"], "p50_ms": latencies[name]["p50"],
+                "p99_ms": latencies[name]["p99"]} for steps, name in sorted(step_rows.items())
+               if steps in settings.steps]
     return {
         "protocol": "true_trajectories",
         "conditions": {"count": len(conditions), "frames": conditions.frames, "given_frames": PAST,
@@ -352,6 +362,16 @@ def evaluate_true_trajectories(settings: EvalSettings, setup: Setup) -> dict:
                        "names": conditions.names},
         "methods": results, "runtime": runtime, "guidance": settings.guidance.to_dict(),
         "skill_guidance": setup.pipeline.describe_skill_guidance(),
-        "ground_truth": score(conditions.features, conditions, evaluator, reference, conditions.trajectory),
+        "ground_truth": summary[GROUND_TRUTH],
+        "fid_floor": fid_floors(setup, reference),
         "wall_seconds": time.monotonic() - started,
     }
+
+
+def fid_floors(setup: Setup, reference: WindowSet) -> dict:
+    """FID's real-against-real floors in the report's feature space (smgdiff.eval.fid.floors):
+    two disjoint halves of the reference windows' items against each other, and the training
+    players' real windows against the reference: what "no difference" reads as."""
+    space = setup.space
+    return floors(Windows(space.project(reference.features), reference.skill, reference.item),
+                  space.project(setup.train_windows.features), setup.train_windows.skill)

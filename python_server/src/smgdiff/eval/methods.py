@@ -7,12 +7,16 @@ with the same conditions.
 - w/o cleanup: the same without the motion cleanup (smgdiff.motion.cleanup): the models' raw frames.
 - w/o TGM: straight lines through the waypoints instead of the TGM's trajectory.
 - w/o CGM: the TGM and the denoiser without contact guidance.
-- CM (CAMDM-style): the denoiser alone on a hand-made trajectory (the path the body is on, blended
-  by HFTE into a straight path to where the input points), no ball guidance. CAMDM is the same
-  kind of motion model without the trajectory stage: the paper's CM row is this comparison.
+- CM (CAMDM-style): a model of its own (smgdiff.models.cm, `make train-cm`): a motion denoiser
+  conditioned as CAMDM is, on the past motion, the skill and a target direction, speed and
+  heading (read off the waypoints) instead of a trajectory, trained with CAMDM's recipe, sampled
+  in 4 steps, no ball guidance. Without a trained one its row is "CM (SMGDiff denoiser)":
+  SMGDiff's own denoiser on CAMDM's hand-made trajectory (the path the body is on, blended by
+  HFTE into a straight path to where the input points), which is not CAMDM.
 - Motion matching: database search with inertialized transitions (smgdiff.eval.motion_matching),
-  on the same straight lines through the waypoints; its frames are the database's own, so it gets
-  no cleanup.
+  on the same straight lines through the waypoints, with the same cleanup (foot lock) as every
+  diffusion row, so the comparison is of the motion and not of the post-processing; "Motion
+  matching (raw)" shows its frames without it, beside SMGDiff's "w/o cleanup".
 The ablations (w/o TGM, w/o CGM, CM) and the step counts keep the cleanup, so each row differs from
 SMGDiff by the one part it names.
 - SMGDiff at 2/4/8/16/32 denoising steps (the runtime table).
@@ -115,8 +119,10 @@ class Method:
     true_trajectory: bool = False
 
     def generate(self, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
-                 generator=None, skeleton=None, ball=None) -> torch.Tensor:
-        """World features [B, frames, 160] from the first 10 frames [B, 10, 160], following the
+                 generator=None, skeleton=None, ball=None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(World features [B, frames, 160], the ball's world centre [B, frames, 3]: NaN where
+        not known, in the start frames beyond the control radius) from the first 10 frames
+        [B, 10, 160], following the
         world trajectory [B, T, 4]. Every method but one with `true_trajectory` is given only the
         trajectory's waypoints: the rollout's use_tgm path hands them to the model's
         future_trajectory (the TGM for SMGDiff, a planner for the others). `skeleton`: the bodies
@@ -124,7 +130,8 @@ class Method:
         frame (None: from the start's features). The ball is played as the server plays it
         (smgdiff.motion.played_ball)."""
         return rollout(self.model, start, trajectory, skill, frames, KEEP, generator,
-                       use_tgm=not self.true_trajectory, cleanup=self.cleanup, skeleton=skeleton, ball_start=ball)
+                       use_tgm=not self.true_trajectory, cleanup=self.cleanup, skeleton=skeleton, ball_start=ball,
+                       with_ball_path=True)
 
 
 TRUE_TRAJECTORY = "on the true trajectory"
@@ -140,15 +147,20 @@ def guidance_contrast(guidance: GuidanceConfig) -> tuple[str, GuidanceConfig]:
 
 
 def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
-                       guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:
+                       guidance: GuidanceConfig = GuidanceConfig(), cm=None) -> list[Method]:
     """SMGDiff first, then its ablations and the baselines. (`smgdiff eval contacts` compares the
     guidance's own variants.) "w/o skill guidance" is there when the pipeline guides on the skill;
-    `guidance_contrast` names the row of contact guidance on another set of skills."""
+    `guidance_contrast` names the row of contact guidance on another set of skills. `cm`: the
+    trained CM baseline (smgdiff.models.cm.load_cm) for the "CM" row; without it that row is
+    SMGDiff's own denoiser on CAMDM's hand-made trajectory, named "CM (SMGDiff denoiser)"."""
     steps = pipeline.denoiser.config.steps
     guided, unguided = sampling_view(pipeline, steps, guidance), sampling_view(pipeline, steps, None)
     skill_ablation = [Method("w/o skill guidance", sampling_view(pipeline, steps, guidance, 1.0), steps=steps)] \
         if pipeline.skill_guidance != 1.0 else []
     contrast, contrast_guidance = guidance_contrast(guidance)
+    matching = PlannedTrajectory(MotionMatching(database), polyline_trajectory)
+    camdm = Method("CM", cm, steps=cm.steps) if cm is not None else \
+        Method("CM (SMGDiff denoiser)", PlannedTrajectory(unguided, camdm_trajectory), steps=steps)
     return [Method("SMGDiff", guided, steps=steps),
             *skill_ablation,
             Method(contrast, sampling_view(pipeline, steps, contrast_guidance), steps=steps),
@@ -156,9 +168,9 @@ def comparison_methods(pipeline: Pipeline, database: MotionDatabase,
             Method("w/o TGM", PlannedTrajectory(guided, polyline_trajectory), steps=steps),
             Method(TRUE_TRAJECTORY, guided, steps=steps, true_trajectory=True),
             Method("w/o CGM", unguided, steps=steps),
-            Method("CM", PlannedTrajectory(unguided, camdm_trajectory), steps=steps),
-            Method("Motion matching", PlannedTrajectory(MotionMatching(database), polyline_trajectory), stochastic=False,
-                   cleanup=None)]
+            camdm,
+            Method("Motion matching", matching, stochastic=False),
+            Method("Motion matching (raw)", matching, stochastic=False, cleanup=None)]
 
 
 def step_methods(pipeline: Pipeline, steps: tuple[int, ...], guidance: GuidanceConfig = GuidanceConfig()) -> list[Method]:

@@ -72,12 +72,47 @@ def fid_per_skill(generated: torch.Tensor, generated_skill: torch.Tensor, real: 
     return scores
 
 
+# CAMDM's contact threshold: 1 cm (their BVH units are centimetres, the threshold 1).
+CAMDM_CONTACT_HEIGHT = 0.01
+
+
+def camdm_foot_slide_per_clip(joints: torch.Tensor, contact_height: float = CAMDM_CONTACT_HEIGHT) -> torch.Tensor:
+    """[N] foot slide of each clip as CAMDM's evaluation computes it (Evaluation/
+    eval_motion_quality.py with utils/motion_modules.py of the CAMDM repository, followed step by
+    step; shared/reference/anchors.md): (1) the clip is grounded by subtracting the lowest height
+    any toe (l_foot, r_foot) reaches over it; (2) a toe is in contact on frame t when its grounded
+    height is below `contact_height` (1 cm); (3) its slide on frame t is its horizontal
+    displacement from t to t+1 (0 on the last frame); (4) the clip's value is the mean slide over
+    its contact toe-frames divided by the root's mean horizontal displacement per frame (by 1
+    when the root does not move), 0 when no toe is in contact. Dimensionless. joints
+    [N, T, 24, 3]."""
+    toes = joints[:, :, TOE_JOINTS, :].double()
+    height = toes[..., 1] - toes[..., 1].amin(dim=(1, 2), keepdim=True)
+    contact = height < contact_height
+    step = torch.zeros_like(height)
+    step[:, :-1] = (toes[:, 1:] - toes[:, :-1])[..., [0, 2]].norm(dim=-1)
+    contacts = contact.sum(dim=(1, 2))
+    slide = (step * contact).sum(dim=(1, 2)) / contacts.clamp_min(1)
+    root = joints[:, :, 0, :].double()
+    root_step = (root[:, 1:] - root[:, :-1])[..., [0, 2]].norm(dim=-1).mean(dim=1)
+    return torch.where(contacts > 0, slide / torch.where(root_step > 0, root_step, torch.ones_like(root_step)),
+                       torch.zeros_like(slide))
+
+
+def camdm_foot_slide(joints: torch.Tensor, contact_height: float = CAMDM_CONTACT_HEIGHT) -> float:
+    """CAMDM's foot slide of a set of clips: the mean over clips of `camdm_foot_slide_per_clip`
+    (step 5 of their definition: each clip one value)."""
+    return float(camdm_foot_slide_per_clip(joints, contact_height).mean())
+
+
 def foot_slide(joints: torch.Tensor, contact_height: float = TOE_CONTACT_HEIGHT) -> float:
-    """Foot slide as CAMDM measures it, dimensionless: the mean horizontal displacement of a toe
-    (l_foot, r_foot joints) per frame step in which it stays below `contact_height` (metres) at
-    both ends, divided by the mean horizontal root displacement per frame step. 0 for feet that
-    never slide; a toe dragged on the ground at the root's speed gives 1. Normalising by the root
-    makes fast motion comparable with slow; NaN when the root never moves."""
+    """Toe slide, this project's own measure (not CAMDM's: `camdm_foot_slide` is), dimensionless:
+    the mean horizontal displacement of a toe (l_foot, r_foot joints) per frame step in which it
+    stays below `contact_height` (5 cm, the contact labels' foot height, no grounding) at both
+    ends, pooled over every item and frame, divided by the mean horizontal root displacement per
+    frame step. 0 for feet that never slide; a toe dragged on the ground at the root's speed gives
+    1. Normalising by the root makes fast motion comparable with slow; NaN when the root never
+    moves."""
     toes = joints[..., TOE_JOINTS, :]
     toe_step = (toes[..., 1:, :, :] - toes[..., :-1, :, :])[..., [0, 2]].norm(dim=-1)
     low = toes[..., 1] < contact_height

@@ -24,9 +24,9 @@ from ..server.protocol import Control as ControlMessage
 from ..server.recording import Recording, read_recording
 from ..skeleton import Skeleton
 from ..skills import SKILL_INDEX
-from .harness import DIVERSITY_SAMPLES, WINDOW_STRIDE, Conditions, EvalSettings, Setup, WindowSet, score
+from .harness import DIVERSITY_SAMPLES, WINDOW_STRIDE, Conditions, EvalSettings, Setup, score, training_windows
 from .methods import Method
-from .training import TEST_STRIDE, clip_windows
+from .scoring import summarise as summarise_rows
 
 RECORDINGS = Path("tests/recordings")
 
@@ -46,9 +46,10 @@ def controller_seed(seed: int, sample: int, recording_seed: int) -> int:
 
 
 def play(method: Method, recording: Recording, seed: int,
-         sample: int) -> tuple[torch.Tensor, torch.Tensor, list[str], list[int]]:
+         sample: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, list[str], list[int]]:
     """Drive a controller whose engine runs the method's model and cleanup through the recording.
-    Returns the frames played as world features [T, 160], the wished root trajectory of each frame
+    Returns the frames played as world features [T, 160], the ball's world centre on each [T, 3]
+    (the features hold none beyond the control radius), the wished root trajectory of each frame
     [T, 4] (the wish of the generation that made it), the skill asked for at each frame and the
     frames where a reset teleported the player."""
     engine = Engine(method.model, cleanup=method.cleanup)
@@ -79,7 +80,8 @@ def play(method: Method, recording: Recording, seed: int,
     root = torch.from_numpy(np.concatenate(roots)).double()
     features = encode(root, quaternion_to_matrix(torch.from_numpy(np.concatenate(rotations)).double()),
                       torch.from_numpy(np.concatenate(balls)).double(), Skeleton.default()).float()
-    return features, torch.from_numpy(np.stack(wished)).float(), skills, resets
+    ball = torch.from_numpy(np.concatenate(balls)).float()
+    return features, ball, torch.from_numpy(np.stack(wished)).float(), skills, resets
 
 
 def recorded_windows(frames: int, window: int, resets: list[int]) -> list[int]:
@@ -89,43 +91,46 @@ def recorded_windows(frames: int, window: int, resets: list[int]) -> list[int]:
 
 
 def sample_windows(method: Method, recordings: list[Recording], seed: int, sample: int, window: int,
-                   bar: Progress | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                   bar: Progress | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One play of every recording by `method`, cut into windows: features [W, window, 160], the
-    wished trajectory [W, window, 4] and the skill asked for most of each window [W]."""
-    windows, wishes, asked = [], [], []
+    ball's world centre [W, window, 3], the wished trajectory [W, window, 4] and the skill asked
+    for most of each window [W]."""
+    windows, balls, wishes, asked = [], [], [], []
     for recording in recordings:
-        features, wished, skills, resets = play(method, recording, seed, sample)
+        features, ball, wished, skills, resets = play(method, recording, seed, sample)
         for start in recorded_windows(len(features), window, resets):
             span = slice(start, start + window)
             windows.append(features[span])
+            balls.append(ball[span])
             wishes.append(wished[span])
             asked.append(SKILL_INDEX[Counter(skills[span]).most_common(1)[0][0]])
         if bar:
             bar.update(note=f"sample {sample + 1}, {recording.header.name}")
-    return torch.stack(windows), torch.stack(wishes), torch.tensor(asked)
+    return torch.stack(windows), torch.stack(balls), torch.stack(wishes), torch.tensor(asked)
 
 
 def evaluate_recorded_inputs(settings: EvalSettings, setup: Setup, folder: Path = RECORDINGS) -> dict:
     """Every method through every recording; returns per-method metrics."""
     recordings = [read_recording(path) for path in recording_files(folder)]
     evaluator = setup.evaluator
-    reference_inputs, reference_skills = clip_windows(setup.split.group(settings.split), evaluator.window, TEST_STRIDE)
-    reference = WindowSet(*evaluator.embed(reference_inputs), reference_skills)
+    reference = training_windows(evaluator, setup.split.group(settings.split))
     methods = [method for method in setup.methods if not method.true_trajectory]
     samples = {method.name: DIVERSITY_SAMPLES if method.stochastic else 1 for method in methods}
     bar = Progress(sum(samples.values()) * len(recordings), "recorded inputs") if settings.progress else None
-    results = {}
+    rows = {}
     for method in methods:
         plays = [sample_windows(method, recordings, settings.seed, sample, evaluator.window, bar)
                  for sample in range(samples[method.name])]
-        windows, wished, skills = plays[0]
-        results[method.name] = score(windows, Conditions(windows, skills, Skeleton.default(), [], []), evaluator,
-                                     reference, wished, plays[1][0] if len(plays) > 1 else None, given=0)
+        windows, ball, wished, skills = plays[0]
+        rows[method.name] = score(windows, Conditions(windows, skills, Skeleton.default(), [], []), evaluator,
+                                  wished, ball, plays[1][0] if len(plays) > 1 else None, given=0)
     if bar:
         bar.close()
+    results = summarise_rows(rows, reference, setup.space, methods[0].name, paired_reference=False)
     names = [recording.header.name for recording in recordings]
     return {"protocol": "recorded_inputs", "recordings": names, "windows": len(skills), "methods": results,
             "note": f"Every method drives the per-player controller through the {len(recordings)} recorded input "
                     f"streams of `{folder}` ({', '.join(names)}); {len(skills)} windows of {evaluator.window} "
-                    "frames. No ground truth: errors are against the wished path, FID against the test "
-                    "players' windows of the skill asked for."}
+                    "frames, each window one item of the bootstrap. No ground truth: errors are against the wished "
+                    "path, FID against the real windows of the skill asked for (the evaluated split's players; "
+                    "not resampled)."}

@@ -36,17 +36,22 @@ class EvaluatorSettings:
     progress: bool = True
 
 
-def clip_windows(clips: list[Clip], window: int, stride: int) -> tuple[torch.Tensor, torch.Tensor]:
+def clip_windows(clips: list[Clip], window: int, stride: int, with_clip_index: bool = False):
     """Evaluator inputs [W, window, C] of every `stride`-th window of the clips, and their skills
-    [W] (a clip's windows all carry its label, as Soccer-X labels whole clips)."""
+    [W] (a clip's windows all carry its label, as Soccer-X labels whole clips); with
+    `with_clip_index`, also the index in `clips` of each window's clip [W]."""
     inputs, skills = [torch.zeros(0, window, INPUT_CHANNELS)], [torch.zeros(0, dtype=torch.long)]
-    for clip in clips:
+    owners = [torch.zeros(0, dtype=torch.long)]
+    for index, clip in enumerate(clips):
         starts = torch.arange(0, clip.frames - window + 1, stride)
         if len(starts) == 0:
             continue
         features = encode_clip(clip)[starts[:, None] + torch.arange(window)]
         inputs.append(evaluator_input(features, clip.skeleton))
         skills.append(torch.full((len(starts),), SKILL_INDEX[clip.skill]))
+        owners.append(torch.full((len(starts),), index))
+    if with_clip_index:
+        return torch.cat(inputs), torch.cat(skills), torch.cat(owners)
     return torch.cat(inputs), torch.cat(skills)
 
 

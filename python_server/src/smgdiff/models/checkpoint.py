@@ -1,7 +1,8 @@
 """Checkpoints: one file that is enough to serve a model.
 
 A checkpoint is a torch-saved dict of plain data (loaded with weights_only=True):
-  kind            "trajectory" or "motion"
+  kind            "trajectory", "motion" or "cm" (the CM baseline: a motion denoiser with its
+                  own condition, smgdiff.models.cm)
   config          the model config as a dict
   feature_stats   {"mean", "std"} [160] (normalisation of motion features)
   trajectory_stats {"mean", "std"} [4]
@@ -21,7 +22,7 @@ from ..errors import UserError
 from .motion import MotionConfig, build_motion_denoiser
 from .trajectory import TrajectoryConfig, TrajectoryModel
 
-KINDS = ("trajectory", "motion")
+KINDS = ("trajectory", "motion", "cm")
 
 
 def save_checkpoint(path, payload: dict) -> None:
@@ -82,7 +83,8 @@ def load_weights(model: torch.nn.Module, state: dict, kind: str) -> tuple[str, .
 
 
 def model_from_checkpoint(payload: dict, weights: str = "ema") -> torch.nn.Module:
-    """The model of a checkpoint, with its EMA (default) or raw weights, in eval mode."""
+    """The model of a checkpoint, with its EMA (default) or raw weights, in eval mode (a CM
+    checkpoint's is a motion denoiser too, its config says which condition it takes)."""
     if payload["kind"] == "trajectory":
         model = TrajectoryModel(TrajectoryConfig(**payload["config"]))
     else:

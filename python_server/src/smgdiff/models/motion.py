@@ -1,7 +1,9 @@
 """The motion denoiser: (x_t, t, condition) -> clean future frames x0.
 
-Condition = skill, 10 past frames (the full 160-dim vector), 45 future trajectory frames. Two
-architectures behind one interface:
+Condition = skill, 10 past frames (the full 160-dim vector), 45 future trajectory frames; or, for
+the CM baseline (`condition="target"`, smgdiff.models.cm), one target token (direction, speed
+and heading, smgdiff.motion.trajectory.TargetSlices) in place of the trajectory, as CAMDM is
+steered. Two architectures behind one interface:
 
 - `fast` (default): one transformer over [skill][45 trajectory][10 past] + [45 noisy] tokens with
   a mask that keeps the 56 condition tokens from attending to noisy ones. The condition tokens
@@ -19,17 +21,23 @@ sampler can guide on the skill as it does on the past.
 
 All inputs are normalised features (see smgdiff.data.windows.FeatureStats).
 """
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import torch
 from torch import nn
 
+from ..motion.trajectory import TARGET_DIM
 from .transformer import Block, TimestepEmbedder, TransformerConfig
+
+CONDITIONS = ("trajectory", "target")
 
 
 @dataclass
 class MotionConfig(TransformerConfig):
     architecture: str = "fast"
+    # What the motion follows: "trajectory" (45 future frames, SMGDiff) or "target" (direction,
+    # speed and heading: the CM baseline; fast architecture only).
+    condition: str = "trajectory"
     feature_dim: int = 160
     trajectory_dim: int = 4
     skills: int = 6
@@ -76,13 +84,15 @@ class MotionConfig(TransformerConfig):
 class MotionCondition:
     skill: torch.Tensor        # [B] long
     past: torch.Tensor         # [B, 10, 160] normalised
-    trajectory: torch.Tensor   # [B, 45, 4] normalised
+    trajectory: torch.Tensor | None   # [B, 45, 4] normalised; None for a target-conditioned denoiser
     keep_past: torch.Tensor    # [B] bool; False = past motion dropped
     keep_skill: torch.Tensor | None = None   # [B] bool; False = skill dropped; None = all kept
+    target: torch.Tensor | None = None       # [B, 5] (TargetSlices, real units) for condition="target"
 
     @staticmethod
-    def of(skill, past, trajectory) -> "MotionCondition":
-        return MotionCondition(skill, past, trajectory, torch.ones(skill.shape[0], dtype=torch.bool, device=skill.device))
+    def of(skill, past, trajectory=None, target=None) -> "MotionCondition":
+        return MotionCondition(skill, past, trajectory, torch.ones(skill.shape[0], dtype=torch.bool, device=skill.device),
+                               target=target)
 
     def drop_past(self) -> "MotionCondition":
         return replace(self, keep_past=torch.zeros_like(self.keep_past))
@@ -90,10 +100,13 @@ class MotionCondition:
     def drop_skill(self) -> "MotionCondition":
         return replace(self, keep_skill=torch.zeros_like(self.keep_past))
 
+    def batched(self) -> dict:
+        """The fields by name, keep_skill filled in (a field not given stays None)."""
+        return {field.name: getattr(self, field.name) for field in fields(self)} | {"keep_skill": self.skill_kept()}
+
     def take(self, items: torch.Tensor) -> "MotionCondition":
         """The items `items` (an index tensor) names, in its order."""
-        return MotionCondition(self.skill[items], self.past[items], self.trajectory[items], self.keep_past[items],
-                               self.skill_kept()[items])
+        return MotionCondition(**{name: None if value is None else value[items] for name, value in self.batched().items()})
 
     def skill_kept(self) -> torch.Tensor:
         return self.keep_skill if self.keep_skill is not None else torch.ones_like(self.keep_past)
@@ -101,9 +114,9 @@ class MotionCondition:
     @staticmethod
     def cat(conditions: list["MotionCondition"]) -> "MotionCondition":
         """The conditions stacked along the batch, in order."""
-        fields = ("skill", "past", "trajectory", "keep_past")
-        return MotionCondition(*(torch.cat([getattr(c, name) for c in conditions]) for name in fields),
-                               torch.cat([c.skill_kept() for c in conditions]))
+        parts = [condition.batched() for condition in conditions]
+        return MotionCondition(**{name: None if value is None else torch.cat([part[name] for part in parts])
+                                  for name, value in parts[0].items()})
 
 
 @dataclass
@@ -150,15 +163,25 @@ class FastMotionDenoiser(nn.Module):
         self.config = config
         d = config.width
         self.embed = _Embeddings(config)
-        self.trajectory = nn.Linear(config.trajectory_dim, d)
+        if config.condition == "target":
+            self.target = nn.Linear(TARGET_DIM, d)
+        else:
+            self.trajectory = nn.Linear(config.trajectory_dim, d)
         self.time = TimestepEmbedder(d)
         self.blocks = nn.ModuleList(Block(d, config.heads, config.ff, config.dropout, True) for _ in range(config.layers))
         self.norm = nn.LayerNorm(d)
         self.head = nn.Linear(d, config.feature_dim)
 
+    def path_tokens(self, condition: MotionCondition) -> torch.Tensor:
+        """What the motion follows: 45 trajectory tokens, or one target token. The target's
+        entries are units and speeds of a few m/s, already of the size a linear embedding takes."""
+        if self.config.condition == "target":
+            return self.target(condition.target)[:, None]
+        return self.trajectory(condition.trajectory) + self.embed.future_position
+
     def condition_tokens(self, condition: MotionCondition) -> torch.Tensor:
-        trajectory = self.trajectory(condition.trajectory) + self.embed.future_position
-        return torch.cat([self.embed.skill_token(condition), trajectory, self.embed.past_tokens(condition)], dim=1)
+        return torch.cat([self.embed.skill_token(condition), self.path_tokens(condition),
+                          self.embed.past_tokens(condition)], dim=1)
 
     def encode(self, condition: MotionCondition) -> EncodedCondition:
         """Run the condition tokens through the layers once; keep each layer's keys and values."""
@@ -229,6 +252,10 @@ class PaperMotionDenoiser(nn.Module):
 
 
 def build_motion_denoiser(config: MotionConfig) -> nn.Module:
+    if config.condition not in CONDITIONS:
+        raise ValueError(f"unknown motion condition {config.condition!r}; use one of {CONDITIONS}")
+    if config.condition == "target" and config.architecture != "fast":
+        raise ValueError("the target condition (the CM baseline) is built on the fast architecture only")
     if config.architecture == "fast":
         return FastMotionDenoiser(config)
     if config.architecture == "paper":

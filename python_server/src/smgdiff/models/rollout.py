@@ -13,7 +13,8 @@ import torch
 from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
-from ..motion.played_ball import PlayedBalls, off_ball, without_ball
+from ..motion.features import decode_ball
+from ..motion.played_ball import BALL_KNOWN, PlayedBalls, off_ball, without_ball
 from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
                                  waypoints_from_trajectory)
 from ..progress import Progress
@@ -37,8 +38,11 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
             keep: int = 15, generator: torch.Generator | None = None, use_tgm: bool = False,
             progress: bool = False, cleanup: CleanupConfig | None = None,
             skeleton: Skeleton | None = None, played_ball: bool = True,
-            ball_start: torch.Tensor | None = None) -> torch.Tensor:
-    """World features [B, frames, 160], beginning with `start`.
+            ball_start: torch.Tensor | None = None, with_ball_path: bool = False):
+    """World features [B, frames, 160], beginning with `start`; with `with_ball_path`, also the
+    ball's world centre on every frame [B, frames, 3] (the features hold none beyond the control
+    radius): the played ball's from the last start frame on, the features' before (NaN where they
+    hold none).
 
     start: [B, 10, 160] world features of the first frames; trajectory: [B, T, 4] world root
     trajectory, its frame 0 at start's frame 0 (frames 10 on are followed; past its end the
@@ -61,6 +65,7 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     # skills played off the ball see their past without it, as the server's controller shows it
     off = off_ball(skill) if played_ball else torch.zeros(len(start), dtype=torch.bool)
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
+    path = [start_ball_path(start, balls)] if with_ball_path else None
     while motion.shape[1] < frames:
         length = motion.shape[1]
         past, anchor = to_canonical(motion[:, -PAST:], ANCHOR_FRAME)
@@ -79,10 +84,29 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
         shown = future[:, :kept]
         if balls is not None:
             balls.start_generation(motion[:, -1], off)
-            shown = balls.play(shown).to(motion)
+            shown, positions = balls.play(shown, with_positions=True)
+            shown = shown.to(motion)
+        if path is not None:
+            path.append(torch.from_numpy(positions).to(motion) if balls is not None else decoded_ball(shown))
         motion = torch.cat([motion, shown], dim=1)
         if bar:
             bar.update(note=f"{motion.shape[1]}/{frames} frames")
     if bar:
         bar.close()
+    if path is not None:
+        return motion[:, :frames], torch.cat(path, dim=1)[:, :frames]
     return motion[:, :frames]
+
+
+def decoded_ball(features: torch.Tensor) -> torch.Tensor:
+    """[..., 3] the ball centre the features [..., 160] hold, NaN where they hold none."""
+    return decode_ball(features.detach().double(), BALL_KNOWN)[0].to(features)
+
+
+def start_ball_path(start: torch.Tensor, balls: PlayedBalls | None) -> torch.Tensor:
+    """[B, 10, 3] the ball over the start frames: the features' ball, and on the last one the
+    played ball's start (which knows a ball beyond the control radius)."""
+    path = decoded_ball(start)
+    if balls is not None:
+        path[:, -1] = torch.from_numpy(balls.position).to(path)
+    return path

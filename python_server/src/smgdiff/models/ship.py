@@ -1,4 +1,4 @@
-"""Shipping a trained pair: inference-only checkpoints and the model card.
+"""Shipping a trained pair (and the CM baseline): inference-only checkpoints and the model card.
 
 `smgdiff models ship SRC DST` copies SRC/trajectory.pt and SRC/motion.pt to DST without the
 resume state (raw weights and optimizer moments: three of the four copies of the weights) and
@@ -6,12 +6,16 @@ writes DST/MODEL_CARD.md from what the checkpoints record. The card's measured s
 the evaluation, the decisions behind the settings) are written by hand in a notes file
 (`--notes-file`, models/demo/NOTES.md for the demo pair) that a retrain leaves alone, so they
 survive `make train`; every figure in it should say which checkpoint it was measured on.
+
+`smgdiff models ship-cm SRC DST` does the same for the CM baseline alone (SRC/cm.pt, its own short
+card: what it is, its condition, how it was trained).
 """
 from pathlib import Path
 
 from ..atomic import atomic_path, atomic_torch_save
 from ..errors import UserError
 from .checkpoint import load_checkpoint
+from .cm import CM_FILE
 from .train import recorded_pieces
 from .pipeline import MOTION_FILE, TRAJECTORY_FILE, add_skill_guidance_option, check_skill_guidance, skill_guidance_options
 
@@ -123,6 +127,13 @@ def _section(name: str, payload: dict, size_mb: float) -> str:
     return "\n".join(lines)
 
 
+def inference_payload(path, kind: str) -> dict:
+    """The checkpoint at `path` (of `kind`) without its resume state."""
+    payload = load_checkpoint(path, kind)
+    payload.pop("model", None)
+    return payload
+
+
 def read_notes(notes: str = "", notes_file=None) -> str:
     """The card's hand-written part: `notes_file`'s Markdown (its own `##` sections) or, without
     one, `notes` under a Speed heading; an unreadable or empty file is refused."""
@@ -161,8 +172,7 @@ def ship(source, target, notes: str = "", skill_guidance: float | None = None, s
                                                 ("skill_guidance_share", skill_guidance_share)) if value is not None}
     payloads = {}   # both loaded before either is written: a bad motion file leaves DST's pair as it was
     for file, kind, _ in PARTS:
-        payload = load_checkpoint(source / file, kind)
-        payload.pop("model", None)
+        payload = inference_payload(source / file, kind)
         if kind == "motion":
             payload["config"] = {**payload["config"], **settings}
         payloads[file] = payload
@@ -179,9 +189,47 @@ def ship(source, target, notes: str = "", skill_guidance: float | None = None, s
         *([f"The sections after the models' are written by hand in `{notes_file}`, which the ship puts back "
            "into the card; each figure there says which checkpoint it was measured on."] if notes_file else []), "",
         *sections, written_notes, "## Known limits", "", KNOWN_LIMITS])
+    return write_card(target, card)
+
+
+def write_card(target: Path, card: str) -> Path:
     with atomic_path(target / CARD) as temporary:
         temporary.write_text(card)
     return target / CARD
+
+
+CM_INTRO = """\
+# CM baseline (CAMDM-style)
+
+The model behind the evaluation's "CM" row (smgdiff.models.cm.load_cm): a CAMDM-style motion
+denoiser trained as its own model. Its condition is the skill, the 10 past frames and a target
+in place of SMGDiff's 45-frame trajectory: the direction (x, z) on the ground from the current
+root to where the player should be 1.5 s ahead, the speed (m/s) of the straight path there and
+the heading (sin, cos) to face there (CAMDM's control: a direction and a speed, and its path's
+facing). In the evaluation the target comes from the last waypoint. No trajectory model, no
+contact guidance, no skill guidance; sampled with the diffusion steps it was trained with.
+Reproduce with `smgdiff train cm --data DIR --out DIR` (its defaults are its recipe,
+smgdiff.models.train.CMTask) and `smgdiff models ship-cm`.
+"""
+
+CM_LIMITS = """\
+## Known limits
+
+- Trained on the built-in procedural dataset only, and for a short CPU run: like the pair in
+  models/demo, it underfits, so it is compared with a pair trained the same way, not with CAMDM's
+  own figures.
+- Below 5 cm of travel the target's direction fades to zero (TARGET_DIRECTION_FADE): standing and
+  turning on the spot are told apart by the heading alone.
+"""
+
+
+def ship_cm(source, target) -> Path:
+    """Copy SRC/cm.pt to `target` without its resume state and write the CM baseline's card."""
+    source, target = Path(source), Path(target)
+    payload = inference_payload(source / CM_FILE, "cm")
+    atomic_torch_save(payload, target / CM_FILE)
+    section = _section("CM baseline", payload, (target / CM_FILE).stat().st_size / 1e6)
+    return write_card(target, "\n".join([CM_INTRO, section, CM_LIMITS]))
 
 
 def register(commands):
@@ -199,3 +247,9 @@ def register(commands):
                               "starting with its own '## ' heading (the demo pair's: models/demo/NOTES.md)")
     add_skill_guidance_option(command)   # kept in the motion model's config as its default
     command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, **skill_guidance_options(args), notes_file=args.notes_file)}"))
+    command = sub.add_parser("ship-cm", help="copy a trained CM baseline without resume state and write its card",
+                             description=f"Copy SRC/{CM_FILE} (from `smgdiff train cm`) to DST without the optimizer "
+                                         "and raw weights, and write DST/MODEL_CARD.md.")
+    command.add_argument("source", metavar="SRC", help="folder that `smgdiff train cm` wrote")
+    command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/cm")
+    command.set_defaults(run=lambda args: print(f"wrote {ship_cm(args.source, args.target)}"))

@@ -1,4 +1,5 @@
-"""Training of both stages: one loop for the trajectory model (TGM) and the motion denoiser.
+"""Training of both stages: one loop for the trajectory model (TGM), the motion denoiser and the
+CM baseline (a motion denoiser steered by a target instead of a trajectory).
 
 What differs by kind is small and lives in a task: its named configs, its learning rate and how
 a batch becomes a loss. The loop owns the rest: AdamW with a linear warmup and cosine decay,
@@ -25,6 +26,7 @@ from ..data.soccerx import MANIFEST, read_tree
 from ..data.splits import load_split
 from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
 from ..motion.layout import Slices
+from ..motion.trajectory import target_from_trajectory
 from ..errors import UserError
 from ..progress import Progress
 from ..skills import SKILL_INDEX
@@ -32,6 +34,7 @@ from .checkpoint import load_checkpoint, load_weights, make_payload, save_checkp
 from .diffusion import Schedule
 from .losses import motion_losses, trajectory_losses
 from .motion import MotionCondition, MotionConfig, build_motion_denoiser
+from .cm import CM_FILE
 from .pipeline import MOTION_FILE, TRAJECTORY_FILE
 from .trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
 
@@ -48,6 +51,9 @@ RECENT_LOSSES = 50          # the reported train loss is the mean over this many
 
 class Task:
     """How one kind of model is built and trained; subclasses name their configs."""
+
+    # TrainSettings fields whose `smgdiff train KIND` default differs for this kind (its recipe).
+    run_defaults: dict = {}
 
     def __init__(self, config, feature_stats: FeatureStats, trajectory_stats: FeatureStats):
         self.config, self.feature_stats, self.trajectory_stats = config, feature_stats, trajectory_stats
@@ -83,10 +89,46 @@ class MotionTask(Task):
         noise = torch.randn(target.shape, generator=generator, device=device)
         keep_past = torch.rand(items, generator=generator, device=device) >= self.config.past_drop
         keep_skill = torch.rand(items, generator=generator, device=device) >= self.config.skill_drop
-        condition = MotionCondition(batch["skill"], past, self.trajectory_stats.normalise(batch["future_trajectory"]),
-                                    keep_past, keep_skill)
+        condition = replace(self.condition(batch, past), keep_past=keep_past, keep_skill=keep_skill)
         predicted = model(self.schedule.q_sample(target, t, noise), t, condition)
         return motion_losses(predicted, target, self.feature_stats, self.config)
+
+    def condition(self, batch: dict, past: torch.Tensor) -> MotionCondition:
+        """The condition of a batch with normalised past frames, nothing dropped."""
+        return MotionCondition.of(batch["skill"], past, self.trajectory_stats.normalise(batch["future_trajectory"]))
+
+
+# The CM baseline's recipe (CMTask has the reasons): its model and loss, and its run's length.
+CM_MODEL = {"condition": "target", "steps": 4, "dropout": 0.2, "skill_drop": 0.0, "loss_simple": 5.0,
+            "loss_velocity": 10.0, "loss_position": 1.0, "loss_foot": 1.0}
+CM_RUN_STEPS = 6000
+
+
+class CMTask(MotionTask):
+    """The CM baseline, CAMDM-style: the motion denoiser's objective with the target of the
+    window's true future (the straight path from the last past frame's root to the last future
+    frame's, its speed over the 1.5 s and the heading there: smgdiff.motion.trajectory
+    .target_from_trajectory) in place of its trajectory.
+
+    The recipe (CM_MODEL, CM_RUN_STEPS, run_defaults, the learning rate) is CAMDM's where this
+    loop and loss have the part: AdamW at 5e-4 with cosine decay to 0.1x, 4 diffusion steps in
+    training and sampling, the past dropped for 15% of the items (for guidance on it, which it
+    samples without, as SMGDiff's rows do), dropout 0.2 and loss weights x0 5, velocity 10, FK
+    positions 1, foot 1 (their FK-velocity term has no counterpart here). CAMDM has no skill
+    guidance, so the skill is never dropped. Scaled to 2
+    CPU cores: SMGDiff's own fast layout at d 128 (theirs: d 256 over 147 tokens; d 256 costs
+    about twice the step here), batch 128 (theirs 1024) and 6000 steps (theirs 500 epochs). A step
+    costs two thirds of a motion-denoiser step (12 condition tokens instead of 56), about 0.75 s
+    on 2 cores, so the run takes about 80 minutes (`smgdiff bench train --kind cm`)."""
+
+    kind, title, file, learning_rate = "cm", "the CM baseline (CAMDM-style motion denoiser)", CM_FILE, 5e-4
+    default_config = "camdm"
+    configs = {"camdm": lambda: MotionConfig(**CM_MODEL),
+               "tiny": lambda: MotionConfig(**{**CM_MODEL, "width": 32, "layers": 2, "heads": 2, "ff": 64})}
+    run_defaults = {"steps": CM_RUN_STEPS, "batch_size": 128, "val_every": 250, "save_every": 250}
+
+    def condition(self, batch: dict, past: torch.Tensor) -> MotionCondition:
+        return MotionCondition.of(batch["skill"], past, target=target_from_trajectory(batch["future_trajectory"]))
 
 
 class TrajectoryTask(Task):
@@ -111,12 +153,12 @@ class TrajectoryTask(Task):
         return trajectory_losses(model, condition, stats.normalise(batch["future_trajectory"]), self.config, generator)
 
 
-TASKS = {task.kind: task for task in (TrajectoryTask, MotionTask)}
+TASKS = {task.kind: task for task in (TrajectoryTask, MotionTask, CMTask)}
 
 
 @dataclass
 class TrainSettings:
-    kind: str                      # "trajectory" or "motion"
+    kind: str                      # a kind in TASKS: "trajectory", "motion" or "cm"
     data: Path
     out: Path
     config: str | None = None      # a name in the task's configs; None: the kind's default
@@ -402,7 +444,7 @@ def check_settings(settings: TrainSettings):
     if settings.balance_skills is not None and not 0 <= settings.balance_skills <= 1:
         raise UserError(f"--balance-skills must be in [0, 1], got {settings.balance_skills}")
     if settings.loss_ball is not None:
-        if settings.kind != "motion":
+        if not issubclass(TASKS[settings.kind], MotionTask):
             raise UserError("--loss-ball weighs the motion denoiser's ball rows; the trajectory model has none")
         if not settings.loss_ball >= 0:
             raise UserError(f"--loss-ball must be at least 0, got {settings.loss_ball}")

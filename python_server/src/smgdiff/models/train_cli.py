@@ -1,7 +1,8 @@
-"""`smgdiff train trajectory|motion`: train one stage on a Soccer-X folder."""
+"""`smgdiff train trajectory|motion|cm`: train one stage, or the CM baseline, on a Soccer-X folder."""
+from dataclasses import replace
 from pathlib import Path
 
-from .train import TASKS, TrainSettings, train
+from .train import TASKS, MotionTask, TrainSettings, train
 
 DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
 
@@ -9,9 +10,10 @@ DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
 def register(commands):
     """Add `smgdiff train`; returns its KIND subparsers, where other areas add their own kinds."""
     parser = commands.add_parser(
-        "train", help="train the trajectory model, the motion denoiser or the evaluator",
+        "train", help="train the trajectory model, the motion denoiser, the CM baseline or the evaluator",
         description="Train one of the two stages on a Soccer-X folder and write OUT/trajectory.pt or "
-                    "OUT/motion.pt: config, feature statistics, EMA weights (used for inference) and "
+                    "OUT/motion.pt (or the CM baseline's OUT/cm.pt, for the evaluation): config, feature "
+                    "statistics, EMA weights (used for inference) and "
                     "the training state that --resume continues. Players named as test in the "
                     "dataset's manifest (else a seeded fifth of them) are held out for the validation "
                     "loss. Under `torchrun --nproc_per_node=N` it trains with DistributedDataParallel "
@@ -27,6 +29,7 @@ def register(commands):
 
 def register_kind(kinds, kind: str, task):
     names = ", ".join(task.configs)
+    defaults = replace(DEFAULTS, **task.run_defaults)
     command = kinds.add_parser(
         kind, help=f"train {task.title} (writes OUT/{task.file})",
         description=f"Train {task.title} and write OUT/{task.file}.")
@@ -36,29 +39,29 @@ def register_kind(kinds, kind: str, task):
                          help=f"the model folder to write {task.file} to")
     command.add_argument("--config", metavar="NAME", choices=list(task.configs),
                          help=f"named model config: {names} (default {task.default_config})")
-    command.add_argument("--steps", metavar="N", type=int, default=DEFAULTS.steps,
-                         help=f"total optimiser steps; a resumed run trains up to N (default {DEFAULTS.steps})")
+    command.add_argument("--steps", metavar="N", type=int, default=defaults.steps,
+                         help=f"total optimiser steps; a resumed run trains up to N (default {defaults.steps})")
     command.add_argument("--kick-weight", metavar="K", type=float,
                          help="draw windows whose future frames hold a kick (the ball's speed changing by more "
                               "than 6 m/s in a frame: shots) K times as often (default: a resumed run's, else 1)")
     command.add_argument("--schedule-steps", metavar="N", type=int,
                          help="length of the learning-rate schedule (warmup, cosine decay), when the run is to "
                               "stop before its end at --steps (default: --steps)")
-    command.add_argument("--batch-size", metavar="B", type=int, default=DEFAULTS.batch_size,
-                         help=f"windows per step and process (default {DEFAULTS.batch_size})")
+    command.add_argument("--batch-size", metavar="B", type=int, default=defaults.batch_size,
+                         help=f"windows per step and process (default {defaults.batch_size})")
     command.add_argument("--lr", metavar="LR", type=float,
                          help=f"peak learning rate after the warmup (default {task.learning_rate:g})")
-    command.add_argument("--seed", metavar="S", type=int, default=DEFAULTS.seed, help="random seed (default 0)")
-    command.add_argument("--device", choices=("auto", "cpu", "cuda"), default=DEFAULTS.device,
+    command.add_argument("--seed", metavar="S", type=int, default=defaults.seed, help="random seed (default 0)")
+    command.add_argument("--device", choices=("auto", "cpu", "cuda"), default=defaults.device,
                          help="where to train (default auto: the GPU when there is one)")
-    command.add_argument("--workers", metavar="W", type=int, default=DEFAULTS.workers,
+    command.add_argument("--workers", metavar="W", type=int, default=defaults.workers,
                          help="DataLoader worker processes (default 0: windows are cut in the main process)")
-    command.add_argument("--stride", metavar="K", type=int, default=DEFAULTS.stride,
-                         help=f"frames between training windows (default {DEFAULTS.stride})")
-    command.add_argument("--val-every", metavar="N", type=int, default=DEFAULTS.val_every,
-                         help=f"validation loss every N steps and at the end (default {DEFAULTS.val_every})")
-    command.add_argument("--save-every", metavar="N", type=int, default=DEFAULTS.save_every,
-                         help=f"checkpoint every N steps and at the end (default {DEFAULTS.save_every})")
+    command.add_argument("--stride", metavar="K", type=int, default=defaults.stride,
+                         help=f"frames between training windows (default {defaults.stride})")
+    command.add_argument("--val-every", metavar="N", type=int, default=defaults.val_every,
+                         help=f"validation loss every N steps and at the end (default {defaults.val_every})")
+    command.add_argument("--save-every", metavar="N", type=int, default=defaults.save_every,
+                         help=f"checkpoint every N steps and at the end (default {defaults.save_every})")
     command.add_argument("--resume", action="store_true",
                          help=f"continue OUT/{task.file}: its config, weights, optimiser, EMA and step")
     command.add_argument("--force", action="store_true", help=f"start over even if OUT/{task.file} exists")
@@ -72,7 +75,7 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--balance-skills", metavar="B", type=float,
                          help="draw windows with weight (windows of their skill)^-B: 0 keeps the data's mix, "
                               "1 draws every skill equally often (default: a resumed run's, else 0)")
-    if kind == "motion":
+    if issubclass(task, MotionTask):
         command.add_argument("--loss-ball", metavar="W", type=float,
                              help="weight of the extra MSE on the ball rows (relative ball, velocity, w_b, foot-ball "
                                   "labels), which sharpens kicks; it sets the config's loss_ball (default: the "

@@ -157,14 +157,15 @@ class PlayedBalls:
         if off is not None:
             self.in_reach &= ~off.cpu().numpy()
 
-    def play(self, frames: torch.Tensor) -> torch.Tensor:
+    def play(self, frames: torch.Tensor, with_positions: bool = False):
         """The generated frames [B, K, 160] about to be shown, in order, with the played ball's
-        rows."""
+        rows; with `with_positions`, also the ball's world centre on each [B, K, 3] (float64
+        numpy; the features hold none beyond the control radius)."""
         decoded = decode_features(frames.detach().cpu().double(), self.skeleton, BALL_KNOWN)
         joints = decoded.joints.double().numpy()
         ball, weight = decoded.ball.double().numpy(), decoded.ball_weight.double().numpy()
         velocity = frames[..., Slices.BALL_VEL].detach().cpu().double().numpy()
-        out = []
+        out, positions = [], []
         for k in range(frames.shape[1]):
             touched = foot_touches(joints[:, k], self.position)
             before = np.nan_to_num(ball[:, k - 1]) if k > 0 else self.position
@@ -172,4 +173,6 @@ class PlayedBalls:
                 self.in_reach, weight[:, k], np.nan_to_num(ball[:, k]), velocity[:, k],
                 self.position, self.velocity, self.still, touched, before)
             out.append(with_ball(frames[:, k], self.position, self.velocity))
-        return torch.stack(out, dim=1)
+            positions.append(self.position)
+        played = torch.stack(out, dim=1)
+        return (played, np.stack(positions, axis=1)) if with_positions else played

@@ -1,4 +1,5 @@
-"""The root trajectory: per frame (x, z, sin heading, cos heading), its smoothing and waypoints.
+"""The root trajectory: per frame (x, z, sin heading, cos heading), its smoothing and waypoints,
+and the target (direction, speed, heading) a future trajectory implies.
 
 Heading is stored as a unit (sin, cos) pair rather than an angle so it has no wrap-around, and
 because that pair is the forward direction on the ground it rotates exactly like a position.
@@ -10,6 +11,7 @@ import torch.nn.functional as F
 
 from ..rotations import heading_of, rotation_6d_to_matrix, yaw_matrix
 from .canonical import Anchor
+from .clip import FPS
 from .layout import Slices
 
 
@@ -23,6 +25,21 @@ TRAJECTORY_DIM = 4
 WAYPOINT_FRAMES = (15, 30, 45)
 
 _GROUND = [0, 2]  # x and z of a 3-vector
+
+
+class TargetSlices:
+    """The control a CAMDM-style model follows instead of a trajectory: where to go, how fast,
+    and which way to face at the end."""
+
+    DIRECTION = slice(0, 2)  # unit (x, z) on the ground from the current root to the target
+    SPEED = slice(2, 3)      # m/s of the straight path there
+    HEADING = slice(3, 5)    # (sin, cos) of the heading at the target
+
+
+TARGET_DIM = 5
+# Below this distance to the target the direction fades to 0 (it is divided by this instead of the
+# distance): the few centimetres a standing player drifts are no direction.
+TARGET_DIRECTION_FADE = 0.05
 
 
 def trajectory_from_features(features: torch.Tensor) -> torch.Tensor:
@@ -85,3 +102,25 @@ def gaussian_smooth(trajectory: torch.Tensor, sigma: float) -> torch.Tensor:
 def waypoints_from_trajectory(future_trajectory: torch.Tensor, times=WAYPOINT_FRAMES) -> torch.Tensor:
     """[..., 45, 4] future trajectory -> [..., K, 4] at the given 1-based future frames."""
     return future_trajectory[..., [t - 1 for t in times], :]
+
+
+def target_from_trajectory(future_trajectory: torch.Tensor) -> torch.Tensor:
+    """[..., T, 4] canonical future trajectory (the current root at the origin) -> [..., 5]
+    target: the straight path from the current root to its last frame, at the speed that gets
+    there in T frames, facing its last heading (TargetSlices)."""
+    displacement = future_trajectory[..., -1, TrajectorySlices.POS]
+    distance = displacement.norm(dim=-1, keepdim=True)
+    seconds = future_trajectory.shape[-2] / FPS
+    return torch.cat([displacement / distance.clamp_min(TARGET_DIRECTION_FADE), distance / seconds,
+                      future_trajectory[..., -1, TrajectorySlices.HEADING]], dim=-1)
+
+
+def straight_trajectory(start: torch.Tensor, end: torch.Tensor, frames: int) -> torch.Tensor:
+    """[..., 4] start and end frames -> [..., frames, 4]: frames 1..`frames` of the straight path
+    from start to end at constant speed, facing the end's heading all the way (the path a user
+    wishes for)."""
+    fraction = torch.arange(1, frames + 1, dtype=end.dtype, device=end.device)[:, None] / frames
+    path = end[..., None, :].repeat_interleave(frames, dim=-2)
+    path[..., TrajectorySlices.POS] = torch.lerp(start[..., None, TrajectorySlices.POS], end[..., None, TrajectorySlices.POS],
+                                                 fraction)
+    return path

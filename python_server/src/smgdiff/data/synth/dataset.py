@@ -28,12 +28,15 @@ from .players import Player, sample_players
 
 # Bumped whenever the same seed would give different clips. 2: shots out of a dribble and the
 # approach to a trick are dribbled (in 1 the scripted touch kept every dribble touch out).
-# 3: 36 players in train, validation and test groups (24 / 6 / 6; 2 had 18 train and 6 test).
+# 3: 60 players in train, validation and test groups (40 / 10 / 10; 2 had 18 train and 6 test).
 GENERATOR = "smgdiff-synth 3"
 
 CLIPS_PER_PART = 100
-DEFAULT_CLIPS = 570      # about 150k frames: the default kind mix averages about 265 frames a clip
-DEFAULT_PLAYERS = 36     # about 16 clips a player
+DEFAULT_CLIPS = 950      # about 250k frames: the default kind mix averages about 265 frames a clip
+# About 16 clips a player, as in version 2, with more players so that the held-out groups hold
+# about 230 evaluation segments each (version 2's 6 test players held 144): intervals shrink with
+# the square root of the segments.
+DEFAULT_PLAYERS = 60
 
 
 def built_in_version(manifest: dict) -> str | None:

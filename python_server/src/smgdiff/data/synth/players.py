@@ -34,8 +34,8 @@ def split_of(index: int, count: int, held_out_fraction: float) -> str:
 
 
 def sample_players(count: int, rng: np.random.Generator, held_out_fraction: float = 1 / 6) -> list[Player]:
-    """`count` players in three disjoint groups (`split_of`): 36 give 24 train, 6 validation and
-    6 test players."""
+    """`count` players in three disjoint groups (`split_of`): 60 give 40 train, 10 validation and
+    10 test players."""
     players = []
     for index in range(count):
         players.append(Player(
