@@ -8,6 +8,7 @@ import torch
 
 from smgdiff.cli import main
 from smgdiff.data.windows import PAST, WindowDataset
+from smgdiff.eval import fid as fid_metric
 from smgdiff.eval import metrics
 from smgdiff.eval.features import EVALUATOR_FILE, Evaluator, evaluator_input
 from smgdiff.eval.harness import run_method, segment_conditions
@@ -84,13 +85,13 @@ def test_camdm_foot_slide_grounds_each_clip_and_averages_clips():
 def test_identical_feature_sets_have_no_fid_and_a_shift_costs_its_square():
     generator = torch.Generator().manual_seed(0)
     features = torch.randn(400, 8, generator=generator)
-    assert abs(metrics.fid(features, features)) < 1e-9
+    assert abs(fid_metric.fid(features, features)) < 1e-9
     shift = torch.tensor([2.0, 0, 0, 0, 0, 0, 0, 0])
-    assert metrics.fid(features + shift, features) == pytest.approx(4.0 / 8, rel=1e-6)
+    assert fid_metric.fid(features + shift, features) == pytest.approx(4.0 / 8, rel=1e-6)
     # fewer samples than dimensions: still defined, still 0 for the same set
-    assert abs(metrics.fid(features[:5], features[:5])) < 1e-6
+    assert abs(fid_metric.fid(features[:5], features[:5])) < 1e-6
     skills = torch.arange(400) % 2
-    per_skill = metrics.fid_per_skill(features + shift, skills, features, skills)
+    per_skill = fid_metric.fid_per_skill(features + shift, skills, features, skills)
     assert set(per_skill) == {0, 1} and all(value == pytest.approx(0.5, rel=1e-6) for value in per_skill.values())
 
 
@@ -372,6 +373,8 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     assert "FID floor, real against real" in markdown and "| Ghost touches (% frames) |" in markdown
     assert "| Steps | FID | ms p50 | ms p99 |" in markdown and "Protocol 2: recorded input streams" in markdown
     assert "Skill accuracy per skill" in markdown and "| Method | trick | celebrate |" in markdown
+    printed = capsys.readouterr().out
+    assert "Protocol 1, test players:" in printed and "FID floor, real against real" in printed
 
 
 def test_eval_says_when_the_recordings_are_missing(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):

@@ -12,7 +12,7 @@ from .contacts import compare_contacts
 from .features import EVALUATOR_FILE
 from .harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
 from .recorded import RECORDINGS, evaluate_recorded_inputs, recording_files
-from .report import machine_info, write_json, write_report
+from .report import machine_info, summary_lines, write_json, write_report
 from .training import CARD, EvaluatorSettings, train_evaluator
 
 EVAL_DEFAULTS = EvalSettings(model=Path("models/demo"), data=Path("data/builtin"))
@@ -122,6 +122,7 @@ def run_eval(args) -> int:
         report["recorded_inputs"] = evaluate_recorded_inputs(settings, setup, args.recordings)
     report["wall_seconds"] = time.monotonic() - started
     markdown_path, json_path = write_report(report, args.out)
+    print("\n".join(summary_lines(report)))
     print(f"wrote {markdown_path} and {json_path}")
     return 0
 

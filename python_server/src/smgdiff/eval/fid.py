@@ -1,18 +1,21 @@
-"""FID that can resolve differences: a fixed low-dimensional feature space, batched bootstrap
-intervals and paired differences, and the real-against-real floors that say what "no
+"""FID that can resolve differences: a fixed whitened low-dimensional feature space, batched
+bootstrap intervals and paired differences, and the real-against-real floors that say what "no
 difference" looks like.
 
 The rule (CAMDM's, in a fixed space): evaluator features [M, 128] are projected on the first K
-principal directions of the TRAINING players' real windows (`FeatureSpace`; never fitted on test
-or generated windows, so every method and every test set is measured in the same space); per
-skill, the Frechet distance between Gaussians fitted to the generated and the real projected
-windows, divided by K (so it reads per dimension, as CAMDM reports it); the FID is the mean over
-the skills, each counting once whatever its share of windows.
+principal directions of the TRAINING players' real windows, each scaled to unit variance
+(`FeatureSpace`; never fitted on test or generated windows, so every method and every test set is
+measured in the same space); per skill, the Frechet distance between Gaussians fitted to the
+generated and the real projected windows, divided by K (so it reads per dimension, as CAMDM
+reports it); the FID is the mean over the skills, each counting once whatever its share.
 
-Why project: the test set has 70-185 windows a skill against 128 feature dimensions, so the
-covariances are mostly estimation noise and two disjoint halves of the real windows already score
-far apart. The first K directions hold most of the variance; dropping the rest drops more noise
-than signal (measure_k's figures are in DEFAULT_DIMENSION's comment).
+Why: the built-in test players give 9 to 47 segments a skill (45 to 235 windows, five overlapping
+ones a segment) against 128 feature dimensions, and unscaled, the first two principal directions
+(67% of the variance) decide FID; a handful of unusual segments lie up to 8 standard deviations
+out along them. So two halves of the real test windows score anywhere from 0.42 to 2.26 against
+each other (raw 128-d), and a quarter of the windows being of the wrong skill is lost in that.
+Whitened, every kept direction counts alike; keeping the first K drops the dead units and the
+directions that are mostly estimation noise (DEFAULT_DIMENSION says how K was chosen).
 
 Bootstrap without copies: a resample of items gives each window a multiplicity (how often its
 item was drawn); Gaussians are fitted with those multiplicities as frequency weights, which is
@@ -28,8 +31,16 @@ import torch
 from ..skills import SKILLS
 from .intervals import Interval, percentile_interval
 
-# K, the dimension FID is measured in. Chosen on the built-in set's test players with
-# `measure_k` (the numbers and the command are in its docstring): K = 16 ... TODO
+# K, the dimension FID is measured in: the one that best tells a known difference from the
+# real-against-real floor. Measured on the built-in set (version 3, models/eval) for K in 4..64,
+# unscaled and whitened: test players' 142 segments of 130 frames, windows from frame 10 every 15
+# frames (dribble 235, trick 95, shoot 45, stand 85, celebrate 95, move 155 windows); training
+# players' windows every 15 frames. The known difference: a share of a set's windows replaced by
+# windows of other skills, labelled as the skill. Whitened K = 16 tells a 10% share apart from
+# the train-vs-test floor (above the floor's 97.5th percentile) in 63% of draws (whitened K = 8:
+# 50%, 32: 56%, 64: 54%; unscaled, any K including the raw 128: 8%), and the paired bootstrap
+# separates a 25% share of wrong-skill segments in 16 of 20 trials (unscaled: 5 of 20). Its floors
+# (fid.floors): half split 0.28 [0.20, 0.41], train vs test 0.14 [0.11, 0.18].
 DEFAULT_DIMENSION = 16
 FLOOR_DRAWS = 200
 # Directions with less than this share of the largest variance are numerically none.
@@ -63,20 +74,18 @@ class FeatureSpace:
 
 def fit_feature_space(features: torch.Tensor, k: int = DEFAULT_DIMENSION) -> FeatureSpace:
     """PCA of (the training players' real) features [M, D]: their mean and the first `k`
-    principal directions, each divided by its standard deviation. Whitened, because unscaled the
-    first two directions (60% of the variance here) decide FID, and they are where a few unusual
-    segments (transitions) sit: the floors become heavy-tailed and a known difference drowns
-    (DEFAULT_DIMENSION's figures). Each direction's sign is fixed (its largest entry positive),
-    so the same data give the same space wherever it is fitted."""
-    mean, covariance = gaussian_moments(features, torch.ones(len(features)))
-    variances, directions = torch.linalg.eigh(covariance)
+    principal directions, each divided by its standard deviation (whitened: the module docstring
+    says why). Each direction's sign is fixed (its largest entry positive), so the same data give
+    the same space wherever it is fitted."""
+    data = features.double()
+    variances, directions = torch.linalg.eigh(torch.cov(data.T))
     # The evaluator's ReLU features have dead units: directions past their rank carry no variance.
     rank = int((variances > RANK_TOLERANCE * variances.max()).sum())
     if not 1 <= k <= rank:
         raise ValueError(f"these features vary in {rank} directions; a feature space needs 1 <= k <= {rank}, got {k}")
     variances, directions = variances.flip(-1)[:k], directions.flip(-1)[:, :k]
     largest = directions.gather(0, directions.abs().argmax(0, keepdim=True))
-    return FeatureSpace(mean, directions * largest.sign() / variances.sqrt())
+    return FeatureSpace(data.mean(0), directions * largest.sign() / variances.sqrt())
 
 
 @dataclass
@@ -108,12 +117,14 @@ def gaussian_moments(features: torch.Tensor, weight: torch.Tensor) -> tuple[torc
     """Mean [..., K] and unbiased covariance [..., K, K] of features [W, K] counted with frequency
     weights [..., W] (window multiplicities): the same as the mean and covariance of the rows
     repeated that often. Float64, and centred on the plain mean first so that the one-pass
-    second moment loses no precision. The covariance is NaN where the weights sum to less than 2."""
+    second moment loses no precision. The covariance is NaN where the weights sum to less than 2.
+    Holds W x K x K numbers at once: meant for the windows of a skill in a projected space."""
     centre = features.double().mean(0)
     data, weight = features.double() - centre, weight.double()
     total = weight.sum(-1)[..., None]
     mean = weight @ data / total
-    second = (weight[..., :, None] * data).mT @ data
+    # One matrix product for all weightings: the weights against every window's outer product.
+    second = (weight @ (data[:, :, None] * data[:, None, :]).flatten(1)).unflatten(-1, data.shape[1:] * 2)
     covariance = (second - total[..., None] * mean[..., :, None] * mean[..., None, :]) / (total[..., None] - 1)
     return mean + centre, torch.where(total[..., None] >= 2, covariance, torch.nan)
 
@@ -203,9 +214,12 @@ def _all_items(indices: torch.Tensor) -> torch.Tensor:
 
 def fid_interval(generated: Windows, reference: Windows, indices: torch.Tensor) -> Interval:
     """FID of all items with its 95% bootstrap interval over the item resamples [R, N]
-    (smgdiff.eval.intervals.resamples). FID is biased upward in small samples and a resample holds
-    about 63% distinct items, so the interval can sit above the value: compare methods with
-    fid_paired_difference, where that bias falls on both alike."""
+    (smgdiff.eval.intervals.resamples, stratified by skill). FID is biased upward in small samples
+    and a resample holds about 63% distinct items, so the interval can sit above the value (a
+    method of training players' real segments on the built-in test set: 0.148, interval 0.181 to
+    0.332): read a method's level against the floors, and compare methods by
+    fid_paired_difference, where that bias falls on both alike. For many methods, compute
+    `resampled_fid` once each and combine with intervals.percentile_interval."""
     return percentile_interval(float(resampled_fid(generated, reference, _all_items(indices))[0]),
                                resampled_fid(generated, reference, indices))
 

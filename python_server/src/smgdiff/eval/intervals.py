@@ -35,10 +35,10 @@ class Interval:
 
 def resamples(items: int, count: int = RESAMPLES, seed: int = 0, strata: torch.Tensor | None = None) -> torch.Tensor:
     """[count, items] item indices, each row a draw of `items` items with replacement; the same
-    arguments give the same rows (torch's CPU generator, for a given torch version). With `strata` [items]
-    (each segment's skill), a row draws within each stratum as many items as it holds: a
-    per-skill statistic then sees the test set's own skill counts in every resample, rather than
-    resamples with two segments of a skill that has nine."""
+    arguments give the same rows (torch's CPU generator, for a given torch version). With
+    `strata` [items] (each segment's skill), a row draws within each stratum as many items as it
+    holds: a per-skill statistic then sees the test set's own skill counts in every resample,
+    rather than resamples with two segments of a skill that has nine."""
     strata = torch.zeros(items, dtype=torch.long) if strata is None else torch.as_tensor(strata)
     generator = torch.Generator().manual_seed(seed)
     rows = torch.empty(count, items, dtype=torch.long)

@@ -2,9 +2,11 @@
 
 Motion comes as world-frame joint positions [..., T, 24, 3] (metres, Y up, ground y = 0, 30
 fps), trajectories as [..., T, 4] (x, z, sin heading, cos heading; smgdiff.motion.trajectory),
-evaluator features as [N, D] (smgdiff.eval.features). Each function says what it measures and
-in which units; "pooled" means one mean over all items and frames, not a mean of per-item means,
-so a short or still item does not weigh as much as a long one.
+evaluator features as [N, D] (smgdiff.eval.features). Each function says what it measures, in
+which units and whose definition it follows; "pooled" means one mean over all items and frames.
+The evaluation applies each to one segment at a time and averages the segments
+(smgdiff.eval.scoring); FID lives in smgdiff.eval.fid, the ball's physics checks in
+smgdiff.eval.ball_checks.
 """
 import math
 
@@ -28,48 +30,6 @@ DIRECTION_FRAMES = 10
 # direction of travel to miss.
 MOVING_DISTANCE = 0.1
 CONTACT_ACCELERATION = GuidanceConfig().acceleration_threshold   # tau_a, m/s^2
-
-
-def _covariance(x: torch.Tensor) -> torch.Tensor:
-    centred = x - x.mean(0)
-    return centred.T @ centred / (x.shape[0] - 1)
-
-
-def _symmetric_sqrt(matrix: torch.Tensor) -> torch.Tensor:
-    values, vectors = torch.linalg.eigh(matrix)
-    return (vectors * values.clamp_min(0).sqrt()) @ vectors.T
-
-
-def frechet_distance(generated: torch.Tensor, real: torch.Tensor) -> float:
-    """Frechet distance between Gaussians fitted to two feature sets [N, D] and [M, D]:
-    |mu_g - mu_r|^2 + Tr(S_g + S_r - 2 (S_r^1/2 S_g S_r^1/2)^1/2), in squared feature units.
-    Computed in float64 through symmetric eigendecompositions, so it is exact for rank-deficient
-    covariances (fewer samples than dimensions)."""
-    g, r = generated.double(), real.double()
-    cov_g, cov_r = _covariance(g), _covariance(r)
-    root_r = _symmetric_sqrt(cov_r)
-    cross = torch.linalg.eigvalsh(root_r @ cov_g @ root_r).clamp_min(0).sqrt().sum()
-    return float((g.mean(0) - r.mean(0)).square().sum() + cov_g.trace() + cov_r.trace() - 2 * cross)
-
-
-def fid(generated: torch.Tensor, real: torch.Tensor) -> float:
-    """FID as CAMDM reports it: the Frechet distance of evaluator features [N, D] vs [M, D]
-    divided by the feature dimension D (so it reads per feature, whatever the evaluator's size).
-    0 for identical sets; needs at least 2 rows in each."""
-    return frechet_distance(generated, real) / generated.shape[1]
-
-
-def fid_per_skill(generated: torch.Tensor, generated_skill: torch.Tensor, real: torch.Tensor,
-                  real_skill: torch.Tensor) -> dict[int, float]:
-    """{skill index: FID of that skill's generated windows against its real ones}, for every skill
-    with at least 2 windows on both sides. The overall FID of the tables is the mean of these
-    (CAMDM's per-class measure), so each skill counts once whatever its share of windows."""
-    scores = {}
-    for skill in sorted(set(generated_skill.tolist()) & set(real_skill.tolist())):
-        mine, theirs = generated[generated_skill == skill], real[real_skill == skill]
-        if len(mine) >= 2 and len(theirs) >= 2:
-            scores[skill] = fid(mine, theirs)
-    return scores
 
 
 # CAMDM's contact threshold: 1 cm (their BVH units are centimetres, the threshold 1).
@@ -144,15 +104,19 @@ def _headings(trajectory: torch.Tensor) -> torch.Tensor:
 
 
 def orientation_error(trajectory: torch.Tensor, wished: torch.Tensor) -> float:
-    """Mean absolute wrapped difference between the root heading and the wished heading, degrees,
-    over all frames of [..., T, 4] trajectories. Absolute: signed errors would cancel."""
+    """The paper's "Orient. Error" (SMGDiff, Table 1; CAMDM's orientation error, which the paper
+    follows): mean absolute wrapped difference between the root heading and the wished heading, in
+    degrees as both report it, over all frames of [..., T, 4] trajectories. Absolute: CAMDM's
+    code averages signed differences, which cancel (shared/reference/anchors.md)."""
     return float(wrap_angle(_headings(trajectory) - _headings(wished)).abs().mean() * 180 / math.pi)
 
 
 def trajectory_error(trajectory: torch.Tensor, wished: torch.Tensor, frames: int = DIRECTION_FRAMES,
                      moving_distance: float = MOVING_DISTANCE) -> float:
-    """Mean absolute wrapped angle between the direction the root travels and the wished
-    direction of travel, degrees. Directions are root displacements over `frames` frames; only
+    """The paper's "Traj. Error" (SMGDiff, Table 1; CAMDM's trajectory error: the angle between the
+    wished and the actual direction of motion, in degrees): mean absolute wrapped angle between the
+    direction the root travels and the wished direction of travel. Directions are root
+    displacements over `frames` frames (a single frame's step sways with the gait); only
     steps where the wished root travels at least `moving_distance` metres count (standing still
     has no direction). NaN when no step does."""
     def displacement(path):

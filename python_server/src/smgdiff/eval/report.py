@@ -205,6 +205,21 @@ def markdown(report: dict) -> str:
     return "\n".join(lines + [DEFINITIONS, ""])
 
 
+def summary_lines(report: dict) -> list[str]:
+    """What `smgdiff eval` prints when it ends: each protocol's main table, with intervals and
+    marks, and FID's floor (eval.md has the rest)."""
+    lines = []
+    if "true_trajectories" in report:
+        results = report["true_trajectories"]
+        rows = [(GROUND_TRUTH, results["ground_truth"]), *results["methods"].items()]
+        lines += [f"Protocol 1, {report['settings']['split']} players:", *table(rows, MAIN_COLUMNS, NOT_FOR_TRUTH), "",
+                  *floor_lines(results["fid_floor"]), ""]
+    if "recorded_inputs" in report:
+        lines += ["Protocol 2, recorded inputs:", *table(list(report["recorded_inputs"]["methods"].items()), MAIN_COLUMNS),
+                  ""]
+    return lines + [f"{SEPARABLE}: the paired difference from SMGDiff is outside its 95% interval", ""]
+
+
 def strict_json(value):
     """`value` with NaN and infinities as null, which JSON has no other way to say."""
     if isinstance(value, float) and not math.isfinite(value):

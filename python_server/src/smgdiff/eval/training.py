@@ -144,7 +144,8 @@ def write_card(folder: Path, model: SkillClassifier, meta: dict) -> Path:
         "# SMGDiff-RT evaluator (skill classifier behind FID)", "",
         "A 1D-convolution + MLP classifier over 60-frame windows of joint positions and the ball, in",
         "the frame of each window's first root (smgdiff.eval.features). Its 128-d penultimate features",
-        "are what `smgdiff eval` computes FID and diversity on; its predictions give skill accuracy.",
+        "give diversity and, projected on their first principal directions over the training players'",
+        "real windows (smgdiff.eval.fid), FID; its predictions give skill accuracy.",
         f"Reproduce with `smgdiff train evaluator --data {meta['data']} --out {folder} --force`.", "",
         "## Accuracy on the held-out test players", "",
         f"- Windows: {test['windows']} (one every {TEST_STRIDE} frames of {test['clips']} test clips); "
