@@ -69,10 +69,10 @@ check-data: data
 # for the TGM, MOTION_STEPS for the motion denoiser. The second starts from those weights with
 # every skill drawn equally often (shots, tricks and celebrations are a tenth to a fifth of the
 # windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
-# TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS, each where the
-# evaluation was best (see models/demo/MODEL_CARD.md: later steps of both were measured too).
-# The shipped model guides on the skill for shots only, on the first 2 of 8 steps, at weight 2
-# (SKILL_GUIDANCE*; the card has the measurements). It takes hours on a 2-core CPU, so every run
+# TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS. The shipped model
+# guides on the skill for shots only, on the first 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*).
+# These lengths and settings were picked on version 2's test players (docs/history/); which of
+# them the evaluation on the validation players supports is in docs/evaluation.md. It takes hours on a 2-core CPU, so every run
 # checkpoints each 250 steps and `--continue`s: `make train` again after an interruption goes on
 # where it stopped and skips the runs that finished (TRAIN_FRESH=1 starts all four over).
 # The card's generated sections come from the checkpoints; its measurements and decisions are
@@ -104,19 +104,22 @@ train: data
 
 # The CM baseline of the evaluation, trained as its own model (CAMDM's condition: past motion,
 # skill, a target direction, speed and heading; CAMDM's recipe scaled to 2 cores, the defaults of
-# `smgdiff train cm`): out/train-cm, shipped to models/cm with its card. About 80 minutes on 2 cores.
+# `smgdiff train cm`): out/train-cm, shipped to models/cm with its card. About 80 minutes on 2
+# quiet cores (a 2-thread run on cores busy with other work slows down many times over).
 CM_OUT ?= out/train-cm
 train-cm: data
 	$(TRAIN) cm --data $(DATA) --out $(CM_OUT) $(if $(TRAIN_FRESH),--force,--continue)
 	$(VENV)/bin/smgdiff models ship-cm $(CM_OUT) models/cm
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
-# players and the recorded input streams: reports/eval.md and reports/eval.json (about 4 minutes
-# on 2 cores, one torch thread). models/eval (the evaluator behind FID) is shipped;
+# players and the recorded input streams, every figure with its 95% interval: reports/eval.md and
+# reports/eval.json (about 25 minutes on 2 quiet cores, one torch thread; EVAL_SPLIT=validation
+# for the players tuning choices are made on). models/eval (the evaluator behind FID) is shipped;
 # `smgdiff train evaluator --data $(DATA) --out models/eval --force` remakes it.
 EVAL_OUT ?= reports
+EVAL_SPLIT ?= test
 eval: data
-	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff eval --model models/demo --data $(DATA) --out $(EVAL_OUT)
+	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff eval --model models/demo --data $(DATA) --split $(EVAL_SPLIT) --out $(EVAL_OUT)
 
 # One held-out player's clip of every skill, generated along its trajectory beside the ground
 # truth: out/samples/<skill>.gif (about 5 s each). RAW=1 shows the model's frames without the

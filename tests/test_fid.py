@@ -43,7 +43,8 @@ def test_fid_of_a_set_with_itself_is_zero():
 def test_frechet_distance_matches_the_closed_form():
     # Covariances sharing eigenvectors: the trace term is sum (sqrt(a_i) - sqrt(b_i))^2.
     rotation = torch.linalg.qr(torch.randn(4, 4, generator=generator(1), dtype=torch.float64)).Q
-    a, b = torch.tensor([4.0, 1.0, 0.25, 9.0], dtype=torch.float64), torch.tensor([1.0, 1.0, 1.0, 1.0], dtype=torch.float64)
+    a = torch.tensor([4.0, 1.0, 0.25, 9.0], dtype=torch.float64)
+    b = torch.ones(4, dtype=torch.float64)
     mean_a, mean_b = torch.tensor([1.0, 0.0, -2.0, 0.5], dtype=torch.float64), torch.zeros(4, dtype=torch.float64)
     first = exact_gaussian_sample(mean_a, rotation @ torch.diag(a) @ rotation.T, 50, seed=2)
     second = exact_gaussian_sample(mean_b, rotation @ torch.diag(b) @ rotation.T, 80, seed=3)

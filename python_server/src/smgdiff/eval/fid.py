@@ -9,13 +9,14 @@ measured in the same space); per skill, the Frechet distance between Gaussians f
 generated and the real projected windows, divided by K (so it reads per dimension, as CAMDM
 reports it); the FID is the mean over the skills, each counting once whatever its share.
 
-Why: the built-in test players give 9 to 47 segments a skill (45 to 235 windows, five overlapping
-ones a segment) against 128 feature dimensions, and unscaled, the first two principal directions
-(67% of the variance) decide FID; a handful of unusual segments lie up to 8 standard deviations
-out along them. So two halves of the real test windows score anywhere from 0.42 to 2.26 against
-each other (raw 128-d), and a quarter of the windows being of the wrong skill is lost in that.
-Whitened, every kept direction counts alike; keeping the first K drops the dead units and the
-directions that are mostly estimation noise (DEFAULT_DIMENSION says how K was chosen).
+Why: the built-in test players give 21 to 87 segments a skill (105 to 435 windows, five
+overlapping ones a segment) against 128 feature dimensions, and unscaled, the first two principal
+directions (61% of the variance) decide FID; a handful of segments lie up to 10 standard
+deviations out along them, where the median is 1.1. So two halves of the real test windows score
+anywhere from 0.42 to 1.66 against each other (raw 128-d), and a tenth of the windows being of the
+wrong skill is mostly lost in that. Whitened, every kept direction counts alike; keeping the first
+K drops the dead units and the directions that are mostly estimation noise (DEFAULT_DIMENSION
+says how K was chosen).
 
 Bootstrap without copies: a resample of items gives each window a multiplicity (how often its
 item was drawn); Gaussians are fitted with those multiplicities as frequency weights, which is
@@ -32,15 +33,17 @@ from ..skills import SKILLS
 from .intervals import Interval, percentile_interval
 
 # K, the dimension FID is measured in: the one that best tells a known difference from the
-# real-against-real floor. Measured on the built-in set (version 3, models/eval) for K in 4..64,
-# unscaled and whitened: test players' 142 segments of 130 frames, windows from frame 10 every 15
-# frames (dribble 235, trick 95, shoot 45, stand 85, celebrate 95, move 155 windows); training
-# players' windows every 15 frames. The known difference: a share of a set's windows replaced by
-# windows of other skills, labelled as the skill. Whitened K = 16 tells a 10% share apart from
-# the train-vs-test floor (above the floor's 97.5th percentile) in 63% of draws (whitened K = 8:
-# 50%, 32: 56%, 64: 54%; unscaled, any K including the raw 128: 8%), and the paired bootstrap
-# separates a 25% share of wrong-skill segments in 16 of 20 trials (unscaled: 5 of 20). Its floors
-# (fid.floors): half split 0.28 [0.20, 0.41], train vs test 0.14 [0.11, 0.18].
+# real-against-real floor. Measured for K in 4..64, unscaled and whitened, on the built-in set
+# (version 3, 60 players) with models/eval (82.1%): the test players' 256 segments of 130 frames,
+# windows from frame 10 every 15 frames (dribble 435, trick 105, shoot 110, stand 130, celebrate
+# 175, move 325 windows), against the training players' windows every 15 frames. The known
+# difference: a share of a set's windows replaced by windows of other skills, labelled as the
+# skill. Whitened K = 16 tells a 10% share of training windows apart from the train-vs-test floor
+# (above its 97.5th percentile) in 86% of draws (whitened K = 4: 18%, 8: 56%, 32: 68%, 64: 67%;
+# unscaled, any K up to the raw 128: 15-22%), and the paired bootstrap (stratified by skill)
+# separates a method of training segments with a quarter of them of the wrong skill from the same
+# method without in 10 of 10 trials (unscaled: 3-5 of 10). Floors at K = 16 (`floors`, its
+# defaults): half split 0.21 [0.14, 0.29], train vs test 0.11 [0.09, 0.13].
 DEFAULT_DIMENSION = 16
 FLOOR_DRAWS = 200
 # Directions with less than this share of the largest variance are numerically none.
@@ -143,7 +146,8 @@ def gaussian_frechet(mean_a, covariance_a, mean_b, covariance_b) -> torch.Tensor
     b = torch.where(finite[..., None, None], covariance_b, 0.0)
     root_b = _symmetric_sqrt(b)
     cross = torch.linalg.eigvalsh(root_b @ a @ root_b).clamp_min(0).sqrt().sum(-1)
-    distance = (mean_a - mean_b).square().sum(-1) + a.diagonal(0, -2, -1).sum(-1) + b.diagonal(0, -2, -1).sum(-1) - 2 * cross
+    traces = a.diagonal(0, -2, -1).sum(-1) + b.diagonal(0, -2, -1).sum(-1)
+    distance = (mean_a - mean_b).square().sum(-1) + traces - 2 * cross
     return torch.where(finite, distance, torch.nan)
 
 
@@ -198,7 +202,8 @@ def fid_per_skill(generated: torch.Tensor, generated_skill: torch.Tensor, real: 
 def item_weights(windows: Windows, indices: torch.Tensor) -> torch.Tensor:
     """[R, W] multiplicity of every window under item resamples [R, N]: how often its item was
     drawn."""
-    drawn = torch.zeros(indices.shape, dtype=torch.float64).scatter_add_(1, indices, torch.ones(indices.shape, dtype=torch.float64))
+    ones = torch.ones(indices.shape, dtype=torch.float64)
+    drawn = torch.zeros(indices.shape, dtype=torch.float64).scatter_add_(1, indices, ones)
     return drawn[:, windows.item]
 
 
@@ -216,8 +221,8 @@ def fid_interval(generated: Windows, reference: Windows, indices: torch.Tensor) 
     """FID of all items with its 95% bootstrap interval over the item resamples [R, N]
     (smgdiff.eval.intervals.resamples, stratified by skill). FID is biased upward in small samples
     and a resample holds about 63% distinct items, so the interval can sit above the value (a
-    method of training players' real segments on the built-in test set: 0.148, interval 0.181 to
-    0.332): read a method's level against the floors, and compare methods by
+    method of training players' real segments on the built-in test set: 0.137, interval 0.145 to
+    0.278): read a method's level against the floors, and compare methods by
     fid_paired_difference, where that bias falls on both alike. For many methods, compute
     `resampled_fid` once each and combine with intervals.percentile_interval."""
     return percentile_interval(float(resampled_fid(generated, reference, _all_items(indices))[0]),
@@ -261,7 +266,8 @@ def group_floor(train_features: torch.Tensor, train_skill: torch.Tensor, referen
         wanted = min(len(pool), int((reference.skill == skill).sum()))
         chosen = pool[torch.rand(draws, len(pool), generator=generator).argsort(-1)[:, :wanted]]
         weight.scatter_(1, chosen, 1.0)
-    return _draws_summary(weighted_fid(Windows.single(train_features, train_skill), weight, reference, torch.ones(1, len(reference.skill))))
+    train = Windows.single(train_features, train_skill)
+    return _draws_summary(weighted_fid(train, weight, reference, torch.ones(1, len(reference.skill))))
 
 
 def floors(reference: Windows, train_features: torch.Tensor, train_skill: torch.Tensor,
