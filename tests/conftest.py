@@ -15,6 +15,16 @@ from smgdiff.models.trajectory import TrajectoryConfig
 TINY = {"width": 32, "layers": 1, "heads": 2, "ff": 64}
 
 
+@pytest.fixture(scope="module")
+def one_thread():
+    """One torch thread for a module: tiny models gain nothing from a second thread, and on a busy
+    2-core machine a second one slows them down."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(scope="session")
 def tiny_data(tmp_path_factory):
     """6 clips of 3 players (seed 1)."""

@@ -29,13 +29,7 @@ from smgdiff.motion.trajectory import (TARGET_DIM, TargetSlices, TrajectorySlice
                                        target_from_trajectory, trajectory_from_features)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """As in test_training: tiny models gain nothing from a second thread on a busy machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def settings(data, out, **options) -> TrainSettings:

@@ -27,12 +27,7 @@ from smgdiff.skeleton import FOOT_JOINTS, NUM_JOINTS, Skeleton
 TRAIN_PLAYERS = ("p00", "p01")   # the tiny set's split (conftest.tiny_data): p02 is its test player
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def still_body(frames: int) -> torch.Tensor:

@@ -32,14 +32,7 @@ from smgdiff.skills import SKILL_INDEX
 TINY = {"motion": "tiny", "trajectory": "tiny"}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny models gain nothing from a second thread, and on a busy 2-core machine its waits for
-    the other core cost up to 50 times the work."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")

@@ -46,8 +46,10 @@ an interval that excludes 0: only those differences are differences.
 
 Definitions (smgdiff.eval.metrics, smgdiff.eval.fid and smgdiff.eval.ball_checks have each in
 full, with its source): FID = Frechet distance of the evaluator's penultimate features of 60-frame
-windows, projected on the principal components of the training players' real windows, generated
-against ground truth, per skill, divided by the dimensions, then averaged over skills; the floor
+windows, projected on the principal components of the training players' real windows (each
+scaled to unit variance), generated against ground truth, per skill, divided by the dimensions,
+then averaged over skills (its interval sits above the value: FID grows in small samples, and a
+resample holds about 63% distinct segments; compare rows by their marks); the floor
 lines say what two sets of real windows read. Foot slide (CAMDM) = CAMDM's evaluation exactly: per
 clip grounded by its lowest toe, toe in contact below 1 cm, mean toe displacement per contact frame
 over the root's mean displacement per frame, averaged over clips. Toe slide (5 cm) = this
