@@ -34,20 +34,17 @@ KNOWN_LIMITS = """\
 - The TGM's variety loss gives diversity from noise, but nothing checks that every hypothesis is
   plausible for every control.
 - Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
-  on the generated ball's jitter: a foot touches the ball on about three quarters of the frames it
-  is under control, where the data has two fifths (`smgdiff eval`, "Foot on ball"). Leaving
-  dribbles out (`GuidanceConfig.skills`) brings that down but costs the tricks and shots that
-  follow a dribble.
+  on the generated ball's jitter: a foot is at the ball on about 30% of the frames, where the data
+  has 13% (docs/evaluation.md, "Ball on foot"). Leaving dribbles out brings that down but costs the
+  recorded plays, where tricks and shots follow a dribble.
+- The ball obeys physics only once the model lets it go: while the model has it, its velocity
+  changes with no foot at it (ghost touches, about 2-3% of the frames; the data has none) and an
+  airborne ball may be carried off its ballistic path (docs/evaluation.md, "Ball physics").
 - With the player standing and the ball in reach, the model lets the ball creep to his feet with
   no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
   touches it, so what is shown is right, but the model's own ball rows still creep.
-- A shot's strike is softer than the data's. The largest one-frame rise of ball speed is 11.6 m/s
-  over protocol 1's seeds 0-3 (the data: 22.2). On some seeds the model carries the struck ball a
-  few frames and turns it before letting it go, so its flight bends (`make samples`' shot, seeds
-  0 and 1). The previous pair, a longer chain begun on version 1 of the data, struck at 15.8 m/s.
 - The denoiser is not told the body it is posed on: a short player's standing pelvis drifts up to
-  the usual height and his feet float. The cleanup grounds stands only (CleanupConfig.ground_skills);
-  grounding every skill cost tricks and moves 4-5 points of skill accuracy.
+  the usual height and his feet float. The cleanup grounds stands only (CleanupConfig.ground_skills).
 """
 
 
