@@ -239,7 +239,7 @@ def fid_paired_difference(method_a: Windows, method_b: Windows, reference: Windo
 
 def _draws_summary(scores: torch.Tensor) -> Interval:
     """A floor: the mean FID over the draws, with their 2.5th and 97.5th percentiles."""
-    return percentile_interval(float(scores.mean()), scores)
+    return percentile_interval(float(scores.nanmean()), scores)
 
 
 def half_split_floor(reference: Windows, draws: int = FLOOR_DRAWS, seed: int = 0) -> Interval:
