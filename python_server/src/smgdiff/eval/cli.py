@@ -50,13 +50,16 @@ def add_condition_options(parser, subset: int | None):
 def register(commands):
     evaluation = commands.add_parser(
         "eval", help="the paper's metrics for SMGDiff, its ablations and baselines (eval.md, eval.json)",
-        description="Evaluate the model against its ablations (w/o TGM, w/o CGM), a CAMDM-style model "
-                    "(CM) and motion matching, all on the same test conditions, and time 2/4/8/16/32 "
-                    "denoising steps. Protocol 1 (the paper's): segments of the test players' clips; "
-                    "each method gets the first 10 frames, the skill and the waypoints of the true "
-                    "trajectory. Protocol 2: every method drives the per-player controller through "
-                    f"the recorded input streams in {RECORDINGS}. Writes OUT/eval.md (tables like the "
-                    "paper's) and OUT/eval.json (every figure, seeds, machine, commit).",
+        description="Evaluate the model against its ablations (w/o TGM, w/o CGM, ...), the CM baseline "
+                    "(CAMDM's condition) and motion matching, all on the same conditions and noise, and "
+                    "time 2/4/8/16/32 denoising steps. Protocol 1 (the paper's): segments of the chosen "
+                    "split's players (test by default; validation for tuning); each method gets the first "
+                    "10 frames, the skill and the waypoints of the true trajectory. Protocol 2: every "
+                    "method drives the per-player controller through the recorded input streams in "
+                    f"{RECORDINGS}. Every figure comes with a 95% bootstrap interval over the segments "
+                    "and a mark where its paired difference from SMGDiff excludes 0; FID with its "
+                    "real-against-real floor; ball physics checks. Writes OUT/eval.md (the tables) and "
+                    "OUT/eval.json (every figure and interval, the split, seeds, machine, commit).",
         epilog="Example: smgdiff eval --model models/demo --data data/builtin --out reports. "
                "`smgdiff eval contacts --help` for the contact guidance comparison.")
     add_condition_options(evaluation, DEFAULT_SUBSET)
