@@ -392,6 +392,11 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
         assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())
     assert set(figures["variants"]) == variants | {"no CGM"}
+    truth = figures["ground_truth"]
+    assert truth["ghost_touch_rate"]["value"] == 0.0          # the data's ball obeys its physics
+    for row in figures["variants"].values():
+        share = row["ball_on_foot"]
+        assert share["value"] is None or share["low"] <= share["value"] <= share["high"] <= 1
 
 
 def test_per_skill_splits_a_metric_by_skill():
