@@ -12,11 +12,10 @@ from ..progress import Progress
 from ..skeleton import FOOT_JOINTS
 from ..skills import SKILLS
 from .soccerx import read_tree
+from .synth_cli import print_skill_counts, register_synth
 
 
 def register(commands):
-    from .synth_cli import register_synth  # here, not on top: synth_cli prints with this module's table
-
     data = commands.add_parser(
         "data", help="dataset tools: make the built-in dataset, check a Soccer-X folder",
         description="Dataset tools. A dataset is a Soccer-X folder: <DIR>/clip/Part1 ... PartK, "
@@ -85,14 +84,6 @@ def _skill_counts(clips) -> dict:
     return counts
 
 
-def _print_counts(counts: dict):
-    print(f"{'skill':<11}{'clips':>7}{'frames':>10}{'minutes':>9}")
-    rows = list(counts.items())
-    rows.append(("total", {key: sum(c[key] for c in counts.values()) for key in ("clips", "frames")}))
-    for skill, c in rows:
-        print(f"{skill:<11}{c['clips']:>7}{c['frames']:>10}{c['frames'] / FPS / 60:>9.1f}")
-
-
 def _print_figures(figures: dict):
     speed = figures["ball_speed_m_per_s"]
     slide = figures["foot_slide_cm_per_frame"]
@@ -114,7 +105,7 @@ def run_check(args) -> int:
     counts = _skill_counts(report.clips)
     print(f"{args.folder}: {len(report.clips)} usable clips, {len(report.skipped)} skipped, "
           f"{len(report.broken)} broken\n")
-    _print_counts(counts)
+    print_skill_counts(counts)
     unusable = {"skipped": report.skipped, "broken": report.broken}
     for title, files in unusable.items():
         if files:

@@ -4,7 +4,6 @@ from pathlib import Path
 from ..errors import UserError
 from ..motion.clip import FPS
 from ..skills import SKILLS
-from .cli import _print_counts
 from .synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, GENERATOR, update_action, write_dataset
 
 
@@ -66,6 +65,15 @@ def run_synth(args) -> int:
     print(f"wrote {args.out}: {summary['clips']} clips, {summary['frames']} frames "
           f"({summary['frames'] / FPS / 60:.1f} minutes at {FPS} fps), {sum(split.values())} players "
           f"({split['train']} train, {split['validation']} validation, {split['test']} test), seed {summary['seed']}, in {summary['seconds']:.1f} s\n")
-    _print_counts(summary["skills"])
+    print_skill_counts(summary["skills"])
     print(f"\nnext: smgdiff data check {args.out}   (loads it and prints the sanity figures)")
     return 0
+
+
+def print_skill_counts(counts: dict):
+    """A table of clips, frames and minutes per skill, with the total (`data synth`, `data check`)."""
+    print(f"{'skill':<11}{'clips':>7}{'frames':>10}{'minutes':>9}")
+    rows = list(counts.items())
+    rows.append(("total", {key: sum(c[key] for c in counts.values()) for key in ("clips", "frames")}))
+    for skill, c in rows:
+        print(f"{skill:<11}{c['clips']:>7}{c['frames']:>10}{c['frames'] / FPS / 60:>9.1f}")
