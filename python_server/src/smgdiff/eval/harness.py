@@ -284,9 +284,9 @@ class Setup:
     train_windows: WindowSet     # the training players' real windows (the train-vs-test FID floor)
 
 
-def training_windows(evaluator: Evaluator, clips: list[Clip]) -> WindowSet:
-    """The evaluator's windows of the training players' clips (one every TEST_STRIDE frames), each
-    clip its own item."""
+def clip_window_set(evaluator: Evaluator, clips: list[Clip]) -> WindowSet:
+    """The evaluator's windows of real clips (one every TEST_STRIDE frames), each clip its own
+    item: the training players' for FID's floor, the evaluated players' for protocol 2's reference."""
     inputs, skills, items = clip_windows(clips, evaluator.window, TEST_STRIDE, with_clip_index=True)
     features, logits = evaluator.embed(inputs)
     return WindowSet(features, logits, skills, items)
@@ -316,7 +316,7 @@ def prepare(settings: EvalSettings) -> Setup:
     if settings.progress:
         print(f"building the motion matching database from {len(split.train)} training clips")
     trained_steps = pipeline.denoiser.config.steps
-    train_windows = training_windows(evaluator, split.train)
+    train_windows = clip_window_set(evaluator, split.train)
     return Setup(pipeline, evaluator, split,
                  comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance,
                                     load_baseline_cm(settings)),

@@ -24,7 +24,7 @@ from ..server.protocol import Control as ControlMessage
 from ..server.recording import Recording, read_recording
 from ..skeleton import Skeleton
 from ..skills import SKILL_INDEX
-from .harness import DIVERSITY_SAMPLES, WINDOW_STRIDE, Conditions, EvalSettings, Setup, score, training_windows
+from .harness import DIVERSITY_SAMPLES, WINDOW_STRIDE, Conditions, EvalSettings, Setup, clip_window_set, score
 from .methods import Method
 from .scoring import summarise as summarise_rows
 
@@ -113,7 +113,7 @@ def evaluate_recorded_inputs(settings: EvalSettings, setup: Setup, folder: Path 
     """Every method through every recording; returns per-method metrics."""
     recordings = [read_recording(path) for path in recording_files(folder)]
     evaluator = setup.evaluator
-    reference = training_windows(evaluator, setup.split.group(settings.split))
+    reference = clip_window_set(evaluator, setup.split.group(settings.split))
     methods = [method for method in setup.methods if not method.true_trajectory]
     samples = {method.name: DIVERSITY_SAMPLES if method.stochastic else 1 for method in methods}
     bar = Progress(sum(samples.values()) * len(recordings), "recorded inputs") if settings.progress else None

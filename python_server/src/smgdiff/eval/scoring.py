@@ -89,6 +89,7 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
     strikes = ball_checks.strike_figures(path_joints, path_ball, path_known)
     shots = skill == SKILL_INDEX["shoot"]
     strike_jump = per_item(metrics.strike_speed_jump, motion[:, given:, Slices.BALL_VEL])
+    contacts = [metrics.contact_error(joints[i:i + 1], ball[i:i + 1], known[i:i + 1]) for i in range(items)]
     values = {
         "camdm_foot_slide": metrics.camdm_foot_slide_per_clip(joints),
         "foot_slide": per_item(metrics.foot_slide, joints),
@@ -99,7 +100,7 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
         "orientation_error": per_item(metrics.orientation_error, trajectory, target),
         "root_error": per_item(metrics.root_position_error, trajectory, target),
         "skill_accuracy": window_values(correct, windows.item, items),
-        "contact_error": per_item(lambda j, b, k: metrics.contact_error(j, b, k)[0], joints, ball, known),
+        "contact_error": torch.tensor([error for error, _ in contacts], dtype=torch.float64),
         "ball_touch_share": per_item(metrics.ball_touch_share, joints, ball, known),
         "foot_penetration": per_item(metrics.foot_penetration, joints),
         "ball_penetration": per_item(metrics.ball_penetration, ball, known),
@@ -114,7 +115,7 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
         **{f"strike_{name}": torch.where(shots, value.double(), torch.full_like(value.double(), math.nan))
            for name, value in strikes.items()},
     }
-    counts = {"contact_events": int(metrics.contact_error(joints, ball, known)[1]),
+    counts = {"contact_events": sum(events for _, events in contacts),
               "ghost_touches": int(ghost.nansum()), "checked_frames": int(checked.nansum()),
               "flight_stretches": int(flight["stretches"].nansum())}
     return ItemScores({name: value.double() for name, value in values.items()}, skill, windows, counts)
