@@ -71,8 +71,8 @@ check-data: data
 # windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
 # TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS. The shipped model
 # guides on the skill for shots only, on the first 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*).
-# These lengths and settings were picked on version 2's test players (docs/history/); which of
-# them the evaluation on the validation players supports is in docs/evaluation.md. It takes hours on a 2-core CPU, so every run
+# These lengths and settings were picked on version 2's test players (python_server/docs/history/); which of
+# them the evaluation on the validation players supports is in python_server/docs/evaluation.md. It takes hours on a 2-core CPU, so every run
 # checkpoints each 250 steps and `--continue`s: `make train` again after an interruption goes on
 # where it stopped and skips the runs that finished (TRAIN_FRESH=1 starts all four over).
 # The card's generated sections come from the checkpoints; its measurements and decisions are

@@ -35,11 +35,11 @@ KNOWN_LIMITS = """\
   plausible for every control.
 - Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
   on the generated ball's jitter: a foot is at the ball on about 30% of the frames, where the data
-  has 13% (docs/evaluation.md, "Ball on foot"). Leaving dribbles out brings that down but costs the
+  has 13% (python_server/docs/evaluation.md, "Ball on foot"). Leaving dribbles out brings that down but costs the
   recorded plays, where tricks and shots follow a dribble.
 - The ball obeys physics only once the model lets it go: while the model has it, its velocity
   changes with no foot at it (ghost touches, about 2-3% of the frames; the data has none) and an
-  airborne ball may be carried off its ballistic path (docs/evaluation.md, "Ball physics").
+  airborne ball may be carried off its ballistic path (python_server/docs/evaluation.md, "Ball physics").
 - With the player standing and the ball in reach, the model lets the ball creep to his feet with
   no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
   touches it, so what is shown is right, but the model's own ball rows still creep.
