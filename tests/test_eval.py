@@ -397,10 +397,3 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
     for row in figures["variants"].values():
         share = row["ball_on_foot"]
         assert share["value"] is None or share["low"] <= share["value"] <= share["high"] <= 1
-
-
-def test_per_skill_splits_a_metric_by_skill():
-    from smgdiff.eval.metrics import per_skill, skill_accuracy
-    logits = torch.tensor([[5.0, 0.0], [5.0, 0.0], [0.0, 5.0], [5.0, 0.0]])
-    skill = torch.tensor([0, 0, 1, 1])
-    assert per_skill(logits, skill, skill_accuracy) == {0: 1.0, 1: 0.5}

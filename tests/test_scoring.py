@@ -2,10 +2,12 @@
 FID resampled with its reference, per-skill figures."""
 import math
 
+import pytest
 import torch
 
 from smgdiff.eval.fid import fit_feature_space
-from smgdiff.eval.scoring import PER_SKILL, ItemScores, WindowSet, per_item, summarise, window_values
+from smgdiff.eval import metrics
+from smgdiff.eval.scoring import PER_SKILL, ItemScores, WindowSet, per_item, per_item_windows, summarise
 
 ITEMS, WINDOWS_PER_ITEM, DIMENSIONS = 120, 4, 8
 
@@ -51,10 +53,11 @@ def test_a_shift_smaller_than_the_spread_is_marked_only_when_it_is_paired():
     assert set(out["SMGDiff"]["per_skill"]["skill_accuracy"]) == {"dribble", "trick"}
 
 
-def test_window_values_average_each_items_windows():
-    item = torch.tensor([0, 0, 1, 1, 1])
-    values = window_values(torch.tensor([1.0, 0.0, 1.0, 1.0, 0.0]), item, 3)
-    assert values[:2].tolist() == [0.5, 2 / 3] and math.isnan(values[2])
+def test_per_item_windows_measures_each_items_windows_alone():
+    window_set = WindowSet(torch.zeros(5, 2), torch.tensor([[1.0, 0], [0, 1], [1, 0], [1, 0], [0, 1]]),
+                           torch.tensor([0, 0, 0, 0, 0]), torch.tensor([0, 0, 1, 1, 1]))
+    values = per_item_windows(metrics.skill_accuracy, window_set, 3, window_set.logits, window_set.skill)
+    assert values[:2].tolist() == pytest.approx([0.5, 2 / 3]) and math.isnan(values[2])
 
 
 def test_per_item_applies_a_pooled_measure_to_each_item_alone():

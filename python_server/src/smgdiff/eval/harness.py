@@ -68,10 +68,8 @@ class Conditions:
     skeleton: Skeleton            # offsets [N, 24, 3]: each case's own body
     names: list[str]              # "<clip>@<first frame>"
     ids: list[int]                # stable numbers (seeds), whatever subset or batch
-    # [N, 3] world ball centre at the last given frame (the clip's own): the features hold no
-    # position for a ball beyond the control radius, and a rollout plays it from there
-    ball: torch.Tensor | None = None
-    # [N, F, 3] the clip's ball centre on every frame (the ground truth's, for the physics checks)
+    # [N, F, 3] the clip's ball centre on every frame: the features hold no position for a ball
+    # beyond the control radius (the ground truth's, for the physics checks)
     ball_path: torch.Tensor | None = None
 
     def __len__(self) -> int:
@@ -82,12 +80,17 @@ class Conditions:
         return self.features.shape[1]
 
     @property
+    def ball(self) -> torch.Tensor | None:
+        """[N, 3] the ball's world centre at the last given frame, where a rollout plays it from."""
+        return None if self.ball_path is None else self.ball_path[:, PAST - 1]
+
+    @property
     def trajectory(self) -> torch.Tensor:
         return trajectory_from_features(self.features)
 
     def part(self, index: slice) -> "Conditions":
         return Conditions(self.features[index], self.skill[index], Skeleton(self.skeleton.offsets[index]),
-                          self.names[index], self.ids[index], None if self.ball is None else self.ball[index],
+                          self.names[index], self.ids[index],
                           None if self.ball_path is None else self.ball_path[index])
 
 
@@ -127,7 +130,6 @@ def segment_conditions(clips: list[Clip], frames: int = SEGMENT_FRAMES, subset: 
                       torch.tensor([SKILL_INDEX[clip.skill] for clip, _ in chosen]),
                       Skeleton(torch.stack([clip.skeleton.offsets for clip, _ in chosen])),
                       [f"{clip.name}@{start}" for clip, start in chosen], ids,
-                      torch.stack([clip.ball_position[start + PAST - 1] for clip, start in chosen]).float(),
                       torch.stack([clip.ball_position[start:start + frames] for clip, start in chosen]).float())
 
 

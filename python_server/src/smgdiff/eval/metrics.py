@@ -142,12 +142,6 @@ def skill_accuracy(logits: torch.Tensor, skill: torch.Tensor) -> float:
     return float((logits.argmax(-1) == skill).float().mean())
 
 
-def per_skill(values: torch.Tensor, skill: torch.Tensor, measure) -> dict[int, float]:
-    """{skill index: measure(values of that skill)} over the skills present in `skill` [N];
-    values [N, ...] (e.g. joints for foot_slide, or (logits, skill) pairs via a lambda)."""
-    return {int(s): measure(values[skill == s], skill[skill == s]) for s in skill.unique()}
-
-
 def contact_error(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor,
                   threshold: float = CONTACT_ACCELERATION) -> tuple[float, int]:
     """(mean foot-ball distance at contact events in metres, number of events).

@@ -54,11 +54,11 @@ def per_item(measure, *tensors: torch.Tensor) -> torch.Tensor:
                         dtype=torch.float64)
 
 
-def window_values(values: torch.Tensor, item: torch.Tensor, items: int) -> torch.Tensor:
-    """[N] the mean of per-window `values` [W] over each item's windows (NaN for none)."""
-    total = torch.zeros(items, dtype=torch.float64).index_add_(0, item, values.double())
-    count = torch.zeros(items, dtype=torch.float64).index_add_(0, item, torch.ones_like(values, dtype=torch.float64))
-    return total / count.where(count > 0, torch.full_like(count, math.nan))
+def per_item_windows(measure, windows: WindowSet, items: int, *tensors: torch.Tensor) -> torch.Tensor:
+    """[N] float64: `measure` (a metric over windows) on each item's windows alone; `tensors` are
+    per-window ([W, ...]), NaN for an item without windows."""
+    return torch.tensor([float(measure(*(tensor[windows.item == i] for tensor in tensors))) if bool((windows.item == i).any())
+                         else math.nan for i in range(items)], dtype=torch.float64)
 
 
 def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, windows: WindowSet,
@@ -83,7 +83,6 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
     path_ball = (ball_path[:, first:] if ball_path is not None else path.ball).double()
     path_known = torch.isfinite(path_ball).all(dim=-1)
     path_ball, path_joints = torch.nan_to_num(path_ball), path.joints.double()
-    correct = (windows.logits.argmax(-1) == windows.skill).double()
     ghost, checked = ball_checks.ghost_touches(path_joints, path_ball, path_known)
     flight = ball_checks.free_flight_deviation(path_joints, path_ball, path_known)
     strikes = ball_checks.strike_figures(path_joints, path_ball, path_known)
@@ -94,12 +93,12 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
         "camdm_foot_slide": metrics.camdm_foot_slide_per_clip(joints),
         "foot_slide": per_item(metrics.foot_slide, joints),
         "acceleration": per_item(metrics.acceleration, joints),
-        "diversity": (window_values((windows.features - other_windows).norm(dim=-1), windows.item, items)
+        "diversity": (per_item_windows(metrics.diversity, windows, items, windows.features, other_windows)
                       if other_windows is not None else torch.zeros(items, dtype=torch.float64)),
         "trajectory_error": per_item(metrics.trajectory_error, trajectory, target),
         "orientation_error": per_item(metrics.orientation_error, trajectory, target),
         "root_error": per_item(metrics.root_position_error, trajectory, target),
-        "skill_accuracy": window_values(correct, windows.item, items),
+        "skill_accuracy": per_item_windows(metrics.skill_accuracy, windows, items, windows.logits, windows.skill),
         "contact_error": torch.tensor([error for error, _ in contacts], dtype=torch.float64),
         "ball_touch_share": per_item(metrics.ball_touch_share, joints, ball, known),
         "foot_penetration": per_item(metrics.foot_penetration, joints),
