@@ -1,10 +1,11 @@
 """Control feel, wished paths and HFTE blending."""
+import dataclasses
 import math
 
 import pytest
 import torch
 
-from smgdiff.control.feel import ControlFeel
+from smgdiff.control.feel import ControlFeel, feel_schema
 from smgdiff.control.hfte import blend_weights, hfte_blend
 from smgdiff.control.wish import waypoints, wished_trajectory
 from smgdiff.errors import UserError
@@ -38,6 +39,38 @@ def test_live_changes_are_validated_and_leave_the_original_alone():
     with pytest.raises(UserError, match="speeds"):
         feel.updated({"speeds": {"move": (5.0, 1.0)}})
 
+
+
+def test_the_schema_is_the_range_the_feel_accepts():
+    """Every field's schema range is exactly what validation lets through: both ends pass, a
+    step beyond either end is refused, and the defaults are ControlFeel's own."""
+    schema = feel_schema()
+    assert [entry["name"] for entry in schema] == [spec.name for spec in dataclasses.fields(ControlFeel)]
+    defaults = ControlFeel().to_dict()
+    for entry in schema:
+        name, kind = entry["name"], entry["type"]
+        assert entry["help"] and set(entry) <= {"name", "type", "unit", "min", "max", "options", "default", "help"}
+        if kind == "speeds":
+            assert entry["default"] == {skill: list(pair) for skill, pair in defaults[name].items()}
+            ControlFeel().updated({name: {"move": (entry["min"], entry["max"])}})
+            for pair in ((entry["min"] - 0.01, 1.0), (1.0, entry["max"] + 0.01)):
+                with pytest.raises(UserError, match="speeds"):
+                    ControlFeel().updated({name: {"move": pair}})
+        elif kind == "str":
+            assert entry["default"] == defaults[name]
+            for option in entry["options"]:
+                assert getattr(ControlFeel().updated({name: option}), name) == option
+            with pytest.raises(UserError, match=name):
+                ControlFeel().updated({name: "sometimes"})
+        else:
+            assert entry["default"] == defaults[name] and type(entry["default"]) is {"int": int, "float": float}[kind]
+            step = 1 if kind == "int" else 1e-6
+            cast = int if kind == "int" else float
+            for edge in (entry["min"], entry["max"]):
+                assert getattr(ControlFeel().updated({name: cast(edge)}), name) == edge
+            for outside in (entry["min"] - step, entry["max"] + step):
+                with pytest.raises(UserError, match=f"{name} must be"):
+                    ControlFeel().updated({name: cast(outside)})
 
 def test_a_held_direction_accelerates_at_the_feel_rate_to_the_target_speed():
     feel = ControlFeel(acceleration=4.0)

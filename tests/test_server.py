@@ -11,6 +11,7 @@ import pytest
 
 from server_process import WAIT_S, ServerProcess
 from smgdiff.cli import main
+from smgdiff.control.feel import feel_schema
 from smgdiff.server.client import Client, ClientError, ServerClosed
 from smgdiff.server.protocol import (VERSION, Config, Configured, Control, Error, Frames, Ping, Pong, Ready, Reset,
                                      encode)
@@ -141,6 +142,17 @@ def test_bad_input_is_answered_and_disturbs_no_one(server, bystander, transport,
         assert client.control((0.0, 1.0), 0.5, "dribble").start_frame == 0, "the session goes on"
         client.bye()
 
+
+def test_welcome_carries_the_feel_schema_and_its_ranges_are_what_config_accepts(server):
+    with server.session("tcp") as client:
+        schema = {entry["name"]: entry for entry in client.welcome.feel_schema}
+        assert list(schema) == list(client.welcome.feel), "one schema entry per feel field, in order"
+        assert list(client.welcome.feel_schema) == feel_schema()
+        bias = schema["hfte_bias"]
+        assert client.config({"hfte_bias": bias["max"]})["hfte_bias"] == bias["max"]
+        client.transport.send(encode({"type": "config", "seq": 7, "feel": {"hfte_bias": bias["max"] + 0.5}}))
+        refusal = error_reply(client, "bad_config", 7)
+        assert f"{bias['min']:g}-{bias['max']:g}" in refusal.message, refusal.message
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
 def test_requests_before_hello(server, bystander, transport):

@@ -8,6 +8,7 @@ from ..skills import SKILLS
 
 
 _SHOT_SETTLE = 0.5   # seconds after the strike the run takes to settle to its last speed
+MAX_SPEED = 12.0     # m/s, the fastest any skill's run may be asked to go
 
 
 def _default_speeds() -> dict:
@@ -17,65 +18,70 @@ def _default_speeds() -> dict:
             "stand": (0.0, 0.0), "celebrate": (1.5, 5.0), "move": (1.2, 7.0)}
 
 
+def tunable(default, low, high, unit: str, help: str):
+    """A ControlFeel field with the range the server accepts (inclusive) and its help: the one
+    definition the checks, `welcome.feel_schema` and every client's sliders come from."""
+    return field(default=default, metadata={"min": low, "max": high, "unit": unit, "help": help})
+
+
 @dataclass
 class ControlFeel:
-    speeds: dict = field(default_factory=_default_speeds)
-    """Per skill, (slowest, fastest) speed in m/s for a press of intensity just above zero and 1."""
-    intensity_curve: float = 1.5
-    """Speed follows intensity**curve between the two speeds: above 1, light presses stay gentle."""
-    intensity_deadzone: float = 0.05
-    """Intensities below this mean no movement (stick noise, a key just released)."""
-    acceleration: float = 4.5
-    """m/s^2 the wished path speeds up with; higher feels snappier, lower heavier."""
-    deceleration: float = 6.5
-    """m/s^2 the wished path brakes with when the input lets go or reverses."""
-    turn_rate: float = 4.0
-    """rad/s the wished direction may turn: how quickly the player answers a new direction."""
-    waypoint_horizon: float = 1.5
-    """Seconds ahead the wished path is followed; beyond it the path holds its last point."""
-    hfte_bias: float = 0.4
-    """HFTE position blend: future point i follows the new wish by 1 - (1 - i/45)**bias. Smaller
-    hands over to the new trajectory later (smoother); CAMDM's demo uses 0.7."""
-    hfte_heading_exponent: float = 2.2
-    """The same blend for headings; the larger exponent hands facing over sooner than position."""
-    apply_frames: int = 15
-    """Frames played from each generation before the next (4-30). Fewer: more responsive, more
-    generations per second."""
-    regenerate_angle: float = 0.8
-    """A direction change of more than this many radians regenerates at once."""
-    regenerate_intensity: float = 0.4
-    """An intensity jump of more than this regenerates at once."""
-    skill_switch: str = "immediate"
-    """"immediate": a new skill regenerates at once; "next": it waits for the next generation."""
-    shot_brake: float = 1.0
-    """Seconds a shot's run brakes for, from the moment the shot begins (or the ball comes into
-    reach) to the strike (the built-in data's shots: the run slows over about a second before it)."""
-    shot_strike_speed: float = 0.35
-    """The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases
-    to two thirds of that over the next half second and holds while shoot stays pressed."""
+    speeds: dict = field(default_factory=_default_speeds, metadata={
+        "min": 0.0, "max": MAX_SPEED, "unit": "m/s",
+        "help": "Per skill, (slowest, fastest) speed for a press of intensity just above zero and 1."})
+    intensity_curve: float = tunable(1.5, 0.2, 4.0, "", (
+        "Speed follows intensity**curve between the two speeds: above 1, light presses stay gentle."))
+    intensity_deadzone: float = tunable(0.05, 0.0, 0.5, "", (
+        "Intensities below this mean no movement (stick noise, a key just released)."))
+    acceleration: float = tunable(4.5, 0.5, 20.0, "m/s^2", (
+        "How fast the wished path speeds up: higher feels snappier, lower heavier."))
+    deceleration: float = tunable(6.5, 0.5, 30.0, "m/s^2", (
+        "How fast the wished path brakes when the input lets go or reverses."))
+    turn_rate: float = tunable(4.0, 0.5, 20.0, "rad/s", (
+        "How fast the wished direction may turn: how quickly the player answers a new direction."))
+    # At most one generation's 45 frames: the model sees no further ahead.
+    waypoint_horizon: float = tunable(1.5, 0.2, 1.5, "s", (
+        "How far ahead the wished path is followed; beyond it the path holds its last point."))
+    hfte_bias: float = tunable(0.4, 0.05, 2.0, "", (
+        "HFTE position blend: future point i follows the new wish by 1 - (1 - i/45)**bias. Smaller "
+        "hands over to the new trajectory later (smoother); CAMDM's demo uses 0.7."))
+    hfte_heading_exponent: float = tunable(2.2, 0.2, 5.0, "", (
+        "The same blend for headings; the larger exponent hands facing over sooner than position."))
+    apply_frames: int = tunable(15, 4, 30, "frames", (
+        "Frames played from each generation before the next. Fewer: more responsive, more "
+        "generations per second."))
+    regenerate_angle: float = tunable(0.8, 0.1, 3.2, "rad", (
+        "A direction change of more than this regenerates at once."))
+    regenerate_intensity: float = tunable(0.4, 0.05, 1.0, "", (
+        "An intensity jump of more than this regenerates at once."))
+    skill_switch: str = field(default="immediate", metadata={"options": ("immediate", "next"), "help": (
+        '"immediate": a new skill regenerates at once; "next": it waits for the next generation.')})
+    shot_brake: float = tunable(1.0, 0.2, 3.0, "s", (
+        "How long a shot's run brakes, from the moment the shot begins (or the ball comes into "
+        "reach) to the strike (the built-in data's shots slow over about a second before it)."))
+    shot_strike_speed: float = tunable(0.35, 0.0, 1.0, "", (
+        "The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases "
+        "to two thirds of that over the next half second and holds while shoot stays pressed."))
 
     def __post_init__(self):
         self.validate()
 
     def validate(self):
+        """Every value inside its schema range (a refusal names the field and the range)."""
         unknown = set(self.speeds) - set(SKILLS)
         if unknown:
             raise UserError(f"ControlFeel.speeds has unknown skills {sorted(unknown)}; skills are {list(SKILLS)}")
         for skill, pair in self.speeds.items():
-            if len(pair) != 2 or not 0 <= pair[0] <= pair[1] <= 12:
+            if len(pair) != 2 or not 0 <= pair[0] <= pair[1] <= MAX_SPEED:
                 raise UserError(f"ControlFeel.speeds[{skill!r}] must be (slowest, fastest) with "
-                                f"0 <= slowest <= fastest <= 12 m/s, got {pair}")
-        if not 4 <= self.apply_frames <= 30:
-            raise UserError(f"ControlFeel.apply_frames must be 4-30, got {self.apply_frames}")
-        if self.skill_switch not in ("immediate", "next"):
-            raise UserError(f"ControlFeel.skill_switch must be 'immediate' or 'next', got {self.skill_switch!r}")
-        if not 0 <= self.shot_strike_speed <= 1:
-            raise UserError(f"ControlFeel.shot_strike_speed must be 0-1 (a share of the press's speed), "
-                            f"got {self.shot_strike_speed}")
-        for name in ("acceleration", "deceleration", "turn_rate", "waypoint_horizon", "hfte_bias",
-                     "hfte_heading_exponent", "intensity_curve", "shot_brake"):
-            if not getattr(self, name) > 0:
-                raise UserError(f"ControlFeel.{name} must be positive, got {getattr(self, name)}")
+                                f"0 <= slowest <= fastest <= {MAX_SPEED:g} m/s, got {pair}")
+        for spec in fields(self):
+            value, meta = getattr(self, spec.name), spec.metadata
+            if "options" in meta and value not in meta["options"]:
+                raise UserError(f"ControlFeel.{spec.name} must be one of {list(meta['options'])}, got {value!r}")
+            if spec.name != "speeds" and "min" in meta and not meta["min"] <= value <= meta["max"]:
+                unit = f" {meta['unit']}" if meta["unit"] else ""
+                raise UserError(f"ControlFeel.{spec.name} must be {meta['min']:g}-{meta['max']:g}{unit}, got {value}")
 
     def speed(self, skill: str, intensity: float) -> float:
         """Target speed (m/s) of a press."""
@@ -109,3 +115,25 @@ class ControlFeel:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def feel_schema() -> list[dict]:
+    """Every ControlFeel field as `welcome.feel_schema` describes it (PROTOCOL.md section 6),
+    in declaration order: name, type, unit, range or options, default and help."""
+    kinds = {float: "float", int: "int", str: "str", dict: "speeds"}
+    defaults = ControlFeel().to_dict()
+    schema = []
+    for spec in fields(ControlFeel):
+        meta = spec.metadata
+        entry = {"name": spec.name, "type": kinds[spec.type]}
+        if meta.get("unit"):
+            entry["unit"] = meta["unit"]
+        if "min" in meta:
+            entry["min"], entry["max"] = float(meta["min"]), float(meta["max"])
+        if "options" in meta:
+            entry["options"] = list(meta["options"])
+        default = defaults[spec.name]
+        entry["default"] = {k: list(v) for k, v in default.items()} if isinstance(default, dict) else default
+        entry["help"] = meta["help"]
+        schema.append(entry)
+    return schema

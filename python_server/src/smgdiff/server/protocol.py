@@ -16,12 +16,12 @@ from typing import ClassVar
 import msgpack
 import numpy as np
 
-from ..control.feel import ControlFeel
+from ..control.feel import ControlFeel, feel_schema
 from ..motion.clip import BALL_RADIUS, FPS
 from ..skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS
 from ..skills import SKILLS
 
-VERSION = "1.0"
+VERSION = "1.1"                     # 1.1: welcome.feel_schema
 MAX_MESSAGE_BYTES = 1 << 20         # client to server, per message
 MAX_SESSIONS = 64
 IDLE_TIMEOUT_S = 30.0
@@ -472,14 +472,15 @@ class Welcome(Message):
     ball_radius: float = wire(Float(0.0))
     feel: dict = wire(PlainMap())
     limits: Limits = wire(Nested(Limits))
+    feel_schema: tuple[dict, ...] | None = wire(ListOf(PlainMap()), default=None)  # since 1.1
 
 
 def build_welcome(*, server: str, model: ModelIds, session: str, resumed: bool, seed: int, feel: dict,
                   limits: Limits) -> Welcome:
-    """A welcome carrying this build's model facts: skeleton, fps, skills, ball."""
+    """A welcome carrying this build's model facts: skeleton, fps, skills, ball, the feel's schema."""
     return Welcome(version=VERSION, server=server, model=model, session=session, resumed=resumed, seed=seed,
                    fps=FPS, joint_names=JOINT_NAMES, parents=PARENTS, rest_offsets=REST_OFFSETS.numpy(),
-                   skills=SKILLS, ball_radius=BALL_RADIUS, feel=feel, limits=limits)
+                   skills=SKILLS, ball_radius=BALL_RADIUS, feel=feel, limits=limits, feel_schema=feel_schema())
 
 
 @dataclass(kw_only=True)

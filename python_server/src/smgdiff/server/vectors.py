@@ -120,7 +120,7 @@ def examples() -> list:
         ("error-too_large", "server", "a TCP length prefix over the limit; the server then closes the connection",
          Error(code="too_large", message="TCP length prefix 16777216 is over the limit of 1048576 bytes", seq=None, fatal=True)),
         ("error-version_mismatch", "server", "hello with another major version; the session is not opened",
-         Error(code="version_mismatch", message="client speaks 2.0, this server 1.0", seq=None, fatal=True)),
+         Error(code="version_mismatch", message=f"client speaks 2.0, this server {VERSION}", seq=None, fatal=True)),
     ]
 
 

@@ -207,7 +207,8 @@ namespace SMGDiff.Tests
                 Assert.AreEqual(3, lines.Length);
                 Assert.AreEqual(7, lines[0]["seed"].AsLong());
                 Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(lines[0]["feel"]));
-                Assert.AreEqual("{\"protocol\": \"1.0\", \"fps\": 30, \"skills\": [\"dribble\", \"stand\"]}", Json.Write(lines[0]["expect"]));
+                Assert.AreEqual("{\"protocol\": \"" + ProtocolVersion.Current + "\", \"fps\": 30, \"skills\": [\"dribble\", \"stand\"]}",
+                                Json.Write(lines[0]["expect"]), "expects the protocol the server said in welcome");
                 Assert.AreEqual("{}", Json.Write(lines[1]["reset"]));
                 Assert.AreEqual("dribble", lines[2]["control"]["skill"].AsString());
                 Assert.That(lines[2]["t"].AsDouble(), Is.GreaterThanOrEqualTo(lines[1]["t"].AsDouble()));

@@ -22,6 +22,11 @@ namespace SMGDiff.Core.Protocol
         /// <summary>The session's current ControlFeel, every field.</summary>
         public MsgValue Feel;
         public ServerLimits Limits;
+        /// <summary>
+        /// Since 1.1: every ControlFeel field's type, unit, range, default and help, as an array of
+        /// maps (PROTOCOL.md, "The feel's schema"); null from a 1.0 server. Control.FeelSchema reads it.
+        /// </summary>
+        public MsgValue FeelSchema;
 
         public int JointCount => JointNames.Length;
 
@@ -32,7 +37,8 @@ namespace SMGDiff.Core.Protocol
                 .Add("session", Session).Add("resumed", Resumed).Add("seed", Seed).Add("fps", Fps)
                 .Add("joint_names", MsgValue.Strings(JointNames)).Add("parents", MsgValue.Integers(Parents))
                 .Add("rest_offsets", RestOffsets.ToValue()).Add("skills", MsgValue.Strings(Skills))
-                .Add("ball_radius", BallRadius).Add("feel", Feel).Add("limits", Limits.ToValue()).Build();
+                .Add("ball_radius", BallRadius).Add("feel", Feel).Add("limits", Limits.ToValue())
+                .AddIfPresent("feel_schema", FeelSchema).Build();
         }
 
         public static Welcome FromValue(MsgValue value)
@@ -56,6 +62,7 @@ namespace SMGDiff.Core.Protocol
                 BallRadius = fields.Double("ball_radius"),
                 Feel = fields.Map("feel"),
                 Limits = ServerLimits.FromValue(fields.Map("limits")),
+                FeelSchema = fields.Optional("feel_schema"),
             };
             int joints = welcome.JointNames.Length;
             if (welcome.Parents.Length != joints || !welcome.RestOffsets.HasShape(joints, 3))
