@@ -53,7 +53,7 @@ bench: setup
 test-csharp: setup
 	unity_client/build.sh test
 
-# The built-in dataset (about 100k frames); made once, remade when the generator's version
+# The built-in dataset (python_server/docs/dataset.md); made once, remade when the generator's version
 # changes, kept until `make clean-data`. A DATA folder that is not a built-in set (Soccer-X) is
 # left alone.
 data: setup
@@ -62,21 +62,12 @@ data: setup
 check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)
 
-# Reproduces models/demo on the built-in dataset: four runs one after another, each on every
-# core (TRAIN_THREADS torch threads; two threads train a step 1.7 times as fast as one, so this
-# beats two one-thread runs side by side, whose longer one would leave a core idle for hours).
-# Each model trains in two runs. The first draws windows in the data's own mix: TRAJECTORY_STEPS
-# for the TGM, MOTION_STEPS for the motion denoiser. The second starts from those weights with
-# every skill drawn equally often (shots, tricks and celebrations are a tenth to a fifth of the
-# windows each): the motion denoiser on a TUNE_SCHEDULE-step learning-rate schedule stopped at
-# TUNE_STEPS, the TGM on a TGM_TUNE_SCHEDULE-step one stopped at TGM_TUNE_STEPS. The shipped model
-# guides on the skill for shots only, on the first 2 of 8 steps, at weight 2 (SKILL_GUIDANCE*).
-# These lengths and settings were picked on version 2's test players (python_server/docs/history/); which of
-# them the evaluation on the validation players supports is in python_server/docs/evaluation.md. It takes hours on a 2-core CPU, so every run
-# checkpoints each 250 steps and `--continue`s: `make train` again after an interruption goes on
-# where it stopped and skips the runs that finished (TRAIN_FRESH=1 starts all four over).
-# The card's generated sections come from the checkpoints; its measurements and decisions are
-# written by hand in models/demo/NOTES.md, which the ship puts into the card unchanged.
+# Reproduces models/demo on the built-in dataset: four runs one after another, each on every core
+# (TGM, TGM fine-tune, motion denoiser, motion fine-tune; the fine-tunes draw every skill equally
+# often), then the ship with the shipped skill guidance and the card's hand-written notes
+# (models/demo/NOTES.md). Every run checkpoints and `--continue`s, so `make train` again after an
+# interruption goes on where it stopped (TRAIN_FRESH=1 starts over). The recipe, why it has this
+# shape and what it costs: python_server/docs/training.md.
 TRAIN_OUT ?= out/train
 TRAIN_THREADS ?= $(shell nproc 2>/dev/null || echo 2)
 TRAIN_FRESH ?=
@@ -104,8 +95,8 @@ train: data
 
 # The CM baseline of the evaluation, trained as its own model (CAMDM's condition: past motion,
 # skill, a target direction, speed and heading; CAMDM's recipe scaled to 2 cores, the defaults of
-# `smgdiff train cm`): out/train-cm, shipped to models/cm with its card. About 80 minutes on 2
-# quiet cores (a 2-thread run on cores busy with other work slows down many times over).
+# `smgdiff train cm`): out/train-cm, shipped to models/cm with its card (its time:
+# python_server/docs/training.md).
 CM_OUT ?= out/train-cm
 train-cm: data
 	$(TRAIN) cm --data $(DATA) --out $(CM_OUT) $(if $(TRAIN_FRESH),--force,--continue)
@@ -113,7 +104,7 @@ train-cm: data
 
 # The paper's tables for models/demo against its ablations and baselines, on the built-in test
 # players and the recorded input streams, every figure with its 95% interval: reports/eval.md and
-# reports/eval.json (about 25 minutes on 2 quiet cores, one torch thread; EVAL_SPLIT=validation
+# reports/eval.json (python_server/docs/evaluation.md says how long; EVAL_SPLIT=validation
 # for the players tuning choices are made on). models/eval (the evaluator behind FID) is shipped;
 # `smgdiff train evaluator --data $(DATA) --out models/eval --force` remakes it.
 EVAL_OUT ?= reports

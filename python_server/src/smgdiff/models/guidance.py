@@ -3,7 +3,7 @@
 - Contact events: frames where the generated ball accelerates faster than tau_a = 2 m/s^2 (a
   ball rolling on grass decelerates gently and steadily, so only a touch exceeds it) while it is
   under control (w_b > 0); optionally only where the model itself also predicts a foot-ball
-  contact (GuidanceConfig.require_contact_label, with the measurements behind the default).
+  contact (GuidanceConfig.require_contact_label; why it is off: python_server/docs/models.md).
 - Contact distance: d = min over the 4 foot joints of dist(f_j, ball) * (1 + (w_d - 1) c_g_j),
   w_d = 2, so a foot in the air is preferred over a planted one. The distance is to the ball's
   surface: a foot joint sits a few centimetres outside the ball at a real touch, so a distance to
@@ -22,8 +22,8 @@
 - Only generations that begin with the ball in reach are guided (`only_with_ball`, the played
   ball's rule): without it the model's ball is never shown.
 - Only the skills in `skills` are guided, by default all of them; leaving dribbles out, where
-  the paper's events fire on the generated ball's jitter on most frames, is measured at
-  GuidanceConfig.skills.
+  the paper's events fire on the generated ball's jitter on most frames, costs the tricks and
+  shots that follow a dribble (python_server/docs/models.md).
 
 Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
@@ -55,53 +55,30 @@ class GuidanceConfig:
     planted_weight: float = 2.0       # w_d: a planted foot counts this much farther away
     step_weight: float = 0.5          # w_r: how far the DSG step turns towards the gradient
     delta: float = 1e-6
-    # "x0" or "x_t" (through the denoiser). Measured by `smgdiff eval contacts` on the demo
-    # models with the 3000-step denoiser (144 test segments, one thread): x_t brings the foot closer (16.6 cm at contact
-    # events against 28.3 for x0, 35.2 without CGM) but costs +16.3 ms a generation against +6.7,
-    # which takes one generation to 39.6 ms, past one 30 fps frame; x0 keeps it at 30.0 ms.
+    # Each default below is the one measured best when it was chosen: python_server/docs/models.md,
+    # "Contact guidance: measurements behind the defaults", has the figures.
+    # "x0" or "x_t" (through the denoiser): x_t brings the foot closer but costs over twice the time.
     wrt: str = "x0"
     # "polyak" (a gradient step sized to zero the linearised loss, plus the usual noise) or "dsg"
-    # (the sphere-constrained step). Polyak is the default on measurement: on a constructed miss
-    # (tests/test_guidance.py) it took the foot-ball distance from 0.26 m to 0.03 m, while DSG
-    # at w_r = 0.5 overshot to 0.48 m (its step keeps the full noise length, sigma * sqrt(7200),
-    # and puts half of it into the few rotations of one leg at one frame). On the 3000-step demo
-    # models the two are close with x0 (DSG 26.9 cm, Polyak 28.3) and Polyak is clearly ahead with x_t
-    # (16.6 against 20.4 cm).
+    # (the sphere-constrained step, whose full-noise-length step overshoots on one leg's rotations).
     step_rule: str = "polyak"
     # True: events also need the model's own foot-ball contact prediction (> 0.5 on either foot).
-    # The paper's rule (False, the default) takes acceleration alone, which assumes a ball as
-    # smooth as motion capture's: the demo models' generated ball passes tau_a on ~60 times as
-    # many frames as the dataset's, so guidance bends a leg towards it far more often than a
-    # player touches it. With the label, guidance almost never fires (the model seldom predicts a
-    # foot-ball contact): on the 3000-step demo models, contact error 34.8 cm against 35.2 without CGM
-    # and 28.3 with the paper's rule (`smgdiff eval contacts`). Default on those numbers.
+    # The paper's rule (False) takes acceleration alone; with the label guidance almost never
+    # fires, since the model seldom predicts a foot-ball contact.
     require_contact_label: bool = False
     # Frames (Gaussian sigma) the predicted ball is smoothed over before events and distances are
-    # taken from it, as the motion cleanup smooths the ball that is shown (smgdiff.motion.cleanup);
-    # 0 is the paper's rule on the raw prediction, and the default: with 2 frames the contact error
-    # at events was 12.2 cm against 9.6 (`smgdiff eval contacts`, 9000-step demo models, cleanup on).
+    # taken from it, as the motion cleanup smooths the ball that is shown; 0 is the paper's rule
+    # on the raw prediction, which left the foot closer to the ball.
     event_sigma: float = 0.0
     # True: only generations that begin with the ball in reach (w_b > 0 on the last past frame, the
     # played ball's rule: smgdiff.motion.played_ball) are guided. Without the ball the model's ball
     # rows are never shown (physics moves the ball), yet its noisy prediction passes tau_a and
     # guidance bent the legs of moves and celebrations towards a ball that is not there. False is
-    # the paper's rule (every item). Measured with `make eval`'s protocol 1 on the demo models
-    # (played ball, seeds 0-3): FID 1.33 / 1.28 / 1.27 / 1.26 against 2.96 / 2.80 / 2.72 / 2.58,
-    # contact error 7.1 / 6.9 / 6.9 / 7.0 cm against 7.0 / 6.8 / 7.0 / 6.9; celebrations read
-    # worse (25 / 29 / 23 / 26% against 39 / 38 / 43 / 39%), stands and moves better.
+    # the paper's rule (every item).
     only_with_ball: bool = True
-    # The skills whose generations are guided; SKILLS, the default, is the paper's rule. On
-    # dribbles the paper's events fire on 86% of the generated frames (3% of the data's), so the
-    # pull glues the ball to a foot and bends the stride; leaving dribbles out (the evaluation's
-    # "CGM w/o dribbles" row) reads more dribbles as dribbles but costs the tricks and shots that
-    # follow a dribble. Measured on the demo models (cleanup, skill guidance, the played ball,
-    # seeds 0-3, means), w/o dribbles against every skill: protocol 1 (144 segments, each one
-    # skill from a true past) skill accuracy 62.9% against 60.0%, dribbles 77% against 65%, FID
-    # 1.13 against 1.12, the ball on a foot 57% of its controlled frames against 74% (the data
-    # 40%), contact error 12.2 cm against 6.9; protocol 2 (the recorded input streams, where
-    # tricks and shots come out of a dribble, as in play) the same 32.5% of the windows, dribbles
-    # 55% against 31%, but tricks 19% against 75% and shots 25% against 92%, FID 6.34 against
-    # 6.13. Play is protocol 2's case, so every skill is guided by default.
+    # The skills whose generations are guided; SKILLS, the default, is the paper's rule. Leaving
+    # dribbles out (the evaluation's "CGM w/o dribbles" row) reads more dribbles as dribbles but
+    # costs the tricks and shots that come out of a dribble in play, so every skill is guided.
     skills: tuple = SKILLS
 
     def __post_init__(self):

@@ -82,33 +82,17 @@ class CleanupConfig:
     # (skill, sigma) pairs: these skills' generations are smoothed with their own pose sigma
     # (the skill a generation was asked for; without skills every item gets pose_sigma). Each
     # sigma is the one at which the skill's joint acceleration matches the data's, so no skill is
-    # shakier than the data (protocol 1 on the demo models, seed 0, m/s^2, data / sigma 1 / 0.75 /
-    # 0.5 / 0): tricks 11.4 / 9.7 / 11.4 / 16.3 / 22.0, moves 17.2 / 15.6 / 17.2 / 22.9 / 29.7,
-    # celebrations 18.5 / 16.8 / 19.8 / 28.8 / 36.9; dribbles 15.4 / 13.4 / 16.2, shots 15.5 / 14.9 /
-    # 17.7 and stands 5.7 / 6.3 / 7.7 keep 1. Against sigma 1 for all (seeds 0-3, same
-    # generations, means): tricks recognised 59% against 51%, moves 56% against 50%,
-    # celebrations 29% against 26%, FID 1.22 against 1.38, foot slide unchanged. Less smoothing
-    # reads better still (tricks 62% unsmoothed, moves 59% and celebrations 38% at 0.5, FID 1.09),
-    # but the shake it leaves is above the data's, and the evaluator reads some of it as skill.
+    # shakier than the data (python_server/docs/cleanup.md, "Measurements behind the defaults").
     skill_pose_sigma: tuple = (("trick", 0.75), ("move", 0.75), ("celebrate", 0.75))
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
     # m/s: frames whose ball velocities differ by a few times this hardly average into each other,
-    # so a kick stays a jump instead of a ramp (0: plain Gaussian smoothing). Measured on the demo
-    # models (protocol 1, 144 test segments, seeds 0 / 1): the largest one-frame change of ball
-    # speed in a shot is 9.0 / 9.2 m/s against 3.7 / 3.6 with plain smoothing (data: 22.9), at the
-    # same FID (2.93 / 2.61 against 2.79 / 2.66); the ball's mean acceleration 13.6 against 11.5 m/s^2.
+    # so a kick stays a jump instead of a ramp (0: plain Gaussian smoothing; python_server/docs/cleanup.md, "Measurements behind the defaults").
     ball_edge_speed: float = 3.0
-    # follow_trajectory is off by default: in protocol 1 (TGM trajectories from true waypoints) it
-    # halves the root's jitter, but the TGM's trajectories for keyboard-like input zigzag, and
-    # there the root pinned to them drifts 1.2 m from the wished path against 0.13 m for the
-    # denoiser's own root (tests/recordings/dribble-and-turns.jsonl, the 5000-step demo models).
+    # follow_trajectory is off by default: the TGM's trajectories for keyboard-like input zigzag,
+    # and a root pinned to them drifts from the wished path (python_server/docs/cleanup.md, "Measurements behind the defaults").
     # Skills whose generations are grounded (stage 5; () turns it off) and the smoothing of the
-    # correction. Measured on the demo models, protocol 1, seeds 0-3 (means), stands only against
-    # none: FID 0.97 against 1.05, stands read 74.5% against 66.5%, every other skill within a
-    # point, protocol 2 unchanged (FID 5.99, 33.7%); make samples' stand 100% against 0%. Every
-    # skill grounded: FID 1.04, stands 74.5% but tricks 61.5% against 65.5% and moves 54% against
-    # 59.5%, so the others are left as the model has them.
+    # correction: stands only, since grounding the others cost tricks and moves (same section).
     ground_skills: tuple = ("stand",)
     ground_sigma: float = 3.0        # frames
     foot_lock: bool = True
