@@ -4,12 +4,9 @@ import torch
 SKILLS = ("dribble", "trick", "shoot", "stand", "celebrate", "move")
 SKILL_INDEX = {name: i for i, name in enumerate(SKILLS)}
 # Skills played off the ball: their generations do not get the ball (smgdiff.motion.played_ball's
-# `off_ball`). The data's moves have the ball in reach on 0.2% of their frames, so a move asked for
-# with the ball at the feet was a skill the model had not seen: driven through the recorded input
-# streams it dribbled on, and no move window read as a move (4 seeds: 0%). Without the ball, 39%
-# read as moves, protocol 2 FID 5.09 against 5.99, 43.8% of the windows against 33.7%.
-# Celebrations keep the ball: 13% of their frames have it in reach (a shot before the
-# celebration), and leaving them out changed nothing measured.
+# `off_ball`). The data's moves almost never have the ball in reach, so a move asked for with the
+# ball at the feet was a skill the model had not seen, and it dribbled on; celebrations keep the
+# ball, which a shot before them often leaves in reach (python_server/docs/models.md, "Two behaviours").
 OFF_BALL_SKILLS = ("move",)
 
 

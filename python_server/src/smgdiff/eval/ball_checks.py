@@ -23,32 +23,25 @@ from ..physics import advance_free_ball
 from ..skeleton import FOOT_JOINTS
 from .metrics import TOE_JOINTS
 
-# A foot joint this far from the ball's surface (m) is at the ball. On the built-in set's 1297
-# touches (velocity changes beyond physics over TOUCH_THRESHOLD) the nearest foot joint is 2.5 cm
-# off the surface (the generator aims it there; sole touches sit inside the ball), 3.8 cm at the
-# second worst and 5.3 cm at the worst; 6 cm counts them all. Feet only: nothing else touches the
-# ball in the data (no header, chest or thigh control; at every touch every other joint is 15 cm
-# or more off the ball), so a ball changing course beside a knee or a hand is a ghost touch too.
+# A foot joint this far from the ball's surface (m) is at the ball: it counts every touch of the
+# built-in data. Feet only, since nothing else touches the ball in the data, so a ball changing
+# course beside a knee or a hand is a ghost touch too (the figures: python_server/docs/evaluation.md, "Physics checks nothing optimises").
 NEAR_FOOT_DISTANCE = 0.06
-# m/s: a velocity change beyond physics (unexplained_velocity_change) above this is a touch. On the
-# built-in set, with no foot near, the figure stays under 0.01 m/s on a rolling ball (the unknown
-# deceleration of 0.5 - 1.0 m/s^2 costs that) and under 0.42 m/s in flight (a bounce a substep
-# away from a frame); 1 m/s leaves that a factor 2.4 and tolerates ~1.5 cm of frame-to-frame jitter
-# in a generated ball. The data's real touches change the velocity by 0.05 - 29 m/s, a third of
-# them by less than 1 m/s: a ghost touch gentler than that goes unseen.
+# m/s: a velocity change beyond physics (unexplained_velocity_change) above this is a touch: well
+# above what the data's untouched ball departs from the physics by, and above a generated ball's
+# jitter; a ghost touch gentler than this goes unseen (same section).
 TOUCH_THRESHOLD = 1.0
-# m above the radius height: the ball is in the air. Generated balls roll with a centimetre of
-# noise in their height; 2 cm up is off the ground for certain. (The data's last small hops of a
-# bounce, lower than this, are simply not checked.)
+# m above the radius height: the ball is in the air. Generated balls roll with about a centimetre
+# of noise in their height, so this is off the ground for certain; a bounce's last small hops are
+# not checked.
 AIRBORNE_MARGIN = 0.02
 # m: a free flight further than this from its ballistic path counts as bent (over_2cm).
 FLIGHT_DEVIATION_LIMIT = 0.02
 # Gauss-Newton steps of the ballistic fit. The path is affine in its start but for drag (and
 # landings and bounces): on a 1 s flight at 11 m/s one step leaves 1 mm, two 10 um, three 0.1 um.
 FIT_STEPS = 3
-# m/s: a one-frame rise of the ball's speed above this is a strike. The data's shots (and the
-# shots before celebrations) rise by 15 - 29 m/s in one frame; no other touch of the data raises
-# the speed by more than 4.7 m/s.
+# m/s: a one-frame rise of the ball's speed above this is a strike: between the data's shots and
+# its other touches (same section).
 STRIKE_SPEED_RISE = 8.0
 # m/s: below this horizontal speed the ball has no direction of travel to bend.
 MOVING_SPEED = 0.5

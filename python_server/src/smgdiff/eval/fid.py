@@ -9,14 +9,11 @@ measured in the same space); per skill, the Frechet distance between Gaussians f
 generated and the real projected windows, divided by K (so it reads per dimension, as CAMDM
 reports it); the FID is the mean over the skills, each counting once whatever its share.
 
-Why: the built-in test players give 21 to 87 segments a skill (105 to 435 windows, five
-overlapping ones a segment) against 128 feature dimensions, and unscaled, the first two principal
-directions (61% of the variance) decide FID; a handful of segments lie up to 10 standard
-deviations out along them, where the median is 1.1. So two halves of the real test windows score
-anywhere from 0.42 to 1.66 against each other (raw 128-d), and a tenth of the windows being of the
-wrong skill is mostly lost in that. Whitened, every kept direction counts alike; keeping the first
-K drops the dead units and the directions that are mostly estimation noise (DEFAULT_DIMENSION
-says how K was chosen).
+Why: with a few hundred windows a skill against 128 feature dimensions, unscaled FID is decided
+by its first two principal directions and a handful of outlying segments, so real windows score
+against real windows as far apart as the differences read from it. Whitened, every kept direction
+counts alike; keeping the first K drops the dead units and the directions that are mostly
+estimation noise (python_server/docs/evaluation.md, "Why a whitened space, and how K was chosen", has the figures).
 
 Bootstrap without copies: a resample of items gives each window a multiplicity (how often its
 item was drawn); Gaussians are fitted with those multiplicities as frequency weights, which is
@@ -32,18 +29,8 @@ import torch
 from ..skills import SKILLS
 from .intervals import Interval, percentile_interval
 
-# K, the dimension FID is measured in: the one that best tells a known difference from the
-# real-against-real floor. Measured for K in 4..64, unscaled and whitened, on the built-in set
-# (version 3, 60 players) with models/eval (82.1%): the test players' 256 segments of 130 frames,
-# windows from frame 10 every 15 frames (dribble 435, trick 105, shoot 110, stand 130, celebrate
-# 175, move 325 windows), against the training players' windows every 15 frames. The known
-# difference: a share of a set's windows replaced by windows of other skills, labelled as the
-# skill. Whitened K = 16 tells a 10% share of training windows apart from the train-vs-test floor
-# (above its 97.5th percentile) in 86% of draws (whitened K = 4: 18%, 8: 56%, 32: 68%, 64: 67%;
-# unscaled, any K up to the raw 128: 15-22%), and the paired bootstrap (stratified by skill)
-# separates a method of training segments with a quarter of them of the wrong skill from the same
-# method without in 10 of 10 trials (unscaled: 3-5 of 10). Floors at K = 16 (`floors`, its
-# defaults): half split 0.21 [0.14, 0.29], train vs test 0.11 [0.09, 0.13].
+# K, the dimension FID is measured in: the one that best told a known difference (a share of
+# windows of the wrong skill) from the real-against-real floor (python_server/docs/evaluation.md, "how K was chosen").
 DEFAULT_DIMENSION = 16
 FLOOR_DRAWS = 200
 # Directions with less than this share of the largest variance are numerically none.
@@ -220,9 +207,8 @@ def _all_items(indices: torch.Tensor) -> torch.Tensor:
 def fid_interval(generated: Windows, reference: Windows, indices: torch.Tensor) -> Interval:
     """FID of all items with its 95% bootstrap interval over the item resamples [R, N]
     (smgdiff.eval.intervals.resamples, stratified by skill). FID is biased upward in small samples
-    and a resample holds about 63% distinct items, so the interval can sit above the value (a
-    method of training players' real segments on the built-in test set: 0.137, interval 0.145 to
-    0.278): read a method's level against the floors, and compare methods by
+    and a resample holds about 63% distinct items, so the interval can sit above the value
+    (an example in python_server/docs/evaluation.md): read a method's level against the floors, and compare methods by
     fid_paired_difference, where that bias falls on both alike. For many methods, compute
     `resampled_fid` once each and combine with intervals.percentile_interval."""
     return percentile_interval(float(resampled_fid(generated, reference, _all_items(indices))[0]),

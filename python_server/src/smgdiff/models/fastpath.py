@@ -4,10 +4,9 @@ At batch 1 a denoising step is about a hundred small kernels on 45 tokens, and e
 spends about as long dispatching them as computing. Inductor fuses the pointwise work (layer
 norms, GELU, residual adds, the step embedding) into a few C++ loops; `freezing` turns the
 weights into graph constants and folds what depends only on them; `cpp_wrapper` calls the
-kernels from C++ instead of Python. One step of the default fast model on the 2-core CPU took
-about 1.0 ms this way against 2.1 ms eager; TorchScript (trace, freeze, optimize_for_inference)
-took 1.2-1.3 ms, ONNX Runtime 1.0 ms (so not worth a dependency), mode "max-autotune" no less
-at four times the compile time, and bfloat16 autocast 1.8 ms. `smgdiff bench model` times it.
+kernels from C++ instead of Python. It halves a step of the default fast model on the 2-core CPU;
+the alternatives tried (TorchScript, ONNX Runtime, "max-autotune", bfloat16) did no better
+(python_server/docs/models.md, "Sizes and execution paths"). `smgdiff bench model` times it.
 
 The first call of each input shape compiles (tens of seconds on a 2-core CPU, less once
 Inductor's on-disk cache is warm); later calls reuse the graph. Freezing applies when gradients

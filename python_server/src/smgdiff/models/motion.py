@@ -52,18 +52,15 @@ class MotionConfig(TransformerConfig):
     skill_guidance: float = 1.0
     # Which skills get that guidance (names; empty: all) and on what share of the steps, the
     # noisiest first; the defaults guide every skill on every step. The shipped models/demo guides
-    # shots only, at weight 2 on the first 2 of 8 steps (`make train` ships it so): over four
-    # evaluation seeds that raised recognised shots from 46% to 52% and the strike's speed jump
-    # from 7.6 to 10 m/s, while the other skills barely moved when guided; guiding every step did
-    # no better. Guiding only where it pays keeps its cost off every other generation.
+    # shots only, at weight 2 on the first 2 of 8 steps (`make train` ships it so): the other skills
+    # barely moved when guided, and guiding only where it pays keeps its cost off every other
+    # generation (python_server/docs/models.md, "Skill guidance").
     skill_guidance_skills: tuple = ()
     skill_guidance_share: float = 1.0
     # Loss weights. L_simple is MSE on normalised features; the FK terms are in metres, so their
-    # weights bring them to the size of L_simple once training has settled, and none dominates.
-    # Measured on the built-in set (fast config, batch 64, 800 steps): L_simple 0.27, velocity
-    # 0.06, joint positions 0.022 m^2 (15 cm RMS), planted-foot velocity 0.011 (m/frame)^2. At
-    # initialisation random rotations make the FK terms 100 times larger (positions 1.5-2, foot
-    # about 1) for the first hundred steps or so; gradient clipping keeps that phase harmless.
+    # weights bring them to the size of L_simple once training has settled, and none dominates
+    # (the terms' sizes: python_server/docs/training.md, "Loss weights"). Early on random rotations
+    # make the FK terms far larger; gradient clipping keeps that phase harmless.
     loss_simple: float = 1.0
     loss_velocity: float = 1.0     # MSE of frame-to-frame differences of normalised features
     loss_position: float = 10.0    # MSE of FK joint positions, m^2

@@ -146,9 +146,9 @@ class Pipeline:
         """[B] skills, [B, K, 4] waypoints, [B, 10, 4] past -> [B, 45, 4] future trajectory.
 
         The TGM's samples are smoothed over time (`trajectory_smoothing`) together with the past,
-        so they also start where the past ends: the CPU-trained TGM's frame-to-frame noise
-        (root acceleration 37 m/s^2 where the data has 0.8) would otherwise shake the body the
-        motion model puts on the trajectory. The motion model was trained on smoothed
+        so they also start where the past ends: the CPU-trained TGM's frame-to-frame noise (its
+        root acceleration: python_server/docs/models.md) would otherwise shake the body the motion model
+        puts on the trajectory. The motion model was trained on smoothed
         trajectories as well (smgdiff.data.windows)."""
         stats = self.trajectory_stats
         condition = TrajectoryCondition.of(skill.to(self.device), stats.normalise(waypoints.to(self.device)),

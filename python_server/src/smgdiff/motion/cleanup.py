@@ -31,13 +31,12 @@ test trick's joints by 1.4 cm on average and rounds a fast foot off by up to 12 
    the ball up to physics, where the division would blow the remaining noise up. The smoothing
    keeps edges: frames whose ball velocities differ by much more than `ball_edge_speed` barely
    average together, so a shot stays a one-frame jump in ball speed instead of a ramp over
-   five frames. (Smoothing the decoded position instead, with w_b recomputed from it, gave a
-   smoother ball but a much worse FID: the model's w_b and relative ball do not agree, and
-   recomputing one from the other compounds the error.)
+   five frames. The rows are smoothed as features, not as a decoded position: the model's w_b
+   and relative ball do not agree, and recomputing one from the other compounds the error
+   (python_server/docs/cleanup.md, "Measurements behind the defaults").
 5. **Grounding the stance.** The denoiser does not know the body it is posed on: a standing
    player's pelvis drifts towards the training players' usual height, so on a shorter player's
-   skeleton both feet float (in `make samples`' stand, 7.6 cm above the pitch after two seconds,
-   the toes too high to lock, and the evaluator reads a trick). On frames where the model's labels
+   skeleton both feet float, the toes too high to lock. On frames where the model's labels
    say both toes are planted, the root is lowered by the height of the lower toe above the
    planted height (never raised), that correction smoothed over time (`ground_sigma` frames)
    across the frames without such a label. Only the skills in `ground_skills` get it (see there).

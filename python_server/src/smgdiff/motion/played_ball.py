@@ -26,9 +26,9 @@ BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
 UNKNOWN_DISTANCE = 1000.0
 # m/s: the fastest a released ball leaves the foot (a hard shot is about 30).
 MAX_RELEASE_SPEED = 40.0
-# m/s: a ball on the pitch moving slower than this lies still until a foot touches it. The model's
-# creep is about 0.2 m/s; 1.6% of the built-in data's rolling frames are slower (a roll coming to
-# rest), and the data played this way keeps its ball (tests/test_played_ball.py).
+# m/s: a ball on the pitch moving slower than this lies still until a foot touches it: above the
+# model's creep, below nearly every rolling frame of the data (python_server/docs/models.md, "The played ball"),
+# and the data played this way keeps its ball (tests/test_played_ball.py).
 REST_SPEED = 0.5
 # m: a touch hands a still ball back to the model only where the model's ball, on the frame before
 # the touch, was this near the ball as it lies (the ball then jumps by that much as the foot meets

@@ -26,9 +26,8 @@ from ..soccerx import MANIFEST, write_clip
 from . import generate
 from .players import Player, sample_players
 
-# Bumped whenever the same seed would give different clips. 2: shots out of a dribble and the
-# approach to a trick are dribbled (in 1 the scripted touch kept every dribble touch out).
-# 3: 60 players in train, validation and test groups (40 / 10 / 10; 2 had 18 train and 6 test).
+# Bumped whenever the same seed would give different clips; what each version changed is in
+# python_server/CHANGELOG.md.
 GENERATOR = "smgdiff-synth 3"
 
 CLIPS_PER_PART = 100
