@@ -35,12 +35,13 @@ DEMO_RECORDING ?= tests/recordings/trick-shoot-celebrate.jsonl
 DEMO_PORT ?= 5555
 demo: setup
 	@mkdir -p out
-	@OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff serve --model models/demo --port $(DEMO_PORT) --tcp-port 0 \
+	@OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff serve --model models/demo --port $(DEMO_PORT) --tcp-port 0 --ws-port 0 \
 		2> out/demo-server.log & server=$$!; trap "kill $$server 2>/dev/null; wait $$server" EXIT; \
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff replay $(DEMO_RECORDING) --server zmq://127.0.0.1:$(DEMO_PORT) \
 		--wait 120 --gif out/demo.gif --report out/demo-report.json
 
-# Serve the shipped model for the Unity client (ZeroMQ 5555, plain TCP 5556; Ctrl-C stops it).
+# Serve the shipped model for the Unity client (ZeroMQ 5555, plain TCP 5556; WebSocket and the
+# web page on 5557; Ctrl-C stops it).
 serve: setup
 	$(VENV)/bin/smgdiff serve --model models/demo
 

@@ -34,7 +34,7 @@ def test_the_shipped_recordings_cover_every_skill_and_switch_skills():
     assert switches >= 5
 
 
-@pytest.mark.parametrize("transport", ["zmq", "tcp"])
+@pytest.mark.parametrize("transport", ["zmq", "tcp", "ws"])
 def test_every_shipped_recording_replays_and_its_assertions_hold(demo_server, transport, tmp_path):
     report_path = tmp_path / "report.json"
     code = main(["replay", *map(str, RECORDINGS), "--server", f"{transport}://127.0.0.1:{demo_server.ports[transport]}",

@@ -1,5 +1,5 @@
 """The server as a real process (`smgdiff serve` on a tiny random model) on real sockets: a
-session over each transport, every kind of bad input answered while another client keeps
+session over each transport (ZeroMQ, plain TCP, WebSocket), every kind of bad input answered while another client keeps
 playing, batching of concurrent sessions, order, determinism, resume, token, limits, stop."""
 import math
 import signal
@@ -18,7 +18,8 @@ from smgdiff.server.protocol import (VERSION, Config, Configured, Control, Error
 from smgdiff.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS
 from smgdiff.skills import SKILLS
 
-TRANSPORTS = ("zmq", "tcp")
+TRANSPORTS = ("zmq", "tcp", "ws")
+CONNECTED = ("tcp", "ws")   # one connection, one session: a fatal error or bye closes it
 LIMIT = 4096          # the test servers' max message size, so an oversized message is cheap
 TOKEN = "s3cret"
 IDLE_S = 2.0          # the strict server's idle timeout
@@ -104,7 +105,7 @@ def test_a_session_from_hello_to_bye(server, transport):
     assert client.control((0.0, 0.0), 0.0, "stand").start_frame == 0
     assert isinstance(client.ping(time=3.0), Pong)
     client.bye()
-    if transport == "tcp":
+    if transport in CONNECTED:
         assert closed(client)
     else:
         with pytest.raises(ClientError, match="no_session"):
@@ -175,7 +176,7 @@ def test_version_mismatch_is_fatal(server, transport):
         with pytest.raises(ClientError) as caught:
             client.hello(version="2.0")
         assert caught.value.code == "version_mismatch" and caught.value.fatal
-        if transport == "tcp":
+        if transport in CONNECTED:
             assert closed(client)
         else:
             assert client.hello().version == VERSION
@@ -234,8 +235,9 @@ def test_a_tcp_client_vanishing_mid_message_leaves_nothing_behind(server, bystan
         assert not other.welcome.resumed, "a closed TCP connection ends its session"
 
 
-def test_queued_requests_are_answered_in_order(server):
-    with server.session("tcp") as client:
+@pytest.mark.parametrize("transport", CONNECTED)
+def test_queued_requests_are_answered_in_order(server, transport):
+    with server.session(transport) as client:
         def move(seq):
             return Control(seq=seq, time=0.0, direction=(0.0, 1.0), intensity=0.9, skill="move", frames=10)
         sent = [Ping(seq=1, time=0.0), move(2), Config(seq=3, feel={"apply_frames": 5}), move(4), Ping(seq=5, time=0.0),
@@ -250,7 +252,7 @@ def test_queued_requests_are_answered_in_order(server):
 
 
 def test_eight_concurrent_sessions_share_batches(server):
-    clients = [server.session(TRANSPORTS[i % 2], seed=i) for i in range(8)]
+    clients = [server.session(TRANSPORTS[i % len(TRANSPORTS)], seed=i) for i in range(8)]
     batches = []
     for round_ in range(6):
         for i, client in enumerate(clients):   # every client's control is out before any reply is read
@@ -280,9 +282,10 @@ def play_script(client: Client) -> list[np.ndarray]:
 
 
 def test_the_same_seed_and_messages_give_the_same_frames(server):
-    first, second = play_script(server.connect("zmq")), play_script(server.connect("tcp"))
-    for a, b in zip(first, second):
-        np.testing.assert_array_equal(a, b)
+    first, *others = (play_script(server.connect(transport)) for transport in TRANSPORTS)
+    for other in others:
+        for a, b in zip(first, other):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_a_zeromq_client_resumes_its_session_from_a_new_connection(server):
@@ -299,8 +302,9 @@ def test_a_zeromq_client_resumes_its_session_from_a_new_connection(server):
     old.close()
 
 
-def test_a_session_held_by_a_live_tcp_connection_is_not_taken_over(server):
-    with server.session("tcp") as holder, server.session("zmq", resume=holder.welcome.session) as other:
+@pytest.mark.parametrize("transport", CONNECTED)
+def test_a_session_held_by_a_live_connection_is_not_taken_over(server, transport):
+    with server.session(transport) as holder, server.session("zmq", resume=holder.welcome.session) as other:
         assert not other.welcome.resumed and other.welcome.session != holder.welcome.session
         assert holder.control((0.0, 1.0), 0.5, "dribble").count == 1
 
@@ -312,14 +316,14 @@ def test_the_token_is_required(strict_server, transport):
             with pytest.raises(ClientError) as caught:
                 client.hello(token=token)
             assert caught.value.code == "unauthorized" and caught.value.fatal
-            if transport == "tcp":
+            if transport in CONNECTED:
                 assert closed(client)
     with strict_server.session(transport, token=TOKEN) as client:
         client.bye()
 
 
 def test_max_sessions(strict_server):
-    first, second = (strict_server.session(transport, token=TOKEN) for transport in TRANSPORTS)
+    first, second = (strict_server.session(transport, token=TOKEN) for transport in ("zmq", "ws"))
     with strict_server.connect("tcp") as third:
         with pytest.raises(ClientError) as caught:
             third.hello(token=TOKEN)
@@ -340,7 +344,7 @@ def test_idle_sessions_time_out_and_pinging_ones_do_not(strict_server, transport
         busy.ping()
         time.sleep(IDLE_S / 4)
     assert "send ping" in error_reply(idle, "idle_timeout", fatal=True).message
-    if transport == "tcp":
+    if transport in CONNECTED:
         assert closed(idle)
     assert busy.control((0.0, 1.0), 0.5, "dribble").count == 1
     busy.bye()

@@ -75,7 +75,8 @@ def register_server(bench_commands):
     server.add_argument("--clients", metavar="N", type=int, nargs="+", default=[1, 8, 32],
                         help="client counts, one row each (default 1 8 32)")
     server.add_argument("--seconds", metavar="S", type=float, default=10.0, help="seconds per row (default 10)")
-    server.add_argument("--transport", choices=("zmq", "tcp"), default="zmq", help="how the clients connect (default zmq)")
+    server.add_argument("--transport", choices=("zmq", "tcp", "ws"), default="zmq",
+                        help="how the clients connect: ZeroMQ, plain TCP or WebSocket (default zmq)")
     server.add_argument("--threads", metavar="T", type=int, default=1, help="the server's torch threads (default 1)")
     server.add_argument("--no-guidance", action="store_true", help="serve without contact guidance")
     server.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",

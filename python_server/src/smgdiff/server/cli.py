@@ -31,11 +31,12 @@ def register(commands):
 
 def register_serve(commands):
     serve = commands.add_parser(
-        "serve", help="run the inference server (ZeroMQ and plain TCP)",
-        description="Serve a model to clients over ZeroMQ (DEALER -> ROUTER) and plain TCP (4-byte "
-                    "little-endian length + msgpack), both speaking protocol/PROTOCOL.md. Each client "
-                    "gets a session with its own player; all controls due in a tick go through the "
-                    "model as one batch. Logs go to stderr; SIGINT or SIGTERM stops it cleanly.")
+        "serve", help="run the inference server (ZeroMQ, plain TCP and WebSocket)",
+        description="Serve a model to clients over ZeroMQ (DEALER -> ROUTER), plain TCP (4-byte "
+                    "little-endian length + msgpack) and WebSocket (one binary message each, beside the "
+                    "web page on the same port), all speaking protocol/PROTOCOL.md. Each client gets a "
+                    "session with its own player; all controls due in a tick go through the model as one "
+                    "batch. Logs go to stderr; SIGINT or SIGTERM stops it cleanly.")
     serve.add_argument("--model", metavar="DIR", type=Path, default=Path("models/demo"),
                        help="folder with trajectory.pt and motion.pt (default models/demo)")
     serve.add_argument("--host", default="127.0.0.1",
@@ -44,6 +45,7 @@ def register_serve(commands):
     serve.add_argument("--port", type=int, default=5555, help="ZeroMQ port (default 5555; 0 picks a free one)")
     serve.add_argument("--tcp-port", type=int, default=5556,
                        help="plain TCP port (default 5556; 0 picks a free one)")
+    add_web_options(serve, 5557)
     serve.add_argument("--token", default=os.environ.get("SMGDIFF_TOKEN"),
                        help="shared secret clients must send in hello (default: $SMGDIFF_TOKEN); required "
                             "off loopback")
@@ -69,6 +71,14 @@ def register_serve(commands):
     serve.set_defaults(run=run_serve)
 
 
+def add_web_options(parser, port: int) -> None:
+    parser.add_argument("--ws-port", type=int, default=port,
+                        help=f"WebSocket port, which also serves the web page (default {port}; 0 picks a free one)")
+    parser.add_argument("--origin", action="append", default=[], metavar="ORIGIN",
+                        help="a web page origin allowed to open a WebSocket besides the server's own page, "
+                             "e.g. http://localhost:8000 (repeatable); any other Origin gets HTTP 403")
+
+
 def run_serve(args) -> int:
     from ..control.controller import Control, Engine
     from .server import Server, ServerSettings
@@ -77,7 +87,10 @@ def run_serve(args) -> int:
         if args.threads < 1:
             raise UserError(f"--threads must be at least 1, got {args.threads}")
         torch.set_num_threads(args.threads)
-    settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, token=args.token,
+    from ..web import PAGE
+
+    settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
+                              origins=tuple(args.origin), page=PAGE, token=args.token,
                               max_sessions=args.max_sessions, idle_timeout_s=args.idle_timeout,
                               max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every)
     settings.validate()   # before the model loads: a mistake in the options shows at once
@@ -136,7 +149,8 @@ def register_replay(commands):
                     "an assertion of a recording fails, 2 on an error (no server, a bad file).")
     replay.add_argument("files", nargs="+", type=Path, metavar="FILE", help="recordings (.jsonl)")
     replay.add_argument("--server", default="zmq://127.0.0.1:5555", metavar="ADDR",
-                        help="zmq://HOST:PORT (ZeroMQ) or tcp://HOST:PORT (plain TCP); default zmq://127.0.0.1:5555")
+                        help="zmq://HOST:PORT (ZeroMQ), tcp://HOST:PORT (plain TCP) or ws://HOST:PORT "
+                             "(WebSocket); default zmq://127.0.0.1:5555")
     replay.add_argument("--realtime", action="store_true",
                         help="send each event at its recorded time (default: back to back, as fast as replies come)")
     replay.add_argument("--report", type=Path, metavar="OUT.json",

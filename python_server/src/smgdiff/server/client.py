@@ -1,6 +1,6 @@
 """A small Python client for the server, over either transport (used by `smgdiff replay` and tests).
 
-    with Client.connect("zmq://127.0.0.1:5555") as client:     # or "tcp://127.0.0.1:5556"
+    with Client.connect("zmq://127.0.0.1:5555") as client:     # or tcp://127.0.0.1:5556, ws://127.0.0.1:5557
         welcome = client.hello(seed=7)
         frames = client.control((0.0, 1.0), 0.8, "dribble")   # numpy arrays: frames.root, ...
         client.bye()
@@ -10,8 +10,11 @@ there for pipelining and for sending what a well-behaved client would not.
 """
 import socket
 from collections import deque
+from contextlib import ExitStack
 
 import zmq
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect as websocket_connect
 
 from .. import __version__
 from .protocol import (VERSION, Bye, Config, Configured, Control, Error, Frames, FrameReader, Hello, Message, Ping,
@@ -81,13 +84,46 @@ class TcpTransport:
         self.socket.close()
 
 
+class WebSocketTransport:
+    """One binary WebSocket message per protocol message. `origin` is the Origin header to send
+    (none by default, as a program that is not a page)."""
+
+    def __init__(self, host: str, port: int, timeout_s: float, origin: str | None = None):
+        # Entered as a context: websockets 17 warns when a connection is opened otherwise.
+        self.stack = ExitStack()
+        self.socket = self.stack.enter_context(websocket_connect(
+            f"ws://{host}:{port}/", origin=origin, open_timeout=timeout_s, max_size=MAX_REPLY_BYTES, compression=None))
+
+    def send(self, payload: bytes) -> None:
+        self.socket.send(payload)
+
+    def receive(self, timeout_s: float) -> bytes:
+        try:
+            message = self.socket.recv(timeout=timeout_s)
+        except ConnectionClosed:
+            raise ServerClosed("the server closed the connection") from None
+        if isinstance(message, str):
+            raise ConnectionError("the server sent a text WebSocket message; protocol messages are binary")
+        return message
+
+    def close(self) -> None:
+        self.stack.close()
+
+
+TRANSPORTS = {"zmq": "ZeroMQ", "tcp": "plain TCP", "ws": "WebSocket"}
+
+
 def open_transport(address: str, timeout_s: float):
     scheme, _, rest = address.partition("://")
-    host, _, port = rest.rpartition(":")
-    if scheme not in ("zmq", "tcp") or not host or not port.isdigit():
-        raise ValueError(f"server address {address!r} must be zmq://HOST:PORT (ZeroMQ) or tcp://HOST:PORT "
-                         "(plain TCP), e.g. zmq://127.0.0.1:5555")
-    return ZmqTransport(host, int(port)) if scheme == "zmq" else TcpTransport(host, int(port), timeout_s)
+    host, _, port = rest.rstrip("/").rpartition(":")
+    if scheme not in TRANSPORTS or not host or not port.isdigit():
+        raise ValueError(f"server address {address!r} must be zmq://HOST:PORT (ZeroMQ), tcp://HOST:PORT "
+                         "(plain TCP) or ws://HOST:PORT (WebSocket), e.g. zmq://127.0.0.1:5555")
+    if scheme == "zmq":
+        return ZmqTransport(host, int(port))
+    if scheme == "tcp":
+        return TcpTransport(host, int(port), timeout_s)
+    return WebSocketTransport(host, int(port), timeout_s)
 
 
 class Client:

@@ -8,20 +8,21 @@ from pathlib import Path
 
 from ..errors import UserError
 
-READY = re.compile(r"serving on zeromq port (\d+) and tcp port (\d+)")   # the server's start-up log line
+# The server's start-up log line.
+READY = re.compile(r"serving on zeromq port (\d+) and tcp port (\d+) and websocket port (\d+)")
 STARTUP_S = 180.0
 
 
 class ServerProcess:
-    """Starts `smgdiff serve --model MODEL --port 0 --tcp-port 0 OPTIONS...` with its log in
-    `log_path` and waits until it listens; `ports` then holds {"zmq": port, "tcp": port}."""
+    """Starts `smgdiff serve --model MODEL --port 0 --tcp-port 0 --ws-port 0 OPTIONS...` with its log in
+    `log_path` and waits until it listens; `ports` then holds {"zmq": port, "tcp": port, "ws": port}."""
 
     def __init__(self, model_dir, log_path, *options: str, threads: int = 1, startup_s: float = STARTUP_S):
         self.log_path = Path(log_path)
         with open(self.log_path, "w") as log:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "smgdiff", "serve", "--model", str(model_dir), "--port", "0", "--tcp-port",
-                 "0", "--threads", str(threads), *options],
+                 "0", "--ws-port", "0", "--threads", str(threads), *options],
                 stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "OMP_NUM_THREADS": str(threads)})
         deadline = time.monotonic() + startup_s
         while not (ready := READY.search(self.log())):
@@ -30,7 +31,7 @@ class ServerProcess:
                 self.process.wait()
                 raise UserError(f"the server did not start:\n{self.log()}")
             time.sleep(0.1)
-        self.ports = {"zmq": int(ready[1]), "tcp": int(ready[2])}
+        self.ports = {"zmq": int(ready[1]), "tcp": int(ready[2]), "ws": int(ready[3])}
 
     def log(self) -> str:
         return self.log_path.read_text()

@@ -1,5 +1,6 @@
-"""`smgdiff serve`: one pyzmq poll loop for both transports, a session per client, and every
-control that is due in a tick played through the model as one batch.
+"""`smgdiff serve`: one pyzmq poll loop for the three transports (ZeroMQ, plain TCP, WebSocket),
+a session per client, and every control that is due in a tick played through the model as one
+batch.
 
 A tick: wait for input, read everything that arrived, then answer each connection's requests
 in the order they came. Requests other than `control` are answered as they come up; controls
@@ -15,6 +16,7 @@ import threading
 import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import zmq
@@ -29,6 +31,7 @@ from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_
                        Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
                        build_welcome, encode_message, major, parse_client)
 from .transport import Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
+from .websocket import WebSocketEndpoint
 
 log = logging.getLogger("smgdiff.server")
 
@@ -42,6 +45,9 @@ class ServerSettings:
     host: str = "127.0.0.1"
     port: int = 5555                 # ZeroMQ; 0 picks a free port
     tcp_port: int = 5556             # plain TCP; 0 picks a free port
+    ws_port: int = 5557              # WebSocket and the web page; 0 picks a free port
+    origins: tuple = ()              # page origins allowed besides the server's own
+    page: Path | None = None         # folder served over HTTP on the WebSocket port
     token: str | None = None
     max_sessions: int = MAX_SESSIONS
     idle_timeout_s: float = IDLE_TIMEOUT_S
@@ -57,6 +63,10 @@ class ServerSettings:
                 raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
         if not self.idle_timeout_s > 0:
             raise UserError(f"--idle-timeout must be positive, got {self.idle_timeout_s}")
+        for origin in self.origins:
+            if not origin.startswith(("http://", "https://")) or origin.endswith("/"):
+                raise UserError(f"--origin {origin!r} must be a page's origin as a browser sends it: scheme, "
+                                "host and port, with no path (e.g. http://localhost:8000)")
 
 
 @dataclass
@@ -142,14 +152,16 @@ class Server:
         self.engine, self.settings = engine, settings
         self.context = zmq.Context()
         self.endpoints = {}
+        web = {"origins": settings.origins, "page": settings.page}
         try:
-            for endpoint, port in ((ZmqEndpoint, settings.port), (TcpEndpoint, settings.tcp_port)):
+            for endpoint, port, options in ((ZmqEndpoint, settings.port, {}), (TcpEndpoint, settings.tcp_port, {}),
+                                            (WebSocketEndpoint, settings.ws_port, web)):
                 self.endpoints[endpoint.transport] = endpoint(self.context, settings.host, port,
-                                                              settings.max_message_bytes)
-        except zmq.ZMQError as error:
+                                                              settings.max_message_bytes, **options)
+        except (zmq.ZMQError, OSError) as error:
             self.close()
             raise UserError(f"cannot listen on {settings.host} port {port}: {error}; is another server "
-                            "running there? Pick another --port / --tcp-port") from None
+                            "running there? Pick another --port / --tcp-port / --ws-port") from None
         self.poller = zmq.Poller()
         for endpoint in self.endpoints.values():
             self.poller.register(endpoint.socket, zmq.POLLIN)
@@ -174,8 +186,8 @@ class Server:
         if threading.current_thread() is threading.main_thread():
             for number in (signal.SIGINT, signal.SIGTERM):
                 previous[number] = signal.signal(number, self._on_signal)
-        log.info("serving on zeromq port %d and tcp port %d (host %s, protocol %s, model %s, %s)",
-                 self.ports["zmq"], self.ports["tcp"], self.settings.host, VERSION,
+        log.info("serving on zeromq port %d and tcp port %d and websocket port %d (host %s, protocol %s, "
+                 "model %s, %s)", self.ports["zmq"], self.ports["tcp"], self.ports["ws"], self.settings.host, VERSION,
                  ", ".join(self.engine.model_ids.values()), "token required" if self.settings.token else "no token")
         try:
             while not self.stopping:
@@ -252,7 +264,7 @@ class Server:
             if isinstance(request, Control) and connection.session is not None:
                 return arrival, request
             self.answer(connection, request)
-        if connection.open and connection.session is None and connection.peer.transport == "zmq":
+        if connection.open and connection.session is None and not self.connected(connection):
             # A ZeroMQ peer without a session holds nothing; it comes back with its next message.
             del self.connections[connection.peer]
         return None
@@ -326,14 +338,14 @@ class Server:
                  controller.seed)
 
     def take_over(self, session_id: str, connection: Connection) -> Session | None:
-        """The session `session_id` for a reconnected client, unless it is gone or a live TCP
-        connection holds it. A ZeroMQ peer cannot be seen to go, so its session moves over."""
+        """The session `session_id` for a reconnected client, unless it is gone or a live TCP or
+        WebSocket connection holds it. A ZeroMQ peer cannot be seen to go, so its session moves over."""
         session = self.sessions.get(session_id)
         if session is None:
             return None
         holder = session.connection
         if holder is not None and holder.open:
-            if holder.peer.transport == "tcp":
+            if self.connected(holder):
                 return None
             holder.session = None
         return session
@@ -420,10 +432,15 @@ class Server:
         self.connections.pop(connection.peer, None)
         self.endpoints[connection.peer.transport].close_peer(connection.peer)
 
+    def connected(self, connection: Connection) -> bool:
+        """A TCP or WebSocket connection, as against a ZeroMQ identity (which holds no connection)."""
+        return self.endpoints[connection.peer.transport].connected
+
     def finish(self, connection: Connection, reason: str) -> None:
-        """The session ends; a TCP connection closes with it (a ZeroMQ peer may say hello again)."""
+        """The session ends; a TCP or WebSocket connection closes with it (a ZeroMQ peer may say
+        hello again)."""
         self.end_session(connection, reason)
-        if connection.peer.transport == "tcp":
+        if self.connected(connection):
             self.disconnect(connection)
             log.info("%s closed (%s)", connection.name, reason)
 
@@ -436,6 +453,6 @@ class Server:
     def expire_idle(self, now: float) -> None:
         limit = self.settings.idle_timeout_s
         for connection in list(self.connections.values()):
-            if now - connection.last_seen > limit and (connection.session or connection.peer.transport == "tcp"):
+            if now - connection.last_seen > limit and (connection.session or self.connected(connection)):
                 self.refuse(connection, ProtocolError("idle_timeout", f"no message for {limit:g} s; send ping "
                                                       "when there is no input to send"))

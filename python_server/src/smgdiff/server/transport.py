@@ -25,7 +25,7 @@ LATE_NOTICE_S = 10.0            # how long a close notice may trail a close the 
 
 @dataclass(frozen=True)
 class Peer:
-    transport: str      # "zmq" or "tcp"
+    transport: str      # "zmq", "tcp" or "ws"
     identity: bytes     # ZeroMQ routing id (of the DEALER, or of the TCP connection)
 
 
@@ -66,6 +66,7 @@ def _peer_address(part: zmq.Frame) -> str:
 class Endpoint:
     """One bound socket. Subclasses turn its reads into Events."""
     transport = ""
+    connected = False   # True where a peer is a connection: one session at most, closed with it
 
     def __init__(self, context: zmq.Context, socket_type: int, host: str, port: int, max_message_bytes: int):
         self.max_message_bytes = max_message_bytes
@@ -148,6 +149,7 @@ class ZmqEndpoint(Endpoint):
 
 class TcpEndpoint(Endpoint):
     transport = "tcp"
+    connected = True
 
     def __init__(self, context, host, port, max_message_bytes):
         self.readers: dict[bytes, FrameReader] = {}
