@@ -34,11 +34,11 @@ KNOWN_LIMITS = """\
 - The TGM's variety loss gives diversity from noise, but nothing checks that every hypothesis is
   plausible for every control.
 - Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
-  on the generated ball's jitter: a foot is at the ball on about 30% of the frames, where the data
-  has 13% (python_server/docs/evaluation.md, "Ball on foot"). Leaving dribbles out brings that down but costs the
-  recorded plays, where tricks and shots follow a dribble.
+  on the generated ball's jitter: a foot is at the ball far more often than in the data ("Ball on
+  foot" under "What it does" above). Leaving dribbles out brings that down but costs the recorded
+  plays, where tricks and shots follow a dribble.
 - The ball obeys physics only once the model lets it go: while the model has it, its velocity
-  changes with no foot at it (ghost touches, about 2-3% of the frames; the data has none) and an
+  changes with no foot at it (ghost touches, under "What it does" above; the data has none) and an
   airborne ball may be carried off its ballistic path (python_server/docs/evaluation.md, "Ball physics").
 - With the player standing and the ball in reach, the model lets the ball creep to his feet with
   no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
