@@ -21,6 +21,10 @@ JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 FOOT_JOINTS = (JOINT_INDEX["l_ankle"], JOINT_INDEX["r_ankle"], JOINT_INDEX["l_foot"], JOINT_INDEX["r_foot"])
 LEFT_FOOT_JOINTS = (JOINT_INDEX["l_ankle"], JOINT_INDEX["l_foot"])
 RIGHT_FOOT_JOINTS = (JOINT_INDEX["r_ankle"], JOINT_INDEX["r_foot"])
+# The pelvis and both legs down to the foot joints: all that places the feet (contact guidance,
+# the foot lock), as a `Skeleton.forward_kinematics(joints=...)` chain.
+LEG_CHAIN = tuple(JOINT_INDEX[name] for name in ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_ankle", "r_ankle",
+                                                 "l_foot", "r_foot"))
 
 # Offset of each joint from its parent in the rest pose (T-pose, arms along +/-X), metres.
 # The left side is written once and mirrored, so the body is symmetric by construction.
@@ -84,7 +88,8 @@ class Skeleton:
         chain = [JOINT_INDEX[n] for n in ("l_hip", "l_knee", "l_ankle", "l_foot")]
         return float(-o[..., chain, 1].sum(-1).mean())
 
-    def forward_kinematics(self, local_rotations: torch.Tensor, root_translation: torch.Tensor):
+    def forward_kinematics(self, local_rotations: torch.Tensor, root_translation: torch.Tensor,
+                           joints: tuple | None = None):
         """Global joint positions and rotations.
 
         local_rotations: [..., 24, 3, 3] (joint 0 is the global orientation).
@@ -92,20 +97,34 @@ class Skeleton:
         Returns positions [..., 24, 3] and global rotations [..., 24, 3, 3].
         Skeleton offsets broadcast against the leading dims: [24, 3] for all, or [B, 24, 3]
         against [B, T, ...] inputs.
+        `joints`: only these joints, a chain like LEG_CHAIN (the pelvis first, every joint after
+        its parent); local_rotations and the results then hold them alone, in that order. Each
+        joint is computed as the whole tree computes it, so its values are the same.
         """
+        chain = range(NUM_JOINTS) if joints is None else _checked_chain(joints)
         lead = local_rotations.shape[:-3]
         offsets = self.offsets.to(local_rotations)
+        if joints is not None:
+            offsets = offsets[..., list(chain), :]
         if offsets.dim() == 3 and len(lead) > 1:  # [B, 24, 3] against [B, T, ...]
             offsets = offsets.reshape(offsets.shape[:1] + (1,) * (len(lead) - 1) + offsets.shape[1:])
-        offsets = offsets.expand(lead + (NUM_JOINTS, 3)).unbind(-2)
+        offsets = offsets.expand(lead + (len(chain), 3)).unbind(-2)
         # unbind, not one index per joint: the backward of 24 indexings writes 24 zero tensors of
         # the whole input's size, a fifth of a motion training step's time.
         local = local_rotations.unbind(-3)
+        at = {joint: i for i, joint in enumerate(chain)}
         rotations = [local[0]]
         positions = [root_translation]
-        for joint in range(1, NUM_JOINTS):
-            parent = PARENTS[joint]
+        for i in range(1, len(chain)):
+            parent = at[PARENTS[chain[i]]]
             parent_rotation = rotations[parent]
-            positions.append(positions[parent] + (parent_rotation @ offsets[joint][..., None])[..., 0])
-            rotations.append(parent_rotation @ local[joint])
+            positions.append(positions[parent] + (parent_rotation @ offsets[i][..., None])[..., 0])
+            rotations.append(parent_rotation @ local[i])
         return torch.stack(positions, dim=-2), torch.stack(rotations, dim=-3)
+
+
+def _checked_chain(joints: tuple) -> tuple:
+    joints = tuple(joints)
+    if not joints or joints[0] != 0 or any(PARENTS[joint] not in joints[:i] for i, joint in enumerate(joints) if i):
+        raise ValueError(f"joints {joints} are not a chain from the pelvis (each joint after its parent)")
+    return joints

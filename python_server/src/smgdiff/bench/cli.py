@@ -7,6 +7,7 @@ from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
 from ..models.train import TASKS
+from .compare import run_compare
 from .model import run_model_bench
 from .server import run_server_bench
 from .train import STAGES, run_train_bench
@@ -21,6 +22,7 @@ def register(commands):
     register_model(bench_commands)
     register_server(bench_commands)
     register_train(bench_commands)
+    register_compare(bench_commands)
 
 
 def register_model(bench_commands):
@@ -43,6 +45,9 @@ def register_model(bench_commands):
                        help="torch intra-op threads (default: torch's choice, one per core)")
     model.add_argument("--path", choices=(*EXECUTION_PATHS, "both"), default="both",
                        help="execution path: eager, compile (torch.compile) or both (default)")
+    model.add_argument("--served-only", action="store_true",
+                       help="only the served rows: the whole served generation (Engine.step_many, as the "
+                            "server runs it) per skill at batch 1 and for 32 players, by stage, against the floor")
     add_skill_guidance_option(model)
     model.set_defaults(run=run_model)
 
@@ -59,7 +64,8 @@ def run_model(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
-    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance_options(args))
+    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance_options(args),
+                    served_only=args.served_only)
     return 0
 
 
@@ -132,4 +138,35 @@ def run_train(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     run_train_bench(args.data, kinds, args.batch_size, args.steps, args.warmup, args.config)
+    return 0
+
+
+def register_compare(bench_commands):
+    compare = bench_commands.add_parser(
+        "compare", help="the served generation of this checkout against another source tree, interleaved",
+        description="Time the served generation (Engine.step_many as the server runs it: one generation a "
+                    "player with guidance, cleanup and the played ball) of this checkout and of a baseline "
+                    "source tree (another checkout's python_server/src, e.g. main's before a change) in two "
+                    "worker processes, a few calls from each in turn, so that other work on the machine "
+                    "slows both alike; print p50 and p99 of both and their ratio, per skill at batch 1 and "
+                    "for 32 players.")
+    compare.add_argument("--baseline", metavar="SRC", type=Path, required=True,
+                         help="the other source tree: a folder holding smgdiff/ (a checkout's python_server/src)")
+    compare.add_argument("--model", metavar="DIR", type=Path, default=Path("models/demo"),
+                         help="folder with trajectory.pt and motion.pt, for both sides (default models/demo)")
+    compare.add_argument("--rounds", metavar="N", type=int, default=10,
+                         help="turns each side gets per row (default 10)")
+    compare.add_argument("--calls", metavar="N", type=int, default=5, help="timed calls per turn (default 5)")
+    compare.add_argument("--threads", metavar="T", type=int, default=1,
+                         help="torch threads of each side (default 1; the sides run one after the other)")
+    compare.set_defaults(run=run_compare_command)
+
+
+def run_compare_command(args) -> int:
+    for option in ("rounds", "calls", "threads"):
+        if getattr(args, option) < 1:
+            raise UserError(f"--{option} must be at least 1, got {getattr(args, option)}")
+    if not (args.model / "motion.pt").is_file():
+        raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
+    run_compare(args.baseline.resolve(), args.model.resolve(), args.rounds, args.calls, args.threads)
     return 0

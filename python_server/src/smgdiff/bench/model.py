@@ -12,9 +12,11 @@ from pathlib import Path
 import torch
 
 from ..data.windows import FeatureStats
+from ..control.controller import Engine
 from ..models.checkpoint import load_checkpoint, make_payload
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.fastpath import EXECUTION_PATHS
+from ..models.guidance import GuidanceConfig
 from ..models.motion import MotionConfig, build_motion_denoiser
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..models.trajectory import TrajectoryConfig, TrajectoryModel
@@ -23,6 +25,7 @@ from ..motion.layout import FEATURE_DIM
 from ..motion.trajectory import TRAJECTORY_DIM
 from ..skills import SKILLS
 from .latency import load_average, machine, percentile
+from .served import run_served_rows
 
 DEFAULT_MODEL = Path("models/demo")
 BUDGET_MS = 12.0          # one generation for one player (DESIGN.md, performance stance)
@@ -121,6 +124,16 @@ def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> L
     return _latency(clean, repeats, warmup)
 
 
+def _served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out) -> dict:
+    results = {}
+    for path in paths:
+        out(f"\nserved, {path}")
+        engine = served_engine(trajectory, motion, device, path, skill_guidance)
+        for key, served in run_served_rows(engine, repeats, warmup, out=out).items():
+            results[("served", path) + key] = served
+    return results
+
+
 def describe(config: MotionConfig) -> str:
     return f"{config.architecture}, width {config.width}, {config.layers} layers, ff {config.ff}"
 
@@ -137,11 +150,26 @@ def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
             f"{chosen} ({describe(MotionConfig(**motion['config']))})")
 
 
+def served_engine(trajectory: dict, motion: dict, device: str, path: str, skill_guidance: dict | None) -> Engine:
+    """The engine the server runs (contact guidance and cleanup on, as `smgdiff serve` has them)."""
+    return Engine(Pipeline(trajectory, motion, device, execution=path, contact_guidance=GuidanceConfig(),
+                           **(skill_guidance or {})))
+
+
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
-                    paths=EXECUTION_PATHS, out=print, skill_guidance: dict | None = None) -> dict:
-    """Print the tables; returns {(model, path, steps, batch): Latency}. `skill_guidance`: Pipeline
-    keywords for the skill guidance both models sample with (None or {}: the fast model's own)."""
+                    paths=EXECUTION_PATHS, out=print, skill_guidance: dict | None = None,
+                    served_only: bool = False) -> dict:
+    """Print the tables; returns {(model, path, steps, batch): Latency}, and the served rows as
+    {("served", path, skill or "mixed", batch): Served}. `skill_guidance`: Pipeline keywords for
+    the skill guidance both models sample with (None or {}: the fast model's own). `served_only`:
+    the served rows alone."""
     trajectory, motion, fast_label = fast_payloads(model_dir)
+    if served_only:
+        out("smgdiff bench model --served-only: the whole served generation, by stage")
+        out(f"machine  {machine()}")
+        out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads")
+        out(f"fast     {fast_label}")
+        return _served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out)
     _, paper_motion = untrained_payloads(MotionConfig.paper(), TrajectoryConfig())
     out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
         "(Pipeline.future_trajectory + future_motion)")
@@ -195,6 +223,7 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         latency = results["cleanup", "eager", 0, batch] = time_cleanup(pipelines[paths[0]]["fast"], batch, repeats,
                                                                        warmup)
         out(ROW.format("clean", "eager", "-", batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
+    results.update(_served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out))
     best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
     p99 = results["fast", best, STEPS, 1].p99
     verdict = "within" if p99 <= BUDGET_MS else "over"

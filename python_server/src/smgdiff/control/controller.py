@@ -47,6 +47,7 @@ from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, tr
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
 from ..skills import SKILLS
+from ..stages import stage
 from .feel import ControlFeel
 from .hfte import hfte_blend
 from .start import standing_start
@@ -208,6 +209,10 @@ class Controller:
         return self.control.skill
 
     def _play_frame(self, output: _Output) -> None:
+        with stage("ball"):
+            self._play_next(output)
+
+    def _play_next(self, output: _Output) -> None:
         generation = self.generation
         index = generation.played
         # The model's ball while this generation has it, physics from when it lets go, a still
@@ -305,44 +310,57 @@ class Engine:
 
     @torch.no_grad()
     def generate(self, controllers: list[Controller]) -> None:
-        """One batched generation for `controllers`; each gets its new 45 frames."""
-        histories = torch.stack([c.history for c in controllers])
-        past, anchor = to_canonical(histories, ANCHOR_FRAME)
-        skills = [c._skill_for_generation() for c in controllers]
-        for controller, skill_name in zip(controllers, skills):
-            controller._time_the_shot(skill_name)
-        skill = torch.tensor([SKILLS.index(s) for s in skills])
-        # A skill played off the ball (OFF_BALL_SKILLS) is shown its past without the ball, and
-        # physics plays the ball through its generation.
-        off = off_ball(skill)
-        past = without_ball(past, off)
-        wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
-        past_trajectory = trajectory_from_features(past)
-        generators = [c.generator for c in controllers]
-        predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
-        blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
-        future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
+        """One batched generation for `controllers`; each gets its new 45 frames. Its stages are
+        timed while `smgdiff.stages.recording()` (network passes: "tgm", "denoiser")."""
+        with stage("prepare"):
+            histories = torch.stack([c.history for c in controllers])
+            past, anchor = to_canonical(histories, ANCHOR_FRAME)
+            skills = [c._skill_for_generation() for c in controllers]
+            for controller, skill_name in zip(controllers, skills):
+                controller._time_the_shot(skill_name)
+            skill = torch.tensor([SKILLS.index(s) for s in skills])
+            # A skill played off the ball (OFF_BALL_SKILLS) is shown its past without the ball, and
+            # physics plays the ball through its generation.
+            off = off_ball(skill)
+            past = without_ball(past, off)
+            past_trajectory = trajectory_from_features(past)
+            generators = [c.generator for c in controllers]
+        with stage("wished"):
+            wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
+        with stage("tgm"):
+            predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
+        with stage("blend"):
+            blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
+        with stage("denoiser"):
+            future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
         cleaned = None
         if self.cleanup is not None:
-            # A controller with no generation to continue gets its own first frames: no seam offset.
-            continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
-            cleaned = self.cleanup(future, histories,
-                                   to_world_trajectory(blended, anchor),
-                                   FootLockState.stack([c.lock_state() for c in controllers]), continuation, skill)
-            future = cleaned.features
+            with stage("cleanup"):
+                # A controller with no generation to continue gets its own first frames: no seam offset.
+                continuation = torch.stack([_or(c.continuation(), future[i, :2]) for i, c in enumerate(controllers)])
+                cleaned = self.cleanup(future, histories,
+                                       to_world_trajectory(blended, anchor),
+                                       FootLockState.stack([c.lock_state() for c in controllers]), continuation, skill)
+                future = cleaned.features
+        with stage("decode"):
+            self._hand_out(controllers, skills, future, cleaned, off, anchor,
+                           {"wished": wished, "predicted": predicted, "blended": blended})
+
+    def _hand_out(self, controllers, skills, future, cleaned, off, anchor, trajectories) -> None:
+        """Give each controller its generation: the frames decoded for the client."""
         decoded = decode_features(future, self.skeleton)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()
         for i, controller in enumerate(controllers):
             ball_weight = decoded.ball_weight[i].numpy()
-            trajectories = {name: to_world_trajectory(value[i:i + 1], _item(anchor, i))[0].numpy().astype(np.float32)
-                            for name, value in (("wished", wished), ("predicted", predicted), ("blended", blended))}
+            world = {name: to_world_trajectory(value[i:i + 1], _item(anchor, i))[0].numpy().astype(np.float32)
+                     for name, value in trajectories.items()}
             controller.generation = _Generation(
                 features=future[i], root=decoded.root[i].numpy(), rotations=rotations[i],
                 joints=decoded.joints[i].numpy(), ball=decoded.ball[i].numpy(),
                 ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
                 contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
                 ball_in_reach=controller.ball_in_reach() and not bool(off[i]),
-                trajectory={"frame": controller.frame, **trajectories},
+                trajectory={"frame": controller.frame, **world},
                 cleanup=cleaned.item(i) if cleaned is not None else None)
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control

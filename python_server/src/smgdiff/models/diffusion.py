@@ -11,6 +11,8 @@ from typing import Callable, Protocol, Sequence, Union
 
 import torch
 
+from ..stages import stage
+
 ALLOWED_STEPS = (2, 4, 8, 16, 32)
 
 # One generator for the whole batch, one per item, or None (torch's global generator).
@@ -217,8 +219,9 @@ class Sampler:
             if hook is None or not any_hooked:
                 x_t = plain
             else:
-                x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
-                                           lambda x: self.predict(denoiser, x, t, condition, step))).detach()
+                with stage("guidance"):
+                    x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
+                                               lambda x: self.predict(denoiser, x, t, condition, step))).detach()
                 if hooked is not None:
                     x_t = torch.where(hooked, x_t, plain)
         return x_t.detach()

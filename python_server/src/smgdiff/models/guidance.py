@@ -38,10 +38,11 @@ import torch.nn.functional as F
 from ..data.windows import FeatureStats
 from ..motion.cleanup import smooth_weighted
 from ..motion.clip import BALL_RADIUS, FPS
-from ..motion.features import decode_features
-from ..motion.layout import Slices
+from ..motion.features import decode_ball
+from ..motion.layout import FEATURE_DIM, Slices
 from ..physics import GRAVITY
-from ..skeleton import FOOT_JOINTS, Skeleton
+from ..rotations import rotation_6d_to_matrix
+from ..skeleton import FOOT_JOINTS, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
 from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .diffusion import GuidanceContext, Sampler
 
@@ -159,9 +160,80 @@ def contact_events(ball: torch.Tensor, ball_known: torch.Tensor, threshold: floa
 def contact_distance(joints: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
                      planted_weight: float) -> torch.Tensor:
     """[..., T] weighted distance from the nearest foot joint to the ball surface, metres."""
-    feet = joints[..., FOOT_JOINTS, :]
+    return feet_distances(joints[..., FOOT_JOINTS, :], ball, foot_ground, planted_weight).min(dim=-1).values
+
+
+def feet_distances(feet: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
+                   planted_weight: float) -> torch.Tensor:
+    """[..., T, 4] weighted distance from each foot joint [..., T, 4, 3] (FOOT_JOINTS) to the ball
+    surface, metres: `contact_distance` before the nearest is taken."""
     surface = ((feet - ball[..., None, :]).norm(dim=-1) - BALL_RADIUS).clamp_min(0.0)
-    return (surface * (1 + (planted_weight - 1) * foot_ground.clamp(0, 1))).min(dim=-1).values
+    return surface * (1 + (planted_weight - 1) * foot_ground.clamp(0, 1))
+
+
+def _chain_constants():
+    """For LEG_CHAIN: where the foot joints sit in it, each joint's parent in it (-1: the pelvis),
+    and [9, 4] which chain joints' rotations move which foot joint (its proper ancestors)."""
+    at = {joint: i for i, joint in enumerate(LEG_CHAIN)}
+
+    def above(ancestor, joint):
+        while joint > 0:
+            joint = PARENTS[joint]
+            if joint == ancestor:
+                return True
+        return False
+    moves = torch.tensor([[float(above(k, j)) for j in FOOT_JOINTS] for k in LEG_CHAIN])
+    return [at[j] for j in FOOT_JOINTS], [at[PARENTS[k]] if k else -1 for k in LEG_CHAIN], moves
+
+
+_FEET_IN_CHAIN, _PARENT_IN_CHAIN, _MOVES = _chain_constants()
+# The feature columns of the 6D rotations of the LEG_CHAIN joints, in chain order.
+_CHAIN_COLUMNS = torch.tensor([Slices.ROTATIONS.start + 6 * joint + row for joint in LEG_CHAIN for row in range(6)])
+
+
+@dataclass
+class _ContactTerms:
+    """What the loss of one prediction is made of, and what its gradient needs."""
+
+    events: torch.Tensor       # [B, T] 0/1
+    distance: torch.Tensor     # [B, T] the contact distance (nearest foot)
+    nearest: torch.Tensor      # [B, T] which foot joint (FOOT_JOINTS order) is nearest
+    feet: torch.Tensor         # [B, T, 4, 3] foot joint positions
+    ball: torch.Tensor         # [B, T, 3] the ball the distance is taken to
+    weight: torch.Tensor       # [B, T, 4] the planted weight of each foot joint
+    six_d: torch.Tensor        # [B, T, 9, 6] the LEG_CHAIN joints' 6D rotations
+    positions: torch.Tensor    # [B, T, 9, 3] and global rotations [B, T, 9, 3, 3] of the chain
+    rotations: torch.Tensor
+
+
+def _normalised_backward(gradient, vector, unit, norm):
+    """The gradient with respect to `vector` of unit = vector / max(|vector|, 1e-8), given the
+    gradient with respect to `unit` (rotation_6d_to_matrix's normalisation)."""
+    along = torch.where(norm > 1e-8, (gradient * unit).sum(-1, keepdim=True), torch.zeros_like(norm))
+    return (gradient - along * unit) / norm.clamp_min(1e-8)
+
+
+def six_d_backward(six_d: torch.Tensor, matrix_gradient: torch.Tensor) -> torch.Tensor:
+    """[..., 6] gradient of a loss with respect to the 6D rotation `six_d` [..., 6], given its
+    gradient [..., 3, 3] with respect to rotation_6d_to_matrix(six_d): Gram-Schmidt's chain rule
+    written out (one pass instead of autograd's graph)."""
+    a, b = six_d[..., :3], six_d[..., 3:]
+    a_norm = a.norm(dim=-1, keepdim=True)
+    row0 = a / a_norm.clamp_min(1e-8)
+    along = (row0 * b).sum(-1, keepdim=True)
+    b_ortho = b - along * row0
+    b_norm = b_ortho.norm(dim=-1, keepdim=True)
+    row1 = b_ortho / b_norm.clamp_min(1e-8)
+    g0, g1, g2 = matrix_gradient.unbind(-2)
+    # row2 = row0 x row1
+    g_row0 = g0 + torch.cross(row1, g2, dim=-1)
+    g_row1 = g1 + torch.cross(g2, row0, dim=-1)
+    g_ortho = _normalised_backward(g_row1, b_ortho, row1, b_norm)
+    # b_ortho = b - (row0 . b) row0
+    g_ortho_along = (row0 * g_ortho).sum(-1, keepdim=True)
+    g_b = g_ortho - g_ortho_along * row0
+    g_row0 = g_row0 - g_ortho_along * b - along * g_ortho
+    return torch.cat([_normalised_backward(g_row0, a, row0, a_norm), g_b], dim=-1)
 
 
 class ContactGuidance:
@@ -174,42 +246,88 @@ class ContactGuidance:
             steps = range(min(self.config.last_steps, sampler.schedule.steps))
             sampler.attach(steps, self)
 
+    def _terms(self, x0_normalised: torch.Tensor) -> _ContactTerms:
+        """The contact terms of a normalised prediction [B, T, 160]: the feet posed by the leg
+        chain alone (all the loss sees of the body), differentiable."""
+        features = self.stats.denormalise(x0_normalised)
+        root = features[..., Slices.ROOT_POS]
+        six_d = features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6))[..., LEG_CHAIN, :]
+        positions, rotations = self.skeleton.forward_kinematics(rotation_6d_to_matrix(six_d), root, LEG_CHAIN)
+        ball, known, ball_weight = decode_ball(features)
+        ball = torch.where(known[..., None], ball, root)
+        if self.config.event_sigma > 0:
+            trust = torch.where(known, ball_weight ** 2, torch.zeros_like(ball_weight))
+            ball = torch.where(known[..., None], smooth_weighted(ball, trust, self.config.event_sigma)[0], root)
+        events = contact_events(ball, known, self.config.acceleration_threshold)
+        if self.config.require_contact_label:
+            events = events & (features[..., Slices.FOOT_BALL].max(dim=-1).values > 0.5)
+        feet = positions[..., _FEET_IN_CHAIN, :]
+        foot_ground = features[..., Slices.FOOT_GROUND]
+        distance, nearest = feet_distances(feet, ball, foot_ground, self.config.planted_weight).min(dim=-1)
+        weight = 1 + (self.config.planted_weight - 1) * foot_ground.clamp(0, 1)
+        return _ContactTerms(events.to(distance.dtype), distance, nearest, feet, ball, weight, six_d, positions,
+                             rotations)
+
     def events_and_distance(self, x0_normalised: torch.Tensor):
         """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction."""
-        motion = decode_features(self.stats.denormalise(x0_normalised), self.skeleton)
-        ball = torch.where(motion.ball_known[..., None], motion.ball, motion.root)
-        if self.config.event_sigma > 0:
-            trust = torch.where(motion.ball_known, motion.ball_weight ** 2, torch.zeros_like(motion.ball_weight))
-            ball = torch.where(motion.ball_known[..., None], smooth_weighted(ball, trust, self.config.event_sigma)[0],
-                               motion.root)
-        events = contact_events(ball, motion.ball_known, self.config.acceleration_threshold)
-        if self.config.require_contact_label:
-            events = events & (motion.foot_ball.max(dim=-1).values > 0.5)
-        distance = contact_distance(motion.joints, ball, motion.foot_ground, self.config.planted_weight)
-        return events.to(distance.dtype), distance
+        terms = self._terms(x0_normalised)
+        return terms.events, terms.distance
+
+    def _frame_weights(self, terms: _ContactTerms) -> torch.Tensor:
+        """[B, T]: the loss is the sum of these times the distances (only contact frames where
+        the foot is not there yet count)."""
+        far = (terms.distance > self.config.distance_threshold).to(terms.distance.dtype)
+        return terms.events * far / (far + self.config.delta)
 
     def loss(self, x0_normalised: torch.Tensor) -> torch.Tensor:
         """Per-item guidance loss [B]."""
-        events, distance = self.events_and_distance(x0_normalised)
-        far = (distance > self.config.distance_threshold).to(distance.dtype)
-        return (distance * far * events / (far + self.config.delta)).sum(-1)
+        terms = self._terms(x0_normalised)
+        return (terms.distance * self._frame_weights(terms)).sum(-1)
 
     def loss_and_descent(self, context: GuidanceContext):
         """Per-item loss [B] and its descent direction (minus the gradient) in x-space."""
-        with torch.enable_grad():
-            if self.config.wrt == "x_t":
+        if self.config.wrt == "x_t":
+            with torch.enable_grad():
                 x = context.x_t.detach().requires_grad_(True)
                 loss = self.loss(context.denoise(x))
-            else:
-                x = context.x0.detach().requires_grad_(True)
-                loss = self.loss(x)
-            (gradient,) = torch.autograd.grad(loss.sum(), x)
-        # Only the joint rotations move: the leg reaches for the ball. Moving the root or the
-        # relative ball at one frame would move the ball there too, a jolt in its path that
-        # reads as a new contact.
-        descent = torch.zeros_like(gradient)
-        descent[..., Slices.ROTATIONS] = -gradient[..., Slices.ROTATIONS]
-        return loss.detach(), descent
+                (gradient,) = torch.autograd.grad(loss.sum(), x)
+            # Only the joint rotations move: the leg reaches for the ball. Moving the root or the
+            # relative ball at one frame would move the ball there too, a jolt in its path that
+            # reads as a new contact.
+            descent = torch.zeros_like(gradient)
+            descent[..., Slices.ROTATIONS] = -gradient[..., Slices.ROTATIONS]
+            return loss.detach(), descent
+        with torch.no_grad():
+            terms = self._terms(context.x0)
+            frame_weights = self._frame_weights(terms)
+            return (terms.distance * frame_weights).sum(-1), self._rotation_descent(terms, frame_weights)
+
+    def _rotation_descent(self, terms: _ContactTerms, frame_weights: torch.Tensor) -> torch.Tensor:
+        """Minus the gradient of the loss with respect to the normalised joint rotation rows of
+        the prediction (every other row 0: only the leg reaches for the ball, see above), in
+        closed form. The loss moves the nearest foot joint towards the ball, so the gradient is
+        a unit vector at that joint, carried up the leg: for a joint k above foot joint j, with
+        G the global rotations and p the positions, dL/dR_k = G_parent(k)^T g_j (p_j - p_k)^T G_k;
+        then through the 6D decoding (`six_d_backward`). The same as autograd's, to rounding."""
+        offset = terms.feet - terms.ball[..., None, :]
+        length = offset.norm(dim=-1, keepdim=True)
+        # (not F.one_hot, which checks its indices' range at a millisecond's cost)
+        nearest = (terms.nearest[..., None] == torch.arange(len(FOOT_JOINTS), device=offset.device)).to(offset.dtype)
+        touching_surface = (length[..., 0] - BALL_RADIUS >= 0).to(offset.dtype)      # clamp_min's gradient
+        scale = frame_weights[..., None] * nearest * terms.weight * touching_surface
+        feet_gradient = scale[..., None] * offset / length.clamp_min(1e-12)          # [B, T, 4, 3]
+        relative = terms.feet[..., None, :, :] - terms.positions[..., :, None, :]    # [B, T, 9, 4, 3]
+        # sum over the foot joints j that chain joint k moves of g_j (p_j - p_k)^T: [B, T, 9, 3, 3]
+        moved = _MOVES.to(offset)[..., None] * feet_gradient[..., None, :, :]       # [B, T, 9, 4, 3]
+        outer = moved.transpose(-1, -2) @ relative
+        identity = torch.eye(3, dtype=offset.dtype, device=offset.device).expand(terms.rotations[..., :1, :, :].shape)
+        parents = torch.cat([identity, terms.rotations[..., _PARENT_IN_CHAIN[1:], :, :]], dim=-3)
+        local_gradient = parents.transpose(-1, -2) @ outer @ terms.rotations
+        six_d_gradient = six_d_backward(terms.six_d, local_gradient) * self.stats.std.to(offset)[_CHAIN_COLUMNS].view(
+            len(LEG_CHAIN), 6)
+        descent = torch.zeros(terms.distance.shape + (FEATURE_DIM,), dtype=offset.dtype, device=offset.device)
+        descent[..., _CHAIN_COLUMNS] = -six_d_gradient.flatten(-2)
+        return descent
 
     def __call__(self, context: GuidanceContext) -> torch.Tensor:
         loss, descent = self.loss_and_descent(context)

@@ -52,13 +52,14 @@ The state that crosses generations (which toe is locked, where, how strongly) is
 `FootLockState`; every call returns the state after each frame, so a caller that plays only the
 first k frames of a generation continues from the state after frame k.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
-from ..skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, Skeleton
+from ..skeleton import JOINT_INDEX, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
 from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .layout import Slices
 from .trajectory import gaussian_kernel
@@ -67,6 +68,7 @@ from .trajectory import gaussian_kernel
 PLANTED_TOE_HEIGHT = 0.025
 # (hip, knee, ankle, toe) of the left and the right leg.
 LEGS = tuple(tuple(JOINT_INDEX[f"{side}_{name}"] for name in ("hip", "knee", "ankle", "foot")) for side in "lr")
+_IN_CHAIN = {joint: i for i, joint in enumerate(LEG_CHAIN)}
 # The foot-ground label of each toe, inside Slices.FOOT_GROUND (l_ankle, r_ankle, l_foot, r_foot).
 _TOE_LABELS = (2, 3)
 
@@ -314,9 +316,9 @@ def ground_stance(features: torch.Tensor, skeleton: Skeleton, sigma: float, cont
     above `contact_on`) and float: by the lower toe's height above `toe_height`, smoothed over
     time with a Gaussian of `sigma` frames over the frames that have such a label (the others
     get their neighbours' correction, or none far from any). Never raises a root."""
-    rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
-    joints, _ = skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS])
-    toes = joints[..., [leg[3] for leg in LEGS], 1]                                       # [B, F, 2]
+    rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6))[..., LEG_CHAIN, :])
+    joints, _ = skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS], LEG_CHAIN)
+    toes = joints[..., [_IN_CHAIN[leg[3]] for leg in LEGS], 1]                            # [B, F, 2]
     planted = (features[..., Slices.FOOT_GROUND][..., list(_TOE_LABELS)] > contact_on).all(dim=-1)
     lift = (toes.amin(dim=-1) - toe_height).clamp_min(0.0) * planted
     correction, weight = smooth_weighted(lift[..., None], planted.to(lift), sigma)
@@ -424,8 +426,10 @@ class MotionCleanup:
 
     def _lock_feet(self, features: torch.Tensor, state: FootLockState) -> CleanupResult:
         rotations = rotation_6d_to_matrix(features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6)))
-        joints, world_rotations = self.skeleton.forward_kinematics(rotations, features[..., Slices.ROOT_POS])
-        toes = joints[..., [leg[3] for leg in LEGS], :].double().numpy()            # [B, F, 2, 3]
+        # The legs alone are posed (the lock moves nothing else); `_IN_CHAIN` finds a joint there.
+        joints, world_rotations = self.skeleton.forward_kinematics(rotations[..., LEG_CHAIN, :, :],
+                                                                   features[..., Slices.ROOT_POS], LEG_CHAIN)
+        toes = joints[..., [_IN_CHAIN[leg[3]] for leg in LEGS], :].double().numpy()  # [B, F, 2, 3]
         labels = features[..., Slices.FOOT_GROUND][..., list(_TOE_LABELS)].double().numpy()  # [B, F, 2]
         targets, history = self._targets(toes, labels, state)
         moved = np.abs(targets - toes).max(axis=-1) > 1e-6                          # [B, F, 2]
@@ -440,13 +444,14 @@ class MotionCleanup:
                 continue
             b, f = where.nonzero(as_tuple=True)
             toe_offset = offsets[toe] if offsets.dim() == 2 else offsets[b, toe]
-            ankle_rotation = world_rotations[b, f, ankle]
+            hip_at, knee_at, ankle_at = _IN_CHAIN[hip], _IN_CHAIN[knee], _IN_CHAIN[ankle]
+            ankle_rotation = world_rotations[b, f, ankle_at]
             target = torch.from_numpy(targets[b.numpy(), f.numpy(), side]).to(features)
             ankle_target = target - (ankle_rotation @ toe_offset[..., None])[..., 0]
             hip_rotation, knee_rotation = two_bone_ik(
-                joints[b, f, hip], joints[b, f, knee], joints[b, f, ankle], ankle_target,
-                world_rotations[b, f, hip], world_rotations[b, f, knee], world_rotations[b, f, hip][..., :, 0])
-            parent = world_rotations[b, f, PARENTS[hip]]
+                joints[b, f, hip_at], joints[b, f, knee_at], joints[b, f, ankle_at], ankle_target,
+                world_rotations[b, f, hip_at], world_rotations[b, f, knee_at], world_rotations[b, f, hip_at][..., :, 0])
+            parent = world_rotations[b, f, _IN_CHAIN[PARENTS[hip]]]
             local[b, f, hip] = parent.transpose(-1, -2) @ hip_rotation
             local[b, f, knee] = hip_rotation.transpose(-1, -2) @ knee_rotation
             local[b, f, ankle] = knee_rotation.transpose(-1, -2) @ ankle_rotation
@@ -454,33 +459,44 @@ class MotionCleanup:
         return CleanupResult(out, history)
 
     def _targets(self, toes: np.ndarray, labels: np.ndarray, state: FootLockState):
-        """Where each toe goes on each frame [B, F, 2, 3], and the lock state around every frame."""
-        config = self.config
-        state = state.copy()
+        """Where each toe goes on each frame [B, F, 2, 3], and the lock state around every frame.
+        Each toe of each item is a small state machine run frame by frame; on Python floats, as
+        a handful of numbers a frame costs a tenth of what numpy's per-call overhead does."""
         history = _unchanging(state, toes.shape[1])
         targets = toes.copy()
-        for frame in range(toes.shape[1]):
-            free, label = toes[:, frame], labels[:, frame]
-            locked, anchor = state.locked, state.anchor
-            away = np.linalg.norm((free - anchor)[..., [0, 2]], axis=-1) > config.release_distance
-            height = free[..., 1]
-            grounded = height < config.ground_height
-            release = locked & (((label < config.contact_off) & ~grounded) | (height > config.lock_height) | away)
-            touch = ~locked & ((label > config.contact_on) | grounded) & (height < config.lock_height)
-            locked = (locked & ~release) | touch
-            planted = np.stack([free[..., 0], np.full_like(free[..., 0], config.toe_height), free[..., 2]], axis=-1)
-            state.anchor = np.where(touch[..., None], planted, anchor)
-            state.weight = np.where(locked, np.minimum(state.weight + 1.0 / config.lock_in_frames, 1.0),
-                                    np.maximum(state.weight - 1.0 / config.release_frames, 0.0))
-            state.offset = np.where(locked[..., None], state.anchor - free, state.offset)
-            state.locked = locked
-            target = free + state.weight[..., None] * state.offset
-            # A released toe eases back onto the model's path through the air, in an arc at least
-            # `step_height` high, so the catch-up is a step rather than a slide along the pitch.
-            arc = config.toe_height + config.step_height * np.sin(np.pi * state.weight)
-            target[..., 1] = np.where(locked, target[..., 1], np.maximum(target[..., 1], arc))
-            target[..., 1] = np.maximum(target[..., 1], config.toe_height)
-            targets[:, frame] = target
-            for name in FootLockState.FIELDS:
-                getattr(history, name)[:, frame + 1] = getattr(state, name)
+        for item in range(toes.shape[0]):
+            for side in range(toes.shape[2]):
+                target, *after = self._lock_toe(toes[item, :, side].tolist(), labels[item, :, side].tolist(),
+                                                bool(state.locked[item, side]), state.anchor[item, side].tolist(),
+                                                float(state.weight[item, side]), state.offset[item, side].tolist())
+                targets[item, :, side] = target
+                for name, values in zip(FootLockState.FIELDS, after):
+                    getattr(history, name)[item, 1:, side] = values
         return targets, history
+
+    def _lock_toe(self, toe: list, label: list, locked: bool, anchor: list, weight: float, offset: list):
+        """One toe through the frames (toe [F] of [x, y, z], its labels [F]) from its state before
+        them: per frame its target, then locked, anchor, weight and offset after it."""
+        config = self.config
+        lock_in, release_out = 1.0 / config.lock_in_frames, 1.0 / config.release_frames
+        out = ([], [], [], [], [])
+        for (x, y, z), contact in zip(toe, label):
+            away = math.sqrt((x - anchor[0]) * (x - anchor[0]) + (z - anchor[2]) * (z - anchor[2])) > config.release_distance
+            grounded = y < config.ground_height
+            release = locked and ((contact < config.contact_off and not grounded) or y > config.lock_height or away)
+            touch = not locked and (contact > config.contact_on or grounded) and y < config.lock_height
+            locked = (locked and not release) or touch
+            if touch:
+                anchor = [x, config.toe_height, z]
+            weight = min(weight + lock_in, 1.0) if locked else max(weight - release_out, 0.0)
+            if locked:
+                offset = [anchor[0] - x, anchor[1] - y, anchor[2] - z]
+            target = [x + weight * offset[0], y + weight * offset[1], z + weight * offset[2]]
+            if not locked:
+                # A released toe eases back onto the model's path through the air, in an arc at
+                # least `step_height` high, so the catch-up is a step rather than a slide.
+                target[1] = max(target[1], config.toe_height + config.step_height * math.sin(math.pi * weight))
+            target[1] = max(target[1], config.toe_height)
+            for values, value in zip(out, (target, locked, anchor, weight, offset)):
+                values.append(value)
+        return out
