@@ -229,3 +229,39 @@ def test_bench_compare_times_both_trees_in_turn(tiny_model_dir, tmp_path, capsys
         assert fields[8] == f"{base_p50 / this_p50:.2f}x"
     assert main(["bench", "compare", "--baseline", str(tmp_path), "--model", str(tiny_model_dir)]) == 2
     assert "is not a python_server/src folder of smgdiff" in capsys.readouterr().err
+
+
+# -- the whole served path: the frames played are the ones the plain implementations play ------
+
+def play_frames(engine, skill, generations=4, seed=5):
+    player = engine.new_controller(seed=seed)
+    chunks = [player.step(Control((0.4, 1.0), 0.9, skill), 15) for _ in range(generations)]
+    return {name: np.concatenate([getattr(chunk, name) for chunk in chunks])
+            for name in ("root", "rotations", "joints", "ball", "ball_control", "contacts")}
+
+
+def test_the_shipped_model_plays_the_frames_the_plain_implementations_play(monkeypatch):
+    """The shipped model, whose contact guidance fires on dribbles and shots: the frames with
+    the closed-form guidance and the Python-float foot lock against those with the reference
+    implementations above put in their place."""
+    torch.set_num_threads(1)
+    engine = Engine.load(Path(__file__).resolve().parents[1] / "models" / "demo")
+    fired = []
+    original = ContactGuidance.loss_and_descent
+
+    def counted(self, context):
+        loss, descent = original(self, context)
+        fired.append(bool((loss > 0).any()))
+        return loss, descent
+    monkeypatch.setattr(ContactGuidance, "loss_and_descent", counted)
+    fast = {skill: play_frames(engine, skill) for skill in ("dribble", "shoot")}
+    assert any(fired)
+    monkeypatch.setattr(ContactGuidance, "loss_and_descent",
+                        lambda self, context: reference_loss_and_descent(self, context.x0))
+    monkeypatch.setattr(MotionCleanup, "_targets",
+                        lambda self, toes, labels, state: reference_targets(self.config, toes, labels, state))
+    for skill, frames in fast.items():
+        plain = play_frames(engine, skill)
+        for name, values in frames.items():
+            # float32 rounding of the gradient's other arithmetic order, through the steps after it
+            np.testing.assert_allclose(values, plain[name], rtol=0, atol=2e-4, err_msg=f"{skill} {name}")
