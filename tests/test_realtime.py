@@ -28,20 +28,38 @@ def engine(tiny_model_dir):
     return Engine.load(tiny_model_dir)
 
 
-def test_stages_are_recorded_only_while_recording_and_nested_time_is_taken_out():
+class FakeClock:
+    """Stands in for the time module in smgdiff.stages: wall and CPU time move only when told."""
+
+    def __init__(self):
+        self.wall = self.cpu = 0.0
+
+    def perf_counter(self):
+        return self.wall
+
+    def process_time(self):
+        return self.cpu
+
+    def spend(self, wall, cpu):
+        self.wall, self.cpu = self.wall + wall, self.cpu + cpu
+
+
+def test_stages_are_recorded_only_while_recording_and_nested_time_is_taken_out(monkeypatch):
+    clock = FakeClock()
+    monkeypatch.setattr(stages, "time", clock)
     with stages.stage("nothing"):       # outside a recording: no effect, no error
-        pass
+        clock.spend(1.0, 1.0)
     with stages.recording() as times:
         with stages.stage("outer"):
-            time.sleep(0.02)
+            clock.spend(0.020, 0.010)
             with stages.stage("inner"):
-                time.sleep(0.03)
+                clock.spend(0.030, 0.025)
+            clock.spend(0.005, 0.005)
         with stages.stage("inner"):
-            time.sleep(0.01)
-    ms = times.milliseconds()
-    assert set(ms) == {"outer", "inner"}
-    assert 38 <= ms["inner"] < 60 and 18 <= ms["outer"] < 30
-    assert times.milliseconds(2)["inner"] == pytest.approx(ms["inner"] / 2)
+            clock.spend(0.010, 0.004)
+    assert times.milliseconds() == pytest.approx({"outer": 25.0, "inner": 40.0})
+    assert times.milliseconds(cpu=True) == pytest.approx({"outer": 15.0, "inner": 29.0})
+    assert times.milliseconds(2)["inner"] == pytest.approx(20.0)
     with stages.recording():
         with pytest.raises(RuntimeError, match="already being recorded"):
             with stages.recording():
