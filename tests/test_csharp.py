@@ -49,6 +49,58 @@ def test_nunit_edit_mode_tests(build_dir, tiny_model_dir):
     assert run_count > 0 and errors == failures == not_run == 0, output
 
 
+def test_outside_the_repository_the_tests_that_need_it_are_ignored_with_the_reason(build_dir, tmp_path):
+    """The package installed into another project has no protocol/vectors or server above it:
+    listing the tests must not throw, and those tests show as ignored, saying why."""
+    for name in ("SMGDiff.Core.dll", "SMGDiff.Tests.EditMode.dll", "nunit.framework.dll"):
+        shutil.copy(build_dir / name, tmp_path)
+    env = {key: value for key, value in os.environ.items() if not key.startswith("SMGDIFF_")}
+    result = subprocess.run(["nunit-console", "-nologo", "-noshadow", "-nodots", f"-xml={tmp_path / 'r.xml'}",
+                             "SMGDiff.Tests.EditMode.dll", "-run:SMGDiff.Tests.ProtocolVectorTests,SMGDiff.Tests.LiveServerTests,"
+                             "SMGDiff.Tests.FeelSchemaTests"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    output = result.stdout + result.stderr
+    summary = re.search(r"Tests run: (\d+), Errors: (\d+), Failures: (\d+).*?Ignored: (\d+)", output, re.S)
+    assert result.returncode == 0 and summary, output
+    run_count, errors, failures, ignored = map(int, summary.groups())
+    assert errors == failures == 0 and ignored >= 5 and run_count > 0, output
+    assert "needs the SMGDiff-RT repository" in output, output
+
+
+GLUE = ROOT / "unity_client" / "Assets" / "SMGDiff"
+STUB_BUILDS = ("SMGDiff.Unity", "SMGDiff.Unity.LegacyInput", "SMGDiff.Unity.Player", "SMGDiff.Editor")
+
+
+def test_the_unity_side_code_compiles_against_the_stubs_on_both_input_paths(build_dir):
+    for name in STUB_BUILDS:
+        assert (build_dir / "unity-stubs" / f"{name}.dll").is_file(), name
+
+
+# (folder, file, what is there, what a slip makes of it): a renamed member, a typo in the old
+# Input Manager branch only (so the second input path is compiled too), an argument missing
+# from an editor call, and editor API outside `#if UNITY_EDITOR` (the player build lacks it).
+SLIPS = {
+    "a renamed member": ("Runtime/Unity", "FigureView.cs", "joints[0].localPosition", "joints[0].localPositon"),
+    "a typo on the legacy input path": ("Runtime/Unity", "ControlInputReader.cs", "KeyCode.Backspace", "KeyCode.Backspce"),
+    "a wrong signature in the editor": ("Editor", "ControlFeelAssetEditor.cs", "(int)spec.Min, (int)spec.Max)", "(int)spec.Min)"),
+    "editor API in a player build": ("Runtime/Unity", "SessionClient.cs", "        void OnFeelEdited(",
+                                     "        void Touch() => UnityEditor.EditorApplication.isPlaying = false;\n        void OnFeelEdited("),
+}
+
+
+@pytest.mark.parametrize("slip", SLIPS)
+def test_a_slip_in_the_unity_side_code_fails_the_build(build_dir, tmp_path, slip):
+    folder, name, good, bad = SLIPS[slip]
+    copy = tmp_path / folder.replace("/", "_")
+    shutil.copytree(GLUE / folder, copy)
+    text = (copy / name).read_text(encoding="utf-8")
+    assert text.count(good) == 1, f"{name} no longer holds {good!r}: update this test"
+    (copy / name).write_text(text.replace(good, bad), encoding="utf-8")
+    variable = "SMGDIFF_GLUE_EDITOR" if folder == "Editor" else "SMGDIFF_GLUE_RUNTIME"
+    code, output = run([str(BUILD), "glue"], {"SMGDIFF_CSHARP_OUT": str(build_dir), variable: str(copy)})
+    assert code != 0 and "does not compile" in output, output
+    assert name in output, "the compiler names the file"
+
+
 def test_headless_client_plays_every_skill_and_its_recording_replays(build_dir, tmp_path):
     server = ServerProcess(DEMO_MODEL, tmp_path / "serve.log")
     try:

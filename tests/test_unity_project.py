@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from smgdiff.control.feel import ControlFeel
+from smgdiff.control.feel import ControlFeel, feel_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITY = ROOT / "unity_client"
@@ -40,6 +40,18 @@ def test_the_csharp_control_feel_mirrors_the_servers():
         value = getattr(server, name)
         assert (fields[name] == value) if isinstance(value, str) else float(fields[name]) == value, name
     assert speeds == {skill: tuple(map(float, pair)) for skill, pair in server.speeds.items()}
+
+
+def test_the_clients_builtin_feel_schema_is_generated_from_feel_py():
+    """The C# client keeps no ranges of its own: BuiltinFeelSchema.cs is feel_schema() as JSON,
+    and it is current (the tool's --check fails when feel.py changed and the file did not)."""
+    result = subprocess.run([sys.executable, str(UNITY / "tools" / "feel_schema.py"), "--check"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    text = (ASSETS / "Runtime" / "Core" / "Control" / "BuiltinFeelSchema.cs").read_text(encoding="utf-8")
+    embedded = json.loads(re.search(r'@"(.*)";', text, re.DOTALL).group(1).replace('""', '"'))
+    assert embedded == feel_schema()
+    assert "Min =" not in FEEL_CS.read_text(encoding="utf-8"), "ranges live in the server's schema only"
 
 
 def test_every_preset_sets_every_feel_field():

@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
 # Builds the Unity client's engine-free Core with mono's mcs as Unity would see it (C# 7.2, no
 # UnityEngine: a reference to it fails here), its EditMode tests against NUnit 2.6 and the
-# headless client, then runs what was asked:
+# headless client; then compiles the Unity-side code (Runtime/Unity, Editor) against
+# compile-only stubs of the Unity API it uses (tools/unity-stubs), once per input path and for
+# the editor and a player, so a typo or a wrong signature there fails here instead of in a
+# user's first open (nothing of it runs). Then runs what was asked:
 #   build.sh build              compile only
 #   build.sh test [NUNIT ARGS]  compile, then run the EditMode tests with nunit-console
 #   build.sh headless [ARGS]    compile, then run the headless client (--help for its options)
+#   build.sh bench              compile, then print what the client's per-frame work costs here
+#   build.sh glue               only the Unity-side compile check (reuses a built Core in the output)
 # Output goes to $SMGDIFF_CSHARP_OUT (default out/csharp at the repository root).
 set -euo pipefail
 HERE="$(cd "$(dirname "$0")" && pwd)"
@@ -18,18 +23,47 @@ for tool in mcs mono nunit-console; do
 done
 [[ -f "$NUNIT" ]] || { echo "build.sh: $NUNIT not found; run \`make setup\` or set NUNIT_FRAMEWORK" >&2; exit 2; }
 
-mkdir -p "$OUT"
-cd "$HERE"
-"${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Core.dll" -recurse:'Assets/SMGDiff/Runtime/Core/*.cs'
-cp "$NUNIT" "$OUT/"
-"${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Tests.EditMode.dll" -r:"$OUT/SMGDiff.Core.dll" -r:"$OUT/nunit.framework.dll" \
-  -recurse:'Assets/SMGDiff/Tests/EditMode/*.cs'
-"${CSC[@]}" -target:exe -out:"$OUT/smgdiff-headless.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'headless/*.cs'
-
 command="${1:-build}"
 shift || true
+mkdir -p "$OUT"
+cd "$HERE"
+if [[ "$command" != glue || ! -f "$OUT/SMGDiff.Core.dll" ]]; then
+  "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Core.dll" -recurse:'Assets/SMGDiff/Runtime/Core/*.cs'
+  cp "$NUNIT" "$OUT/"
+  "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Tests.EditMode.dll" -r:"$OUT/SMGDiff.Core.dll" -r:"$OUT/nunit.framework.dll" \
+    -recurse:'Assets/SMGDiff/Tests/EditMode/*.cs'
+  "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-headless.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'headless/*.cs'
+  "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-client-bench.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'bench/*.cs'
+fi
+
+# The glue against the stubs. Each compile references what its asmdef references (SMGDiff.Unity:
+# Core + Unity.InputSystem; SMGDiff.Editor: Core + SMGDiff.Unity) plus the engine, and defines
+# what Unity defines: UNITY_EDITOR in the editor, ENABLE_INPUT_SYSTEM or
+# ENABLE_LEGACY_INPUT_MANAGER from Player Settings' active input handling.
+STUBS="$OUT/unity-stubs"
+mkdir -p "$STUBS"
+"${CSC[@]}" -target:library -out:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEngine.cs
+"${CSC[@]}" -target:library -out:"$STUBS/Unity.InputSystem.dll" -r:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEngine.InputSystem.cs
+"${CSC[@]}" -target:library -out:"$STUBS/UnityEditor.dll" -r:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEditor.cs
+glue() {  # glue OUTPUT_NAME SOURCES_GLOB DEFINES REFERENCES...
+  local name="$1" sources="$2" defines="$3"
+  shift 3
+  local refs=(-r:"$OUT/SMGDiff.Core.dll" -r:"$STUBS/UnityEngine.dll")
+  for ref in "$@"; do refs+=(-r:"$ref"); done
+  "${CSC[@]}" -target:library -out:"$STUBS/$name.dll" -define:"$defines" "${refs[@]}" -recurse:"$sources" ||
+    { echo "build.sh: the Unity-side code does not compile ($name: $defines) against tools/unity-stubs" >&2; exit 1; }
+}
+# SMGDIFF_GLUE_RUNTIME / SMGDIFF_GLUE_EDITOR point the check at other folders (tests/test_csharp.py
+# checks that a broken copy fails).
+RUNTIME="${SMGDIFF_GLUE_RUNTIME:-Assets/SMGDiff/Runtime/Unity}/*.cs"
+EDITOR="${SMGDIFF_GLUE_EDITOR:-Assets/SMGDiff/Editor}/*.cs"
+glue SMGDiff.Unity "$RUNTIME" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
+glue SMGDiff.Unity.LegacyInput "$RUNTIME" "UNITY_EDITOR;ENABLE_LEGACY_INPUT_MANAGER" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
+glue SMGDiff.Unity.Player "$RUNTIME" "ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll"
+glue SMGDiff.Editor "$EDITOR" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/SMGDiff.Unity.dll" "$STUBS/UnityEditor.dll"
+
 case "$command" in
-  build) ;;
+  build|glue) ;;
   test)
     # The tests find protocol/vectors and the server from here; -noshadow keeps that path.
     export SMGDIFF_REPO="$ROOT"
@@ -37,5 +71,6 @@ case "$command" in
     nunit-console -nologo -noshadow -nodots -labels -xml="$OUT/TestResult.xml" SMGDiff.Tests.EditMode.dll "$@"
     ;;
   headless) exec mono "$OUT/smgdiff-headless.exe" "$@" ;;
-  *) echo "build.sh: unknown command $command (build, test or headless)" >&2; exit 2 ;;
+  bench) exec mono "$OUT/smgdiff-client-bench.exe" ;;
+  *) echo "build.sh: unknown command $command (build, test, headless, bench or glue)" >&2; exit 2 ;;
 esac

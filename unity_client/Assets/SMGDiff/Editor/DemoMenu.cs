@@ -1,6 +1,7 @@
 using SMGDiff.Unity;
 using UnityEditor;
 using UnityEditor.SceneManagement;
+using UnityEngine;
 using UnityEngine.SceneManagement;
 
 namespace SMGDiff.Editor
@@ -23,7 +24,8 @@ namespace SMGDiff.Editor
         static void OpenDemoOnFirstLoad()
         {
             // Once per editor session, and never over a scene someone is working on.
-            if (SessionState.GetBool(CheckedKey, false)) return;
+            // Never in batch mode (CI's -runTests, command-line builds): nobody is there to see a scene.
+            if (Application.isBatchMode || SessionState.GetBool(CheckedKey, false)) return;
             SessionState.SetBool(CheckedKey, true);
             Scene active = SceneManager.GetActiveScene();
             if (!string.IsNullOrEmpty(active.path) || active.isDirty || EditorApplication.isPlayingOrWillChangePlaymode) return;

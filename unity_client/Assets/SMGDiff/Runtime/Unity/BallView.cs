@@ -18,7 +18,8 @@ namespace SMGDiff.Unity
 
         void LateUpdate()
         {
-            var session = Client.Session;
+            var session = Client != null ? Client.Session : null;
+            if (session == null || ball == null) return;  // scripts reloaded in Play mode: SessionClient stops play
             bool visible = session.HasPose;
             if (ball.activeSelf != visible) ball.SetActive(visible);
             if (!visible) return;

@@ -1,9 +1,7 @@
 using SMGDiff.Core.Control;
 using SMGDiff.Core.Geometry;
 using UnityEngine;
-#if ENABLE_INPUT_SYSTEM
 using UnityEngine.InputSystem;
-#endif
 
 namespace SMGDiff.Unity
 {
@@ -13,13 +11,16 @@ namespace SMGDiff.Unity
     /// (Keyboard&amp;Mouse and Gamepad schemes). A project still on the old Input Manager (the
     /// Input System's backends switched off) falls back to keyboard and mouse through
     /// UnityEngine.Input, so the demo plays either way.
+    /// The actions field is declared on both paths: the Input System package is a dependency of
+    /// this assembly either way, and a field that exists only under ENABLE_INPUT_SYSTEM would be
+    /// dropped from the scene when it is saved with the backends off, losing the input for good.
     /// </summary>
     public sealed class ControlInputReader : MonoBehaviour
     {
-#if ENABLE_INPUT_SYSTEM
         [Tooltip("The actions asset with the Player map (Assets/SMGDiff/Input/SMGDiffControls.inputactions).")]
         public InputActionAsset Actions;
 
+#if ENABLE_INPUT_SYSTEM
         InputAction moveKeys, moveStick, sprint, shoot, trick, celebrate, offBall, lookStick, lookMouse, resetButton, toggleDebug, record;
 
         void OnEnable()

@@ -47,7 +47,7 @@ namespace SMGDiff.Unity
             blended = Line("blended trajectory", lineShader, BlendedColor, 0.05f);
             ring = Line("ball control", lineShader, BallContactColor, 0.02f);
             ring.loop = true;
-            Client.Session.SessionStarted += Bind;
+            if (Client != null && Client.Session != null) Client.Session.SessionStarted += Bind;
         }
 
         void OnDestroy()
@@ -88,12 +88,13 @@ namespace SMGDiff.Unity
 
         void Update()
         {
-            if (Client.Controls.ToggleDebugPressed) Visible = !Visible;
+            if (Client != null && Client.Controls != null && Client.Controls.ToggleDebugPressed) Visible = !Visible;
         }
 
         void LateUpdate()
         {
-            ClientSession session = Client.Session;
+            ClientSession session = Client != null ? Client.Session : null;
+            if (session == null || wished == null) return;  // scripts reloaded in Play mode: SessionClient stops play
             bool posed = Visible && session.HasPose;
             DrawPath(wished, posed && Trajectories ? session.Wished : null);
             DrawPath(predicted, posed && Trajectories ? session.Predicted : null);

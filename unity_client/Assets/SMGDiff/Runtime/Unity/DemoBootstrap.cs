@@ -11,7 +11,7 @@ namespace SMGDiff.Unity
     [RequireComponent(typeof(SessionClient), typeof(DebugDrawing), typeof(SessionHud))]
     public sealed class DemoBootstrap : MonoBehaviour
     {
-        [Tooltip("Optional: a Humanoid character prefab (Animator with a Humanoid avatar, in T-pose) to show the motion on.")]
+        [Tooltip("Optional: a Humanoid character prefab (Animator with a Humanoid avatar; its T-pose comes from the avatar) to show the motion on.")]
         public GameObject HumanoidCharacter;
 
         FigureView figure;

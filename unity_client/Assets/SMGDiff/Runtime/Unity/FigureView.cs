@@ -29,7 +29,10 @@ namespace SMGDiff.Unity
         /// <summary>The pelvis, for a camera to follow; null before the first session.</summary>
         public Transform Root => joints != null ? joints[0] : null;
 
-        void Start() => Client.Session.SessionStarted += Build;
+        void Start()
+        {
+            if (Client != null && Client.Session != null) Client.Session.SessionStarted += Build;
+        }
 
         void OnDestroy()
         {
@@ -103,8 +106,8 @@ namespace SMGDiff.Unity
 
         void LateUpdate()
         {
-            if (joints == null) return;
-            ClientSession session = Client.Session;
+            ClientSession session = Client != null ? Client.Session : null;
+            if (joints == null || session == null) return;  // before the first welcome, or scripts reloaded in Play mode
             bool visible = ShowCapsules && session.HasPose;
             if (capsules.activeSelf != visible) capsules.SetActive(visible);
             if (!session.HasPose) return;

@@ -8,9 +8,11 @@ namespace SMGDiff.Unity
 {
     /// <summary>
     /// Plays the motion on your own Humanoid character. Put it on a character whose Animator has
-    /// a Humanoid avatar (no controller needed), standing in a T-pose facing +Z when play starts
-    /// (the avatar's "Enforce T-Pose" gives one): SMPL's rest pose is a T-pose, so each bone's
-    /// world rotation is the joint's world rotation applied to the bone's own rest rotation. The
+    /// a Humanoid avatar (no controller needed), facing +Z. SMPL's rest pose is a T-pose, so each
+    /// bone's world rotation is the joint's world rotation applied to the bone's own T-pose
+    /// rotation, which is read from the avatar (its humanDescription skeleton, the T-pose the
+    /// avatar was configured with), not from the bones as instantiated: a rig modelled in an
+    /// A-pose would otherwise play with its arms off by the A-pose's angle. The
     /// hips follow the root; only their height is scaled to the character's leg length, so the
     /// feet stay where the model put them relative to the ball.
     /// </summary>
@@ -49,7 +51,10 @@ namespace SMGDiff.Unity
 
         static KeyValuePair<string, HumanBodyBones> Pair(string joint, HumanBodyBones bone) => new KeyValuePair<string, HumanBodyBones>(joint, bone);
 
-        void Start() => Client.Session.SessionStarted += Bind;
+        void Start()
+        {
+            if (Client != null && Client.Session != null) Client.Session.SessionStarted += Bind;
+        }
 
         void OnDestroy()
         {
@@ -67,12 +72,13 @@ namespace SMGDiff.Unity
             }
             if (bones.Count > 0) return;  // the character's rest pose is read once; later sessions reuse it
             Skeleton skeleton = session.Skeleton;
+            Dictionary<string, Quaternion> tPose = TPoseLocalRotations(animator.avatar);
             foreach (var pair in BoneOfJoint)
             {
                 int joint = skeleton.IndexOf(pair.Key);
                 Transform bone = animator.GetBoneTransform(pair.Value);
                 if (joint < 0 || bone == null) continue;  // optional bones (UpperChest, Toes) may be missing
-                bones.Add(new BoundBone { Joint = joint, Bone = bone, Rest = Quaternion.Inverse(transform.rotation) * bone.rotation });
+                bones.Add(new BoundBone { Joint = joint, Bone = bone, Rest = RestRotation(bone, tPose) });
             }
             hips = animator.GetBoneTransform(HumanBodyBones.Hips);
             Transform foot = animator.GetBoneTransform(HumanBodyBones.LeftFoot);
@@ -85,10 +91,31 @@ namespace SMGDiff.Unity
             if (modelLeg > 0f && characterLeg > 0f) hipHeightScale = characterLeg / modelLeg;
         }
 
+        /// <summary>Each bone's local rotation in the avatar's T-pose, by transform name.</summary>
+        static Dictionary<string, Quaternion> TPoseLocalRotations(Avatar avatar)
+        {
+            var rotations = new Dictionary<string, Quaternion>();
+            foreach (SkeletonBone bone in avatar.humanDescription.skeleton) rotations[bone.name] = bone.rotation;
+            return rotations;
+        }
+
+        /// <summary>
+        /// The bone's T-pose rotation relative to the character: the T-pose local rotations from
+        /// the character's root down to the bone (a transform the avatar does not list keeps its
+        /// own local rotation).
+        /// </summary>
+        Quaternion RestRotation(Transform bone, Dictionary<string, Quaternion> tPose)
+        {
+            Quaternion rest = Quaternion.identity;
+            for (Transform node = bone; node != null && node != transform; node = node.parent)
+                rest = (tPose.TryGetValue(node.name, out Quaternion local) ? local : node.localRotation) * rest;
+            return rest;
+        }
+
         void LateUpdate()
         {
-            ClientSession session = Client.Session;
-            if (bones.Count == 0 || !session.HasPose) return;
+            ClientSession session = Client != null ? Client.Session : null;
+            if (session == null || bones.Count == 0 || !session.HasPose) return;
             session.Skeleton.WorldPose(session.Pose, jointPositions, jointRotations);
             Vector3 root = session.Pose.Root.ToVector3();
             hips.position = transform.TransformPoint(new Vector3(root.x, root.y * hipHeightScale, root.z));

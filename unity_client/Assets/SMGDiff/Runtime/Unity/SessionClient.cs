@@ -53,7 +53,8 @@ namespace SMGDiff.Unity
         /// <summary>Where the latest recording went, for the HUD; null before one.</summary>
         public string LastRecording { get; private set; }
 
-        bool feelEdited;
+        bool feelEdited, failureLogged;
+        string loggedNotes = "";
 
         void Awake()
         {
@@ -73,20 +74,61 @@ namespace SMGDiff.Unity
                 Token = string.IsNullOrEmpty(Token) ? null : Token,
                 Seed = Seed,
                 Client = "smgdiff-unity " + Application.version + " (Unity " + Application.unityVersion + ")",
-                Feel = Feel != null ? Feel.Feel.ToValue() : null,
+                Feel = Feel != null ? Session.Feel.HelloFeel(Feel.Feel) : null,
             });
+            LogFeelNotes();
             Connection.Start();
         }
+
+        /// <summary>The enabled SessionClient, for the editor's inspectors (no scene search on every repaint); null when none.</summary>
+        public static SessionClient Active { get; private set; }
+
+        void OnEnable()
+        {
+            Active = this;
+#if UNITY_EDITOR
+            UnityEditor.AssemblyReloadEvents.beforeAssemblyReload += StopBeforeScriptReload;
+#endif
+        }
+
+        void OnDisable()
+        {
+            if (Active == this) Active = null;
+#if UNITY_EDITOR
+            UnityEditor.AssemblyReloadEvents.beforeAssemblyReload -= StopBeforeScriptReload;
+#endif
+        }
+
+#if UNITY_EDITOR
+        // "Recompile And Continue Playing" reloads scripts in the middle of play: the connection's
+        // threads and the session (plain C# objects Unity does not serialize) would be lost and
+        // the views left without a session. End the session cleanly and stop play instead.
+        void StopBeforeScriptReload()
+        {
+            if (!Application.isPlaying) return;
+            Debug.LogError("SMGDiff: scripts were recompiled during Play, which ends the session; Play mode stops. " +
+                           "To keep playing while you edit, set Preferences > General > Script Changes While Playing " +
+                           "to \"Recompile After Finished Playing\".", this);
+            EndSession();
+            UnityEditor.EditorApplication.isPlaying = false;
+        }
+#endif
 
         void OnDestroy()
         {
             if (Feel != null) Feel.Edited -= OnFeelEdited;
+            EndSession();
+        }
+
+        void EndSession()
+        {
             if (Connection == null) return;
             // Bye lets the server free the session now rather than at its idle timeout; the
             // short wait (only when leaving Play mode) lets it go out before the socket closes.
             Connection.Close();
             Connection.WaitForExit(TimeSpan.FromMilliseconds(500));
             Connection.Dispose();
+            Connection = null;
         }
 
         void OnFeelEdited(ControlFeelAsset asset) => feelEdited = true;
@@ -105,12 +147,19 @@ namespace SMGDiff.Unity
             if (Connection == null) return;
             for (int handled = 0; handled < MaxMessagesPerFrame && Connection.TryReceive(out Message message); handled++)
                 Session.Receive(message);
+            if (Connection.State == ConnectionState.Failed && !failureLogged)
+            {
+                // The HUD shows it too; the console keeps it after Play mode ends.
+                failureLogged = true;
+                Debug.LogError("SMGDiff: " + Connection.LastProblem + ". Not retrying: fix the cause and press Play again.", this);
+            }
             if (Session.Welcome == null) return;
 
             if (feelEdited && Feel != null && Connection.InSession)
             {
                 MsgValue changes = Session.Feel.ChangesFor(Feel.Feel);
                 if (changes == null || Connection.SendConfig(changes) >= 0) feelEdited = false;
+                LogFeelNotes();
             }
             if (Controls.ResetPressed) Connection.SendReset();
             if (Controls.RecordPressed) ToggleRecording();
@@ -120,6 +169,15 @@ namespace SMGDiff.Unity
             Session.InertializationHalflife = InertializationHalflife;
             ControlMessage control = Session.Tick(Controls.Read(CameraYaw()), Time.deltaTime);
             if (control != null && Connection.SendControl(control) >= 0) Session.Sent(control);
+        }
+
+        // What the server's feel schema made of the preset (a value clamped, a field left out), once per change.
+        void LogFeelNotes()
+        {
+            string notes = string.Join("\n", Session.Feel.Notes);
+            if (notes == loggedNotes) return;
+            loggedNotes = notes;
+            if (notes.Length > 0) Debug.LogWarning("SMGDiff: the preset " + (Feel != null ? Feel.name : "") + " was adjusted to what the server accepts:\n" + notes, Feel);
         }
 
         float CameraYaw()

@@ -17,6 +17,10 @@ namespace SMGDiff.Unity
 
         static readonly CultureInfo Invariant = CultureInfo.InvariantCulture;
 
+        // OnGUI runs at least twice a frame (layout, then repaint); the figures are read once a frame.
+        int summarisedFrame = -1;
+        LatencySummary roundTrip, model;
+
         void OnGUI()
         {
             if (!Visible || Client == null || Client.Connection == null) return;
@@ -28,8 +32,12 @@ namespace SMGDiff.Unity
             if (connection.LastProblem != null && !connection.InSession) GUILayout.Label(connection.LastProblem);
             if (session.Welcome != null)
             {
-                LatencySummary roundTrip = connection.Latency.RoundTrip;
-                LatencySummary model = connection.Latency.ModelTime;
+                if (summarisedFrame != Time.frameCount)
+                {
+                    summarisedFrame = Time.frameCount;
+                    roundTrip = connection.Latency.RoundTrip;
+                    model = connection.Latency.ModelTime;
+                }
                 GUILayout.Label(string.Format(Invariant, "round trip  p50 {0:0.0} ms   p99 {1:0.0} ms", roundTrip.P50, roundTrip.P99));
                 GUILayout.Label(string.Format(Invariant, "model  p50 {0:0.0} ms   latest tick {1:0.0} ms, batch {2}",
                     model.P50, session.LatestTimings?.TickMs ?? 0, session.LatestTimings?.Batch ?? 0));
@@ -66,7 +74,7 @@ namespace SMGDiff.Unity
                 case ConnectionState.WaitingToRetry:
                     return "no server at " + where + ": retrying (start it with `make serve`)";
                 case ConnectionState.Failed:
-                    return "gave up on " + where;
+                    return "stopped: no more tries with " + where + " (why is below and in the console)";
                 default:
                     return connection.State.ToString().ToLowerInvariant();
             }
@@ -76,7 +84,8 @@ namespace SMGDiff.Unity
         {
             string preset = Client.Feel != null ? Client.Feel.name : "server defaults";
             if (session.Feel.Refusal != null) return "feel " + preset + ": the server refused the last change: " + session.Feel.Refusal;
-            return "feel " + preset + (session.Feel.Accepted > 0 ? "   (" + session.Feel.Accepted + " live changes accepted)" : "");
+            string adjusted = session.Feel.Notes.Count > 0 ? "   " + session.Feel.Notes.Count + " values adjusted to the server's ranges (see the console)" : "";
+            return "feel " + preset + (session.Feel.Accepted > 0 ? "   (" + session.Feel.Accepted + " live changes accepted)" : "") + adjusted;
         }
     }
 }

@@ -92,16 +92,5 @@ namespace SMGDiff.Tests
             copy.ReadFrom(feel.ToValue());
             Assert.AreEqual(0, copy.ChangesFrom(feel).Entries.Count);
         }
-
-        [Test]
-        public void EveryFieldHasADescriptionAndARange()
-        {
-            foreach (var pair in ControlFeel.Fields)
-            {
-                Assert.That(pair.Value.Description, Is.Not.Null.And.Not.Empty, pair.Key.Name);
-                if (pair.Key.FieldType != typeof(string)) Assert.Less(pair.Value.Min, pair.Value.Max, pair.Key.Name);
-                else Assert.That(pair.Value.Options, Has.Length.GreaterThan(0), pair.Key.Name);
-            }
-        }
     }
 }

@@ -26,6 +26,19 @@ namespace SMGDiff.Tests
             frame.Ball += new Vec3(0f, 0f, 0.3f * generations);
             frame.Rotations[1] = Quat.AxisAngle(Up, index * 0.05f + TurnJump * generations);
             frame.IsSeam = Array.IndexOf(seams, index) >= 0;
+            frame.BallControl = 1f;  // the model has the ball
+            return frame;
+        }
+
+        /// <summary>The root at 3 m/s along x, then from `seam` on a new generation at 6 m/s from the same place (no position jump).</summary>
+        static PoseFrame SpeedChange(int index, int seam, float ballControl = 1f)
+        {
+            var frame = new PoseFrame(3) { Index = index, Skill = "dribble", BallControl = ballControl, IsSeam = index == seam };
+            float x = index <= seam ? index * 0.1f : seam * 0.1f + (index - seam) * 0.2f;
+            frame.Root = new Vec3(x, 0.9f, 0f);
+            frame.Ball = new Vec3(x + 0.3f, 0.11f, 0f);
+            float angle = index <= seam ? index * 0.02f : seam * 0.02f + (index - seam) * 0.08f;
+            frame.Rotations[1] = Quat.AxisAngle(Up, angle);
             return frame;
         }
 
@@ -55,6 +68,52 @@ namespace SMGDiff.Tests
             for (int index = 1; index < shown.Count; index++)
                 Assert.Less(Math.Abs(shown[index].Root.X - shown[index - 1].Root.X), 0.16f,
                             "frame " + index + ": the raw jump of 0.6 m is spread out");
+        }
+
+        [Test]
+        public void TheVelocityIsCarriedAcrossASeam()
+        {
+            const int seam = 10;
+            Inertializer inertializer = Create();
+            var shown = new List<PoseFrame>();
+            for (int index = 0; index < 60; index++)
+            {
+                PoseFrame frame = SpeedChange(index, seam);
+                inertializer.Process(frame);
+                shown.Add(frame);
+            }
+            // Raw, the step jumps from 0.1 to 0.2 m a frame at the seam; with the position offset
+            // alone (zero velocity at release) the whole jump lands on the frame after the seam.
+            // Carried, the steps grow towards the new one a fraction at a time (the spring's
+            // steepest frame takes about 37% at this halflife).
+            const float rawJump = 0.1f;
+            float largestChange = 0f, largestTurnChange = 0f;
+            for (int index = 2; index < shown.Count; index++)
+            {
+                float step = shown[index].Root.X - shown[index - 1].Root.X, before = shown[index - 1].Root.X - shown[index - 2].Root.X;
+                largestChange = Math.Max(largestChange, Math.Abs(step - before));
+                float turn = Quat.Angle(shown[index - 1].Rotations[1], shown[index].Rotations[1]);
+                float turnBefore = Quat.Angle(shown[index - 2].Rotations[1], shown[index - 1].Rotations[1]);
+                largestTurnChange = Math.Max(largestTurnChange, Math.Abs(turn - turnBefore));
+            }
+            Assert.Less(largestChange, 0.4f * rawJump, "the speed eases from 3 to 6 m/s instead of jumping");
+            Assert.Less(largestTurnChange, 0.4f * 0.06f, "the turning speed too");
+            Assert.AreEqual(0.1f, shown[seam + 1].Root.X - shown[seam].Root.X, 0.035f, "just after the seam it still moves near the old speed");
+            HandednessTests.AssertVec(SpeedChange(59, seam).Root, shown[59].Root, 1e-3f);
+        }
+
+        [Test]
+        public void AFreeBallIsNotOffset()
+        {
+            const int seam = 10;
+            Inertializer inertializer = Create();
+            for (int index = 0; index < 30; index++)
+            {
+                PoseFrame frame = SpeedChange(index, seam, ballControl: 0f);
+                inertializer.Process(frame);
+                HandednessTests.AssertVec(SpeedChange(index, seam).Ball, frame.Ball, 0f);
+                if (index == seam + 1) Assert.AreNotEqual(SpeedChange(index, seam).Root.X, frame.Root.X, "the body is still inertialized");
+            }
         }
 
         [Test]

@@ -33,6 +33,42 @@ namespace SMGDiff.Tests
         }
 
         [Test]
+        public void TheSummaryFollowsTheWindowAsSamplesComeAndGo()
+        {
+            var tracker = new LatencyTracker();
+            var random = new System.Random(3);
+            var all = new System.Collections.Generic.List<double>();
+            for (int i = 0; i < 3 * LatencyTracker.Window + 17; i++)
+            {
+                // Whole milliseconds repeat, so removing one of several equal samples is exercised.
+                double ms = i % 3 == 0 ? random.Next(1, 40) : random.NextDouble() * 200.0;
+                all.Add(ms);
+                tracker.AddPingReply(0.0, ms / 1000.0);
+                if (i % 997 != 0 && i != 3 * LatencyTracker.Window + 16) continue;
+                double[] window = all.Skip(System.Math.Max(0, all.Count - LatencyTracker.Window)).OrderBy(v => v).ToArray();
+                var summary = tracker.PingRoundTrip;
+                Assert.AreEqual(window.Length, summary.Count);
+                Assert.AreEqual(LatencyTracker.Percentile(window, window.Length, 0.50), summary.P50, 1e-9, "after " + (i + 1));
+                Assert.AreEqual(LatencyTracker.Percentile(window, window.Length, 0.99), summary.P99, 1e-9, "after " + (i + 1));
+                Assert.AreEqual(window[window.Length - 1], summary.Max, 1e-9);
+            }
+        }
+
+        [Test]
+        public void ASummaryOfAFullWindowAllocatesNothing()
+        {
+            var tracker = new LatencyTracker();
+            for (int i = 0; i < 2 * LatencyTracker.Window; i++) tracker.AddControlReply(0.0, (i % 97) / 1000.0, 5.0, 3.0);
+            LatencySummary warm = tracker.RoundTrip;
+            long before = System.GC.GetAllocatedBytesForCurrentThread();
+            double sum = 0;
+            for (int i = 0; i < 1000; i++) sum += tracker.RoundTrip.P99 + tracker.ModelTime.P50;
+            long allocated = System.GC.GetAllocatedBytesForCurrentThread() - before;
+            Assert.AreEqual(0, allocated, "bytes allocated by 2000 summaries");
+            Assert.AreEqual(1000 * (warm.P99 + 3.0), sum, 1e-6);
+        }
+
+        [Test]
         public void RetryDelaysDoubleUpToTheCapWithJitter()
         {
             var delay = new RetryDelay(0.25, 2.0, seed: 1);

@@ -64,6 +64,27 @@ namespace SMGDiff.Tests
         }
 
         [Test]
+        public void AHelloTheServerRefusesStopsWithItsReasonAndAConformedOneIsAccepted()
+        {
+            // A preset with a field this server does not know (a newer client's) and a value out of range.
+            MsgValue preset = Json.Parse("{\"bounce\": 2.0, \"hfte_bias\": 9.0}");
+            Connect(settings => settings.Feel = preset);
+            FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the refused hello is not retried");
+            StringAssert.Contains("bad_config", connection.LastProblem);
+            StringAssert.Contains("bounce", connection.LastProblem, "the server's own reason");
+            connection.Dispose();
+
+            // The same preset conformed to the server's schema (what SessionClient sends) opens a session.
+            var notes = new System.Collections.Generic.List<string>();
+            MsgValue conformed = SMGDiff.Core.Control.FeelSchema.Builtin.Conform(preset, notes);
+            Connect(settings => settings.Feel = conformed);
+            var welcome = Next<Welcome>();
+            Assert.AreEqual(2.0, welcome.Feel["hfte_bias"].AsDouble(), "clamped to the top of its range");
+            Assert.AreEqual(2, notes.Count);
+            Assert.IsNotNull(welcome.FeelSchema, "the server describes its feel");
+        }
+
+        [Test]
         public void ASessionFromHelloToBye()
         {
             Connect(settings => settings.KeepaliveSeconds = 0.2);

@@ -173,7 +173,7 @@ namespace SMGDiff.Tests
 
         static string VectorBytes(string name)
         {
-            return Json.Parse(System.IO.File.ReadAllText(System.IO.Path.Combine(RepositoryPaths.Vectors, name + ".json")))["msgpack_hex"].AsString();
+            return Json.Parse(System.IO.File.ReadAllText(RepositoryPaths.Vector(name)))["msgpack_hex"].AsString();
         }
     }
 }

@@ -21,15 +21,23 @@ namespace SMGDiff.Tests
             "welcome", "frames", "configured", "ready", "pong", "error",
         };
 
-        public static IEnumerable<string> MessageVectors()
+        // Runs while the Test Runner lists the tests, so it must not throw: outside the repository
+        // it gives one case, ignored with the reason.
+        public static IEnumerable<TestCaseData> MessageVectors()
         {
-            return Directory.GetFiles(RepositoryPaths.Vectors, "*.json").Select(Path.GetFileNameWithoutExtension)
+            if (RepositoryPaths.Vectors == null) return new[] { new TestCaseData("none").Ignore(RepositoryPaths.NotInRepository) };
+            return VectorNames().Select(name => new TestCaseData(name));
+        }
+
+        static IEnumerable<string> VectorNames()
+        {
+            return Directory.GetFiles(RepositoryPaths.VectorFolder(), "*.json").Select(Path.GetFileNameWithoutExtension)
                 .Where(name => name != "framing").OrderBy(name => name, StringComparer.Ordinal);
         }
 
         static MsgValue ReadVector(string name)
         {
-            return Json.Parse(File.ReadAllText(Path.Combine(RepositoryPaths.Vectors, name + ".json")));
+            return Json.Parse(File.ReadAllText(RepositoryPaths.Vector(name)));
         }
 
         /// <summary>The vector's logical message, with {"$bin": hex} turned back into binary.</summary>
@@ -44,7 +52,7 @@ namespace SMGDiff.Tests
         [Test]
         public void EveryMessageTypeHasAVector()
         {
-            var types = MessageVectors().Select(name => ReadVector(name)["message"]["type"].AsString()).ToList();
+            var types = VectorNames().Select(name => ReadVector(name)["message"]["type"].AsString()).ToList();
             CollectionAssert.IsSubsetOf(EveryMessageType, types);
         }
 

@@ -7,12 +7,15 @@ namespace SMGDiff.Tests
     /// <summary>
     /// Where the tests find what lives outside the Unity project: the repository root (with
     /// protocol/vectors, the Python server and the shipped model). build.sh sets SMGDIFF_REPO;
-    /// Unity's Test Runner runs in unity_client/, so walking up from there finds it too.
+    /// Unity's Test Runner runs in unity_client/, so walking up from there finds it too. In a
+    /// project elsewhere (the package installed by git URL) nothing here throws: the tests that
+    /// need these files show as ignored with NotInRepository as the reason.
     /// </summary>
     static class RepositoryPaths
     {
         const string Marker = "protocol/PROTOCOL.md";
 
+        /// <summary>The repository root, or null when this project is not inside the repository and SMGDIFF_REPO is unset.</summary>
         public static string Root
         {
             get
@@ -26,23 +29,28 @@ namespace SMGDiff.Tests
                         if (File.Exists(Path.Combine(directory.FullName, Marker))) return directory.FullName;
                     }
                 }
-                throw new InvalidOperationException("cannot find the repository root (a folder with " + Marker + ") above " +
-                                                    Directory.GetCurrentDirectory() + "; set SMGDIFF_REPO");
+                return null;
             }
         }
 
-        /// <summary>protocol/vectors, or SMGDIFF_VECTORS when set.</summary>
+        /// <summary>Why a test that needs the repository is ignored (shown in the Test Runner).</summary>
+        public const string NotInRepository =
+            "needs the SMGDiff-RT repository (protocol/vectors, the Python server): this project is not inside it " +
+            "(no " + Marker + " above it) and SMGDIFF_REPO is not set";
+
+        /// <summary>protocol/vectors, or SMGDIFF_VECTORS when set; null outside the repository.</summary>
         public static string Vectors
         {
             get
             {
                 var fromEnvironment = Environment.GetEnvironmentVariable("SMGDIFF_VECTORS");
-                return string.IsNullOrEmpty(fromEnvironment) ? Path.Combine(Root, "protocol", "vectors") : fromEnvironment;
+                if (!string.IsNullOrEmpty(fromEnvironment)) return fromEnvironment;
+                return Root == null ? null : Path.Combine(Root, "protocol", "vectors");
             }
         }
 
         /// <summary>The `smgdiff` command of the repository's virtual environment (made by `make setup`).</summary>
-        public static string ServerCommand => Path.Combine(Root, ".venv", "bin", "smgdiff");
+        public static string ServerCommand => Root == null ? null : Path.Combine(Root, ".venv", "bin", "smgdiff");
 
         /// <summary>The model the live tests serve: SMGDIFF_TEST_MODEL (tests/test_csharp.py passes a tiny one) or models/demo.</summary>
         public static string Model
@@ -50,13 +58,25 @@ namespace SMGDiff.Tests
             get
             {
                 var fromEnvironment = Environment.GetEnvironmentVariable("SMGDIFF_TEST_MODEL");
-                return string.IsNullOrEmpty(fromEnvironment) ? Path.Combine(Root, "models", "demo") : fromEnvironment;
+                if (!string.IsNullOrEmpty(fromEnvironment)) return fromEnvironment;
+                return Root == null ? null : Path.Combine(Root, "models", "demo");
             }
+        }
+
+        /// <summary>The vector file `name`.json; ignores the calling test outside the repository.</summary>
+        public static string Vector(string name) => Path.Combine(VectorFolder(), name + ".json");
+
+        /// <summary>The vectors' folder; ignores the calling test outside the repository.</summary>
+        public static string VectorFolder()
+        {
+            if (Vectors == null) Assert.Ignore(NotInRepository);
+            return Vectors;
         }
 
         /// <summary>Ignores the calling test when the Python server is not installed (Unity without the repository's venv).</summary>
         public static void RequireServer()
         {
+            if (Root == null) Assert.Ignore(NotInRepository);
             if (!File.Exists(ServerCommand)) Assert.Ignore("no Python server at " + ServerCommand + "; run `make setup` in the repository");
         }
     }

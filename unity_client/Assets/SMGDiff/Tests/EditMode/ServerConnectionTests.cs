@@ -164,6 +164,38 @@ namespace SMGDiff.Tests
             }
         }
 
+        [TestCase(ErrorCodes.BadConfig, "hello.feel names unknown ControlFeel fields ['bounce']")]
+        [TestCase(ErrorCodes.BadMessage, "hello.client must be at most 128 bytes")]
+        [TestCase(ErrorCodes.Unauthorized, "hello.token is missing or wrong")]
+        public void ARefusedHelloStopsWithTheServersReason(string code, string reason)
+        {
+            Connect();
+            using (var peer = server.Accept())
+            {
+                peer.Receive<Hello>();
+                // Non-fatal on the server's side (the connection stays open), but the same hello would get the same answer.
+                peer.Send(new ServerError { Code = code, Text = reason, Fatal = code == ErrorCodes.Unauthorized });
+                FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the connection gives up");
+                StringAssert.Contains(code, connection.LastProblem);
+                StringAssert.Contains(reason, connection.LastProblem, "the server's own words");
+                Thread.Sleep(300);
+                Assert.IsFalse(server.HasPendingConnection, "the same hello is not sent again");
+            }
+        }
+
+        [Test]
+        public void AFullServerIsAskedAgain()
+        {
+            Connect();
+            using (var peer = server.Accept())
+            {
+                peer.Receive<Hello>();
+                peer.Send(new ServerError { Code = ErrorCodes.ServerFull, Text = "all 4 sessions are in use; try again later", Fatal = true });
+                // A session may free up: the client asks again after its backoff and gets in.
+                using (Open()) Assert.AreEqual(ConnectionState.Connected, connection.State);
+            }
+        }
+
         [Test]
         public void AnUnreachableServerIsRetriedWithoutBlockingTheCaller()
         {

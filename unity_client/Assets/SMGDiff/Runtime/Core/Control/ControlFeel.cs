@@ -8,7 +8,7 @@ namespace SMGDiff.Core.Control
 {
     /// <summary>
     /// The client's mirror of the server's ControlFeel (python_server/src/smgdiff/control/feel.py):
-    /// the same fields with the same defaults. Unity serializes it inside a ScriptableObject; the
+    /// the same fields with the same defaults; what each accepts is the server's FeelSchema. Unity serializes it inside a ScriptableObject; the
     /// client reads it from `welcome.feel` / `configured.feel` and sends ChangesFrom as `config.feel`.
     /// Each field's wire name sits in its FeelField attribute, so reading, writing and diffing walk
     /// one list and a new field is one declaration.
@@ -17,51 +17,54 @@ namespace SMGDiff.Core.Control
     public class ControlFeel
     {
         public const string SpeedsWireName = "speeds";
-        public const double MaxSpeed = 12.0;
+
+        // Ranges, units and help are not written here: they are the server's (FeelSchema, from
+        // welcome.feel_schema or the generated BuiltinFeelSchema). Defaults stay, because Unity
+        // serializes a new preset from them; tests/test_unity_project.py checks them against feel.py.
 
         /// <summary>Per skill, (slowest, fastest) speed in m/s for the lightest and the fullest press.</summary>
         public List<SkillSpeeds> Speeds = DefaultSpeeds();
 
-        [FeelField("intensity_curve", "Speed follows intensity^curve between the two speeds: above 1, light presses stay gentle.", Min = 0.2, Max = 4)]
+        [FeelField("intensity_curve")]
         public double IntensityCurve = 1.5;
 
-        [FeelField("intensity_deadzone", "Intensities below this mean no movement (stick noise, a key just released).", Min = 0, Max = 0.5)]
+        [FeelField("intensity_deadzone")]
         public double IntensityDeadzone = 0.05;
 
-        [FeelField("acceleration", "m/s^2 the wished path speeds up with: higher feels snappier, lower heavier.", Min = 0.5, Max = 20)]
+        [FeelField("acceleration")]
         public double Acceleration = 4.5;
 
-        [FeelField("deceleration", "m/s^2 the wished path brakes with when the input lets go or reverses.", Min = 0.5, Max = 30)]
+        [FeelField("deceleration")]
         public double Deceleration = 6.5;
 
-        [FeelField("turn_rate", "rad/s the wished direction may turn: how quickly the player answers a new direction.", Min = 0.5, Max = 20)]
+        [FeelField("turn_rate")]
         public double TurnRate = 4.0;
 
-        [FeelField("waypoint_horizon", "Seconds ahead the wished path is followed; beyond it the path holds its last point.", Min = 0.2, Max = 1.5)]
+        [FeelField("waypoint_horizon")]
         public double WaypointHorizon = 1.5;
 
-        [FeelField("hfte_bias", "HFTE position blend: smaller hands over to the new trajectory later (smoother), larger sooner.", Min = 0.05, Max = 2)]
+        [FeelField("hfte_bias")]
         public double HfteBias = 0.4;
 
-        [FeelField("hfte_heading_exponent", "The same blend for facing; larger hands facing over sooner than position.", Min = 0.2, Max = 5)]
+        [FeelField("hfte_heading_exponent")]
         public double HfteHeadingExponent = 2.2;
 
-        [FeelField("apply_frames", "Frames played from each generation before the next (4-30). Fewer: more responsive, more generations per second.", Min = 4, Max = 30)]
+        [FeelField("apply_frames")]
         public int ApplyFrames = 15;
 
-        [FeelField("regenerate_angle", "A direction change of more than this many radians regenerates at once.", Min = 0.1, Max = 3.2)]
+        [FeelField("regenerate_angle")]
         public double RegenerateAngle = 0.8;
 
-        [FeelField("regenerate_intensity", "An intensity jump of more than this regenerates at once.", Min = 0.05, Max = 1)]
+        [FeelField("regenerate_intensity")]
         public double RegenerateIntensity = 0.4;
 
-        [FeelField("skill_switch", "immediate: a new skill regenerates at once; next: it waits for the next generation.", Options = new[] { "immediate", "next" })]
+        [FeelField("skill_switch")]
         public string SkillSwitch = "immediate";
 
-        [FeelField("shot_brake", "Seconds a shot's run brakes for, from the moment the shot begins (or the ball comes into reach) to the strike.", Min = 0.2, Max = 3)]
+        [FeelField("shot_brake")]
         public double ShotBrake = 1.0;
 
-        [FeelField("shot_strike_speed", "The run's speed at the strike, as a share of the press's speed; it eases to two thirds of that after.", Min = 0, Max = 1)]
+        [FeelField("shot_strike_speed")]
         public double ShotStrikeSpeed = 0.35;
 
         /// <summary>The server's defaults, the same numbers as feel.py's _default_speeds.</summary>

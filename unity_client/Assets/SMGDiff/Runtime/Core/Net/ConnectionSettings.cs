@@ -14,7 +14,7 @@ namespace SMGDiff.Core.Net
         Connected,
         /// <summary>Lost or refused; trying again after a backoff delay.</summary>
         WaitingToRetry,
-        /// <summary>Given up for good (a different protocol major, a wrong token); see LastProblem.</summary>
+        /// <summary>Given up for good: the server refused hello (a different protocol major, a wrong token, a feel it does not accept); see LastProblem.</summary>
         Failed,
         /// <summary>Closed by the caller.</summary>
         Closed,

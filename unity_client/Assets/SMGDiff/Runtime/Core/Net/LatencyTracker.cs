@@ -68,25 +68,46 @@ namespace SMGDiff.Core.Net
             return sorted[Math.Min(count - 1, Math.Max(0, rank))];
         }
 
+        /// <summary>
+        /// The newest Window samples, kept both in arrival order (to know which one leaves) and
+        /// sorted (so a summary is three array reads): Add moves at most Window values within one
+        /// array, and Summary neither sorts nor allocates, so a HUD may ask every frame while the
+        /// reader thread waits on the lock for no more than a read.
+        /// </summary>
         sealed class Series
         {
-            readonly double[] samples = new double[Window];
+            readonly double[] arrival = new double[Window];
+            readonly double[] sorted = new double[Window];
             int next, count;
 
             public void Add(double sample)
             {
-                samples[next] = sample;
+                if (count == Window) Remove(arrival[next]);
+                arrival[next] = sample;
                 next = (next + 1) % Window;
-                if (count < Window) count++;
+                Insert(sample);
+            }
+
+            void Remove(double sample)
+            {
+                int at = Array.BinarySearch(sorted, 0, count, sample);
+                Array.Copy(sorted, at + 1, sorted, at, count - at - 1);
+                count--;
+            }
+
+            void Insert(double sample)
+            {
+                int at = Array.BinarySearch(sorted, 0, count, sample);
+                if (at < 0) at = ~at;
+                Array.Copy(sorted, at, sorted, at + 1, count - at);
+                sorted[at] = sample;
+                count++;
             }
 
             public LatencySummary Summary()
             {
                 var summary = new LatencySummary { Count = count };
                 if (count == 0) return summary;
-                var sorted = new double[count];
-                Array.Copy(samples, sorted, count);
-                Array.Sort(sorted);
                 summary.P50 = Percentile(sorted, count, 0.50);
                 summary.P99 = Percentile(sorted, count, 0.99);
                 summary.Max = sorted[count - 1];

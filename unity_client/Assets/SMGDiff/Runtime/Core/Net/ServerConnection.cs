@@ -281,8 +281,10 @@ namespace SMGDiff.Core.Net
             {
                 var error = current.HandshakeError;
                 lastProblem = "the server refused the session: " + error;
-                bool hopeless = error.Code == ErrorCodes.VersionMismatch || error.Code == ErrorCodes.Unauthorized;
-                return hopeless ? Outcome.Fatal : Outcome.Lost;
+                // The same hello gets the same answer (a feel field it does not know, a wrong
+                // token, another major), so only a full or failing server is worth asking again.
+                bool worthRetrying = error.Code == ErrorCodes.ServerFull || error.Code == ErrorCodes.Internal;
+                return worthRetrying ? Outcome.Lost : Outcome.Fatal;
             }
             if (current.Welcome == null)
             {
