@@ -66,7 +66,7 @@ def test_outside_the_repository_the_tests_that_need_it_are_ignored_with_the_reas
     assert "needs the SMGDiff-RT repository" in output, output
 
 
-GLUE = ROOT / "unity_client" / "Assets" / "SMGDiff"
+GLUE = ROOT / "unity_client" / "Packages" / "com.smgdiff.client"
 STUB_BUILDS = ("SMGDiff.Unity", "SMGDiff.Unity.LegacyInput", "SMGDiff.Unity.Player", "SMGDiff.Editor")
 
 

@@ -11,8 +11,10 @@ from smgdiff.control.feel import ControlFeel, feel_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITY = ROOT / "unity_client"
-ASSETS = UNITY / "Assets" / "SMGDiff"
-FEEL_CS = ASSETS / "Runtime" / "Core" / "Control" / "ControlFeel.cs"
+DEMO = UNITY / "Assets" / "SMGDiff"                       # the demo project's own assets: the scene
+PACKAGE = UNITY / "Packages" / "com.smgdiff.client"        # the UPM package: code, input actions, presets
+FEEL_CS = PACKAGE / "Runtime" / "Core" / "Control" / "ControlFeel.cs"
+PRESETS = PACKAGE / "Runtime" / "Presets"
 
 # GUIDs that live in the editor or in packages, not in Assets/: built-in resources and the Input
 # System's importer script.
@@ -48,7 +50,7 @@ def test_the_clients_builtin_feel_schema_is_generated_from_feel_py():
     result = subprocess.run([sys.executable, str(UNITY / "tools" / "feel_schema.py"), "--check"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    text = (ASSETS / "Runtime" / "Core" / "Control" / "BuiltinFeelSchema.cs").read_text(encoding="utf-8")
+    text = (PACKAGE / "Runtime" / "Core" / "Control" / "BuiltinFeelSchema.cs").read_text(encoding="utf-8")
     embedded = json.loads(re.search(r'@"(.*)";', text, re.DOTALL).group(1).replace('""', '"'))
     assert embedded == feel_schema()
     assert "Min =" not in FEEL_CS.read_text(encoding="utf-8"), "ranges live in the server's schema only"
@@ -58,7 +60,7 @@ def test_every_preset_sets_every_feel_field():
     text = FEEL_CS.read_text(encoding="utf-8")
     members = re.findall(r'\[FeelField\(".*?\]\s*public \w+ (\w+) =', text, re.DOTALL)
     assert "ShotBrake" in members
-    for preset in (ASSETS / "Presets").glob("*.asset"):
+    for preset in PRESETS.glob("*.asset"):
         keys = set(re.findall(r"^    (\w+):", preset.read_text(encoding="utf-8"), re.MULTILINE))
         assert set(members) <= keys, f"{preset.name} lacks {sorted(set(members) - keys)}"
 
@@ -71,14 +73,30 @@ def test_every_asset_has_a_meta_with_a_unique_guid():
 
 def test_scene_and_preset_references_resolve():
     known = {re.search(r"^guid: (\w+)$", meta.read_text(encoding="utf-8"), re.MULTILINE).group(1)
-             for meta in (UNITY / "Assets").rglob("*.meta")}
-    for asset in [ASSETS / "Scenes" / "Demo.unity", *(ASSETS / "Presets").glob("*.asset")]:
+             for root in (UNITY / "Assets", PACKAGE) for meta in root.rglob("*.meta")}
+    for asset in [DEMO / "Scenes" / "Demo.unity", *PRESETS.glob("*.asset")]:
         for guid in re.findall(r"guid: (\w{32})", asset.read_text(encoding="utf-8")):
             assert guid in known | EXTERNAL_GUIDS, f"{asset.name} refers to {guid}, which no asset has"
 
 
+def test_a_first_open_finds_the_demo_scene_in_the_build_settings_and_the_package_embedded():
+    settings = (UNITY / "ProjectSettings" / "EditorBuildSettings.asset").read_text(encoding="utf-8")
+    scene_guid = re.search(r"^guid: (\w+)$", (DEMO / "Scenes" / "Demo.unity.meta").read_text(encoding="utf-8"), re.M).group(1)
+    assert "path: Assets/SMGDiff/Scenes/Demo.unity" in settings and f"guid: {scene_guid}" in settings
+    package = json.loads((PACKAGE / "package.json").read_text(encoding="utf-8"))
+    manifest = json.loads((UNITY / "Packages" / "manifest.json").read_text(encoding="utf-8"))
+    assert package["name"] == PACKAGE.name and re.fullmatch(r"\d+\.\d+\.\d+", package["version"])
+    assert package["unity"] == "6000.3"
+    for dependency, version in package["dependencies"].items():
+        assert manifest["dependencies"].get(dependency, version) == version, f"{dependency}: the demo project pins another version"
+    assert PACKAGE.name in manifest["testables"], "the demo project's Test Runner lists the package's tests"
+    assert (PACKAGE / "CHANGELOG.md").read_text(encoding="utf-8").count(f"## [{package['version']}]") == 1
+    asmdefs = {json.loads(path.read_text(encoding="utf-8"))["name"]: path for path in PACKAGE.rglob("*.asmdef")}
+    assert set(asmdefs) == {"SMGDiff.Core", "SMGDiff.Unity", "SMGDiff.Editor", "SMGDiff.Tests.EditMode"}
+
+
 def test_input_actions_bind_every_action_in_both_schemes():
-    actions = json.loads((ASSETS / "Input" / "SMGDiffControls.inputactions").read_text(encoding="utf-8"))
+    actions = json.loads((PACKAGE / "Runtime" / "Input" / "SMGDiffControls.inputactions").read_text(encoding="utf-8"))
     assert {scheme["name"] for scheme in actions["controlSchemes"]} == {"Keyboard&Mouse", "Gamepad"}
     (player,) = actions["maps"]
     bound = {binding["action"] for binding in player["bindings"]}

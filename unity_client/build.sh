@@ -15,6 +15,7 @@ set -euo pipefail
 HERE="$(cd "$(dirname "$0")" && pwd)"
 ROOT="$(dirname "$HERE")"
 OUT="${SMGDIFF_CSHARP_OUT:-$ROOT/out/csharp}"
+PACKAGE=Packages/com.smgdiff.client   # the UPM package, relative to unity_client/
 NUNIT="${NUNIT_FRAMEWORK:-/usr/lib/cli/nunit.framework-2.6.3/nunit.framework.dll}"
 CSC=(mcs -langversion:7.2 -warnaserror+ -nologo -debug)
 
@@ -28,16 +29,16 @@ shift || true
 mkdir -p "$OUT"
 cd "$HERE"
 if [[ "$command" != glue || ! -f "$OUT/SMGDiff.Core.dll" ]]; then
-  "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Core.dll" -recurse:'Assets/SMGDiff/Runtime/Core/*.cs'
+  "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Core.dll" -recurse:"$PACKAGE/Runtime/Core/*.cs"
   cp "$NUNIT" "$OUT/"
   "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Tests.EditMode.dll" -r:"$OUT/SMGDiff.Core.dll" -r:"$OUT/nunit.framework.dll" \
-    -recurse:'Assets/SMGDiff/Tests/EditMode/*.cs'
+    -recurse:"$PACKAGE/Tests/Editor/*.cs"
   "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-headless.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'headless/*.cs'
   "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-client-bench.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'bench/*.cs'
 fi
 
 # The glue against the stubs. Each compile references what its asmdef references (SMGDiff.Unity:
-# Core + Unity.InputSystem; SMGDiff.Editor: Core + SMGDiff.Unity) plus the engine, and defines
+# Core + Unity.InputSystem; SMGDiff.Editor: Core + SMGDiff.Unity + Unity.InputSystem) plus the engine, and defines
 # what Unity defines: UNITY_EDITOR in the editor, ENABLE_INPUT_SYSTEM or
 # ENABLE_LEGACY_INPUT_MANAGER from Player Settings' active input handling.
 STUBS="$OUT/unity-stubs"
@@ -55,12 +56,12 @@ glue() {  # glue OUTPUT_NAME SOURCES_GLOB DEFINES REFERENCES...
 }
 # SMGDIFF_GLUE_RUNTIME / SMGDIFF_GLUE_EDITOR point the check at other folders (tests/test_csharp.py
 # checks that a broken copy fails).
-RUNTIME="${SMGDIFF_GLUE_RUNTIME:-Assets/SMGDiff/Runtime/Unity}/*.cs"
-EDITOR="${SMGDIFF_GLUE_EDITOR:-Assets/SMGDiff/Editor}/*.cs"
+RUNTIME="${SMGDIFF_GLUE_RUNTIME:-$PACKAGE/Runtime/Unity}/*.cs"
+EDITOR="${SMGDIFF_GLUE_EDITOR:-$PACKAGE/Editor}/*.cs"
 glue SMGDiff.Unity "$RUNTIME" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
 glue SMGDiff.Unity.LegacyInput "$RUNTIME" "UNITY_EDITOR;ENABLE_LEGACY_INPUT_MANAGER" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
 glue SMGDiff.Unity.Player "$RUNTIME" "ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll"
-glue SMGDiff.Editor "$EDITOR" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/SMGDiff.Unity.dll" "$STUBS/UnityEditor.dll"
+glue SMGDiff.Editor "$EDITOR" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/SMGDiff.Unity.dll" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
 
 case "$command" in
   build|glue) ;;

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Writes the Unity .meta file of every asset and folder under unity_client/Assets that lacks one.
+"""Writes the Unity .meta file of every asset and folder under unity_client/Assets and the embedded
+package (unity_client/Packages/com.smgdiff.client) that lacks one.
 
 Unity identifies assets by the GUID in their .meta file, and scenes and presets refer to scripts
 and assets by it, so the GUIDs must be stable and committed. Here a GUID is the MD5 of a salt and
@@ -46,19 +47,27 @@ def meta_text(path: Path, guid: str) -> str:
         return (head + "ScriptedImporter:\n  internalIDToNameTable: []\n  externalObjects: {}\n  serializedVersion: 2\n"
                 + TRAILER + f"  script: {{fileID: 11500000, guid: {INPUT_ACTION_IMPORTER}, type: 3}}\n"
                 + "  generateWrapperCode: 0\n  wrapperCodePath: \n  wrapperClassName: \n  wrapperCodeNamespace: \n")
+    if path.name == "package.json":
+        return head + "PackageManifestImporter:\n  externalObjects: {}\n" + TRAILER
     if suffix in (".md", ".txt", ".json"):
         return head + "TextScriptImporter:\n  externalObjects: {}\n" + TRAILER
     return head + "DefaultImporter:\n  externalObjects: {}\n" + TRAILER
 
 
+def roots():
+    """Assets/ and every embedded package (a folder of Packages/ with a package.json)."""
+    return [PROJECT / "Assets", *sorted(folder for folder in (PROJECT / "Packages").iterdir()
+                                        if (folder / "package.json").is_file())]
+
+
 def assets():
-    """Every file and folder Unity imports under Assets/ (it skips hidden names and names ending in ~)."""
-    root = PROJECT / "Assets"
-    for path in sorted(root.rglob("*")):
-        parts = path.relative_to(root).parts
-        if any(part.startswith(".") or part.endswith("~") for part in parts) or path.suffix == ".meta":
-            continue
-        yield path
+    """Every file and folder Unity imports under the roots (it skips hidden names and names ending in ~)."""
+    for root in roots():
+        for path in sorted(root.rglob("*")):
+            parts = path.relative_to(root).parts
+            if any(part.startswith(".") or part.endswith("~") for part in parts) or path.suffix == ".meta":
+                continue
+            yield path
 
 
 def relative(path: Path) -> str:
@@ -93,7 +102,7 @@ def check() -> int:
             problems.append(f"{relative(meta)} repeats the GUID of {seen[match.group(1)]}")
         else:
             seen[match.group(1)] = relative(meta)
-    for meta in sorted((PROJECT / "Assets").rglob("*.meta")):
+    for meta in sorted(meta for root in roots() for meta in root.rglob("*.meta")):
         if not meta.with_name(meta.name[: -len(".meta")]).exists():
             problems.append(f"{relative(meta)} belongs to no asset (Unity would drop it)")
     for problem in problems:

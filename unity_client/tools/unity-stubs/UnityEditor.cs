@@ -92,6 +92,7 @@ namespace UnityEditor
     public class Undo
     {
         public static void RecordObject(Object objectToUndo, string name) => throw null;
+        public static void RegisterCreatedObjectUndo(Object objectToUndo, string name) => throw null;
     }
 
     public class EditorUtility
@@ -105,6 +106,7 @@ namespace UnityEditor
     {
         public static void CreateAsset(Object asset, string path) => throw null;
         public static void SaveAssets() => throw null;
+        public static T LoadAssetAtPath<T>(string assetPath) where T : Object => throw null;
     }
 
     public class EditorGUIUtility

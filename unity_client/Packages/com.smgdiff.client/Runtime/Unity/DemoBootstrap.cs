@@ -11,6 +11,9 @@ namespace SMGDiff.Unity
     [RequireComponent(typeof(SessionClient), typeof(DebugDrawing), typeof(SessionHud))]
     public sealed class DemoBootstrap : MonoBehaviour
     {
+        [Tooltip("Build the demo's pitch and sun; switch off to play in a scene of your own.")]
+        public bool BuildPitch = true;
+
         [Tooltip("Optional: a Humanoid character prefab (Animator with a Humanoid avatar; its T-pose comes from the avatar) to show the motion on.")]
         public GameObject HumanoidCharacter;
 
@@ -22,8 +25,11 @@ namespace SMGDiff.Unity
             var client = GetComponent<SessionClient>();
             // Keep playing while the editor is behind a terminal (where `make serve` runs).
             Application.runInBackground = true;
-            PitchBuilder.Build(transform);
-            AddSun();
+            if (BuildPitch)
+            {
+                PitchBuilder.Build(transform);
+                AddSun();
+            }
 
             figure = new GameObject("Footballer").AddComponent<FigureView>();
             figure.Client = client;

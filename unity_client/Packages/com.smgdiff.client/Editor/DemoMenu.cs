@@ -1,0 +1,77 @@
+using System.IO;
+using SMGDiff.Unity;
+using UnityEditor;
+using UnityEditor.SceneManagement;
+using UnityEngine;
+using UnityEngine.SceneManagement;
+
+namespace SMGDiff.Editor
+{
+    /// <summary>
+    /// The SMGDiff menu, and a first-time help: the demo project opened on an empty untitled
+    /// scene opens the demo scene, so a fresh clone is one Play press from a footballer. In any
+    /// other project (the package installed by git URL) GameObject > SMGDiff Player puts the same
+    /// footballer into the open scene.
+    /// </summary>
+    [InitializeOnLoad]
+    static class DemoMenu
+    {
+        const string DemoScenePath = "Assets/SMGDiff/Scenes/Demo.unity";   // the demo project's, not the package's
+        const string PackagePath = "Packages/com.smgdiff.client";
+        const string ActionsPath = PackagePath + "/Runtime/Input/SMGDiffControls.inputactions";
+        const string DefaultPresetPath = PackagePath + "/Runtime/Presets/Default.asset";
+        const string CheckedKey = "SMGDiff.DemoSceneChecked";
+
+        static DemoMenu()
+        {
+            EditorApplication.delayCall += OpenDemoOnFirstLoad;
+        }
+
+        static void OpenDemoOnFirstLoad()
+        {
+            // Once per editor session, and never over a scene someone is working on.
+            // Never in batch mode (CI's -runTests, command-line builds): nobody is there to see a scene.
+            if (Application.isBatchMode || SessionState.GetBool(CheckedKey, false) || !File.Exists(DemoScenePath)) return;
+            SessionState.SetBool(CheckedKey, true);
+            Scene active = SceneManager.GetActiveScene();
+            if (!string.IsNullOrEmpty(active.path) || active.isDirty || EditorApplication.isPlayingOrWillChangePlaymode) return;
+            EditorSceneManager.OpenScene(DemoScenePath);
+        }
+
+        [MenuItem("SMGDiff/Open Demo Scene", priority = 0)]
+        static void OpenDemoScene()
+        {
+            if (!File.Exists(DemoScenePath))
+            {
+                Debug.LogWarning("SMGDiff: this project has no demo scene (it comes with the SMGDiff-RT repository's unity_client/ project). " +
+                                 "GameObject > SMGDiff Player puts the footballer into the open scene.");
+                return;
+            }
+            if (EditorSceneManager.SaveCurrentModifiedScenesIfUserWantsTo()) EditorSceneManager.OpenScene(DemoScenePath);
+        }
+
+        /// <summary>
+        /// The drop-in player: one object with the connection, input, HUD and debug drawing (the
+        /// components DemoBootstrap requires), which builds the figure, ball, camera and, when
+        /// asked, the pitch at Play; the package's input actions and Default preset assigned.
+        /// </summary>
+        [MenuItem("GameObject/SMGDiff Player", priority = 10)]
+        static void CreatePlayer()
+        {
+            var player = new GameObject("SMGDiff Player");
+            player.AddComponent<DemoBootstrap>();
+            player.GetComponent<ControlInputReader>().Actions = AssetDatabase.LoadAssetAtPath<UnityEngine.InputSystem.InputActionAsset>(ActionsPath);
+            player.GetComponent<SessionClient>().Feel = AssetDatabase.LoadAssetAtPath<ControlFeelAsset>(DefaultPresetPath);
+            Undo.RegisterCreatedObjectUndo(player, "Create SMGDiff Player");
+            Selection.activeObject = player;
+        }
+
+        [MenuItem("SMGDiff/Show Recordings Folder", priority = 20)]
+        static void ShowRecordingsFolder()
+        {
+            string folder = SessionClient.RecordingFolder();
+            System.IO.Directory.CreateDirectory(folder);
+            EditorUtility.RevealInFinder(folder);
+        }
+    }
+}
