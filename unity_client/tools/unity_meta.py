@@ -4,14 +4,14 @@ package (unity_client/Packages/com.smgdiff.client) that lacks one.
 
 Unity identifies assets by the GUID in their .meta file, and scenes and presets refer to scripts
 and assets by it, so the GUIDs must be stable and committed. Here a GUID is the MD5 of a salt and
-the asset's path relative to unity_client/ (for example "Assets/SMGDiff/Runtime/Unity/SessionClient.cs"):
+the asset's path relative to unity_client/ (for example "Packages/com.smgdiff.client/Runtime/Unity/SessionClient.cs"):
 the same path always gets the same GUID, on any machine, without the editor. The salt keeps these
 GUIDs apart from any other tool that hashes the same relative paths. Existing .meta files are never
 rewritten: a GUID, once committed, stays (rename a file with its .meta to keep its references).
 
     python3 unity_client/tools/unity_meta.py            # write the missing .meta files
     python3 unity_client/tools/unity_meta.py --check    # list problems, exit 1 if any (for CI)
-    python3 unity_client/tools/unity_meta.py --guid Assets/SMGDiff/Presets/Default.asset
+    python3 unity_client/tools/unity_meta.py --guid Packages/com.smgdiff.client/Runtime/Presets/Default.asset
 """
 import argparse
 import hashlib

@@ -127,7 +127,7 @@ namespace SMGDiff.Editor
         static void SaveCopy(ControlFeelAsset asset)
         {
             string path = EditorUtility.SaveFilePanelInProject("Save control feel preset", asset.name + " Copy", "asset",
-                                                               "Choose where to save the new preset (Assets/SMGDiff/Presets keeps them together).");
+                                                               "Choose where to save the new preset (a folder of your Assets/: presets inside an installed package are read-only).");
             if (string.IsNullOrEmpty(path)) return;
             ControlFeelAsset copy = CreateInstance<ControlFeelAsset>();
             copy.Feel = asset.Feel.Clone();

@@ -17,7 +17,7 @@ namespace SMGDiff.Unity
     /// </summary>
     public sealed class ControlInputReader : MonoBehaviour
     {
-        [Tooltip("The actions asset with the Player map (Assets/SMGDiff/Input/SMGDiffControls.inputactions).")]
+        [Tooltip("The actions asset with the Player map (Packages/com.smgdiff.client/Runtime/Input/SMGDiffControls.inputactions).")]
         public InputActionAsset Actions;
 
 #if ENABLE_INPUT_SYSTEM

@@ -3,6 +3,7 @@ using System.IO;
 using System.Text;
 using SMGDiff.Core.Control;
 using SMGDiff.Core.Net;
+using SMGDiff.Core.Playback;
 using SMGDiff.Core.Protocol;
 using SMGDiff.Core.Session;
 using UnityEngine;
@@ -33,8 +34,11 @@ namespace SMGDiff.Unity
         public ControlMappingSettings Mapping = new ControlMappingSettings();
 
         [Header("Playback")]
-        [Tooltip("Frames queued beyond the one on screen: each is 1/30 s of latency and of cover against a late reply.")]
+        [Tooltip("Frames queued beyond the one on screen (the least, with Adaptive Lead): each is 1/30 s of latency and of cover against a late reply.")]
         [Range(1, 10)] public int LeadFrames = 2;
+        [Tooltip("Raise the lead to cover the measured p99 round trip (up to Max Lead Frames), so replies arrive before their frame is due.")]
+        public bool AdaptiveLead = true;
+        [Range(1, 15)] public int MaxLeadFrames = 8;
         [Tooltip("Seconds until the jump at a generation seam has halved; 0 shows seams as they are.")]
         [Range(0f, 0.5f)] public float InertializationHalflife = 0.12f;
         [Tooltip("Server messages handled per frame at most, so a burst after a stall cannot hold up a frame.")]
@@ -165,7 +169,9 @@ namespace SMGDiff.Unity
             if (Controls.RecordPressed) ToggleRecording();
 
             Session.Mapping = Mapping;
-            Session.LeadFrames = LeadFrames;
+            Session.LeadFrames = AdaptiveLead
+                ? PlaybackLead.For(Connection.Latency.RoundTrip, Session.Welcome.Fps, LeadFrames, Math.Max(LeadFrames, MaxLeadFrames))
+                : LeadFrames;
             Session.InertializationHalflife = InertializationHalflife;
             ControlMessage control = Session.Tick(Controls.Read(CameraYaw()), Time.deltaTime);
             if (control != null && Connection.SendControl(control) >= 0) Session.Sent(control);

@@ -45,8 +45,9 @@ namespace SMGDiff.Unity
                 GUILayout.Label(string.Format(Invariant, "skill {0}   asking {1}   intensity {2:0.00}{3}",
                     skill, session.Input.Skill, session.Input.Intensity, session.OffBall ? "   (off the ball)" : ""));
                 if (session.HasPose)
-                    GUILayout.Label(string.Format(Invariant, "frame {0:0.0}   queued {1}   late {2}   ball control {3:0.00}",
-                        session.Buffer.Position, session.Buffer.QueuedFrames - 1, session.Buffer.StarvedRenderFrames, session.Pose.BallControl));
+                    GUILayout.Label(string.Format(Invariant, "frame {0:0.0}   queued {1} (lead {2}{3})   late {4}   ball control {5:0.00}",
+                        session.Buffer.Position, session.Buffer.QueuedFrames - 1, session.LeadFrames, Client.AdaptiveLead ? ", adaptive" : "",
+                        session.Buffer.StarvedRenderFrames, session.Pose.BallControl));
                 GUILayout.Label(FeelStatus(session));
                 if (session.LatestError != null) GUILayout.Label("server: " + session.LatestError);
             }

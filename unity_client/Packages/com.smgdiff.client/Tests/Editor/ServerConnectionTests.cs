@@ -149,24 +149,10 @@ namespace SMGDiff.Tests
             }
         }
 
-        [Test]
-        public void AnotherProtocolMajorIsFinal()
-        {
-            Connect();
-            using (var peer = server.Accept())
-            {
-                peer.Receive<Hello>();
-                peer.Send(new ServerError { Code = ErrorCodes.VersionMismatch, Text = "client speaks 1.0, this server 2.0", Fatal = true });
-                FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the connection gives up");
-                StringAssert.Contains("version_mismatch", connection.LastProblem);
-                Thread.Sleep(200);
-                Assert.IsFalse(server.HasPendingConnection, "no second try");
-            }
-        }
-
         [TestCase(ErrorCodes.BadConfig, "hello.feel names unknown ControlFeel fields ['bounce']")]
         [TestCase(ErrorCodes.BadMessage, "hello.client must be at most 128 bytes")]
         [TestCase(ErrorCodes.Unauthorized, "hello.token is missing or wrong")]
+        [TestCase(ErrorCodes.VersionMismatch, "client speaks 1.0, this server 2.0")]
         public void ARefusedHelloStopsWithTheServersReason(string code, string reason)
         {
             Connect();
@@ -174,7 +160,7 @@ namespace SMGDiff.Tests
             {
                 peer.Receive<Hello>();
                 // Non-fatal on the server's side (the connection stays open), but the same hello would get the same answer.
-                peer.Send(new ServerError { Code = code, Text = reason, Fatal = code == ErrorCodes.Unauthorized });
+                peer.Send(new ServerError { Code = code, Text = reason, Fatal = code == ErrorCodes.Unauthorized || code == ErrorCodes.VersionMismatch });
                 FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the connection gives up");
                 StringAssert.Contains(code, connection.LastProblem);
                 StringAssert.Contains(reason, connection.LastProblem, "the server's own words");

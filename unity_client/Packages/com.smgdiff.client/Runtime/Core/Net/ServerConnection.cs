@@ -375,8 +375,9 @@ namespace SMGDiff.Core.Net
             if (message is Welcome opened) Opened(current, opened);
             else if (message is Frames frames)
             {
-                Latency.AddControlReply(frames.Time, Now, frames.Timings.TickMs, frames.Timings.ModelMs);
+                // Delivered first, so whoever sees the round trip counted finds the frames waiting.
                 inbound.Enqueue(frames);
+                Latency.AddControlReply(frames.Time, Now, frames.Timings.TickMs, frames.Timings.ModelMs);
             }
             else if (message is Pong pong) Latency.AddPingReply(pong.Time, Now);
             else if (message is Configured configured)
