@@ -48,7 +48,7 @@ serve: setup
 # Latency figures: one generation (eager and compiled) and the server under 1, 8 and 32 clients.
 bench: setup
 	$(VENV)/bin/smgdiff bench model --model models/demo --threads 1 --repeats 60 --warmup 10
-	$(VENV)/bin/smgdiff bench server --model models/demo --clients 1 8 32 --seconds 10
+	$(VENV)/bin/smgdiff bench server --model models/demo --clients 1 8 32 --seconds 10 --threads 1
 
 # Only the C# EditMode tests, with NUnit's own output.
 test-csharp: setup

@@ -12,7 +12,7 @@ from smgdiff.eval.ball_checks import (NEAR_FOOT_DISTANCE, ball_on_foot_share, fr
                                       ghost_touches, near_foot, strike_figures, touch_distance,
                                       unexplained_velocity_change)
 from smgdiff.motion.clip import BALL_RADIUS, FPS
-from smgdiff.physics import ROLLING_DECELERATION, advance_free_ball
+from smgdiff.motion.physics import ROLLING_DECELERATION, advance_free_ball
 from smgdiff.skeleton import JOINT_INDEX, NUM_JOINTS
 
 FRAMES = 30

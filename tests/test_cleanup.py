@@ -8,7 +8,7 @@ import torch
 
 from smgdiff.data.synth.generate import build_clip
 from smgdiff.data.synth.players import sample_players
-from smgdiff.eval.metrics import foot_slide
+from smgdiff.motion.contact import foot_slide
 from smgdiff.motion.cleanup import (LEGS, PLANTED_TOE_HEIGHT, CleanupConfig, FootLockState, MotionCleanup,
                                     inertialize_seam, two_bone_ik)
 from smgdiff.motion.features import decode_features, encode_clip

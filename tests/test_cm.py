@@ -19,8 +19,8 @@ from smgdiff.models.cm import CM_FILE, load_cm
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.rollout import rollout
-from smgdiff.models.ship import CARD
-from smgdiff.models.train import CM_RUN_STEPS, EMA, CMTask, TrainSettings, TrainingState, checkpoint_payload, \
+from smgdiff.training.ship import CARD
+from smgdiff.training.train import CM_RUN_STEPS, EMA, CMTask, TrainSettings, TrainingState, checkpoint_payload, \
     load_windows, train
 from smgdiff.motion.cleanup import CleanupConfig
 from smgdiff.motion.features import encode_clip

@@ -7,12 +7,14 @@ import torch
 from smgdiff.control.controller import Control, Engine
 from smgdiff.control.feel import ControlFeel
 from smgdiff.control.start import standing_start
+from smgdiff.data.synth.standing import standing_start as generated_standing_start
 from smgdiff.errors import UserError
+from smgdiff.models.pipeline import SkillGuidance
 from smgdiff.motion.cleanup import LEGS, PLANTED_TOE_HEIGHT
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import ball_control_weight, decode_features
 from smgdiff.motion.layout import Slices
-from smgdiff.physics import GRAVITY, ROLLING_DECELERATION, advance_free_ball, free_flight
+from smgdiff.motion.physics import GRAVITY, ROLLING_DECELERATION, advance_free_ball, free_flight
 from smgdiff.skeleton import Skeleton
 
 FORWARD = Control((0.0, 1.0), 0.8, "dribble")
@@ -43,6 +45,12 @@ def test_start_pose_stands_at_the_origin_facing_forward_with_the_ball_at_the_fee
     assert torch.allclose(last.root[0, [0, 2]], torch.zeros(2), atol=1e-5)
     assert float(start[-1, Slices.BALL_WEIGHT]) > 0.5
     assert float(last.joints[0, :, 1].min()) > -0.02
+
+
+def test_the_shipped_start_pose_is_the_one_the_generator_makes():
+    """The server loads the pose from a file instead of running the generator; it must be the
+    generator's (after a generator change: python -m smgdiff.data.synth.standing OUT.npy)."""
+    assert torch.equal(standing_start(), generated_standing_start())
 
 
 def test_a_step_returns_the_frames_asked_for_numbered_on(engine):
@@ -101,8 +109,8 @@ def test_players_batched_together_get_the_frames_they_get_alone(engine):
 def test_skill_guidance_on_shots_changes_the_shooter_only_in_a_shared_batch(tiny_model_dir):
     """An engine that guides shots: in a batch with a dribbler, the shot differs from the
     unguided engine's and the dribble is what the unguided engine gives."""
-    guided = Engine.load(tiny_model_dir, skill_guidance=3.0, skill_guidance_skills=("shoot",), skill_guidance_share=0.25)
-    plain = Engine.load(tiny_model_dir, skill_guidance=1.0)
+    guided = Engine.load(tiny_model_dir, skill_guidance=SkillGuidance(3.0, ("shoot",), 0.25))
+    plain = Engine.load(tiny_model_dir, skill_guidance=SkillGuidance(1.0))
     controls = [Control((0.0, 1.0), 0.8, "shoot"), FORWARD]
     together = guided.step_many([(guided.new_controller(seed=i), control, 20) for i, control in enumerate(controls)])
     unguided = [plain.new_controller(seed=i).step(control, 20) for i, control in enumerate(controls)]

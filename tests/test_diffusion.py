@@ -8,7 +8,7 @@ import torch
 from smgdiff.bench.model import untrained_payloads
 from smgdiff.models.diffusion import ALLOWED_STEPS, GuidanceBatch, RescaledSteps, Sampler, Schedule
 from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_denoiser
-from smgdiff.models.pipeline import Pipeline
+from smgdiff.models.pipeline import Pipeline, SkillGuidance
 from smgdiff.models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
 from smgdiff.models.transformer import Block, dropout_attention
 
@@ -382,11 +382,11 @@ def test_skill_guidance_on_some_skills_and_steps_is_what_guiding_those_items_alo
         items = list(items)
         generators = [torch.Generator().manual_seed(10 + i) for i in items]
         return pipeline.future_motion(skill[items], past[items], future[items], generators)
-    shoot = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_skills=("shoot",), skill_guidance_share=0.25)
+    shoot = Pipeline(*tiny_payloads, skill_guidance=SkillGuidance(3.0, ("shoot",), 0.25))
     assert shoot.describe_skill_guidance() == "3 on shoot, the first 2 of 8 steps"
-    every_skill = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_share=0.25)
-    every_step = Pipeline(*tiny_payloads, skill_guidance=3.0, skill_guidance_skills=("shoot",))
-    unguided = Pipeline(*tiny_payloads, skill_guidance=1.0)
+    every_skill = Pipeline(*tiny_payloads, skill_guidance=SkillGuidance(3.0, share=0.25))
+    every_step = Pipeline(*tiny_payloads, skill_guidance=SkillGuidance(3.0, ("shoot",)))
+    unguided = Pipeline(*tiny_payloads, skill_guidance=SkillGuidance(1.0))
     both = sample(shoot)
     torch.testing.assert_close(both[1:], sample(unguided, [1]), atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(both[:1], sample(every_skill, [0]), atol=1e-5, rtol=1e-5)
@@ -395,10 +395,10 @@ def test_skill_guidance_on_some_skills_and_steps_is_what_guiding_those_items_alo
     assert shoot.guidance_groups(MotionCondition.of(torch.tensor([0, 3]), past, future)) == []
 
 
-def test_bad_skill_guidance_settings_are_refused_with_what_was_wrong(tiny_payloads):
+def test_bad_skill_guidance_settings_are_refused_with_what_was_wrong():
     with pytest.raises(ValueError, match="unknown skill.*header"):
-        Pipeline(*tiny_payloads, skill_guidance=2.0, skill_guidance_skills=("header",))
+        SkillGuidance(2.0, ("header",))
     with pytest.raises(ValueError, match=r"share must be in \(0, 1\]"):
-        Pipeline(*tiny_payloads, skill_guidance=2.0, skill_guidance_share=0.0)
+        SkillGuidance(2.0, share=0.0)
     with pytest.raises(ValueError, match=">= 0"):
-        Pipeline(*tiny_payloads, skill_guidance=-1.0)
+        SkillGuidance(-1.0)

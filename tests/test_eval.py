@@ -7,15 +7,17 @@ import pytest
 import torch
 
 from smgdiff.cli import main
-from smgdiff.data.windows import PAST, WindowDataset
+from smgdiff.data.windows import WindowDataset
+from smgdiff.motion.window import PAST
 from smgdiff.eval import fid as fid_metric
 from smgdiff.eval import metrics
+from smgdiff.motion import contact
 from smgdiff.eval.features import EVALUATOR_FILE, Evaluator, evaluator_input
 from smgdiff.eval.harness import run_method, segment_conditions
 from smgdiff.eval.methods import KEEP, camdm_trajectory, comparison_methods, polyline_trajectory
-from smgdiff.physics import GRAVITY
+from smgdiff.motion.physics import GRAVITY
 from smgdiff.eval.motion_matching import MotionDatabase, MotionMatching, inertialize
-from smgdiff.models.pipeline import Pipeline
+from smgdiff.models.pipeline import Pipeline, SkillGuidance
 from smgdiff.motion.canonical import Anchor, to_world
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import decode_features, encode_clip
@@ -39,13 +41,13 @@ def test_a_toe_dragged_at_half_the_root_speed_slides_one_half():
     joints = still_body(31)
     frame = torch.arange(31.0)
     joints[0, :, :, 0] = 0.05 * frame[:, None]                    # everything travels 5 cm a frame
-    toes = list(metrics.TOE_JOINTS)
+    toes = list(contact.TOE_JOINTS)
     joints[0, :, toes[0], 0] = 0.025 * frame                     # the left toe drags on the ground
     joints[0, :, toes[0], 1] = 0.02
-    assert metrics.foot_slide(joints) == pytest.approx(0.5, rel=1e-5)
+    assert contact.foot_slide(joints) == pytest.approx(0.5, rel=1e-5)
     joints[0, :, toes[0], 1] = 0.2                                # lifted: swinging is not sliding
-    assert metrics.foot_slide(joints) == 0.0
-    assert math.isnan(metrics.foot_slide(still_body(5)))          # no root motion to compare with
+    assert contact.foot_slide(joints) == 0.0
+    assert math.isnan(contact.foot_slide(still_body(5)))          # no root motion to compare with
 
 
 def test_camdm_foot_slide_grounds_each_clip_and_averages_clips():
@@ -60,7 +62,7 @@ def test_camdm_foot_slide_grounds_each_clip_and_averages_clips():
     on all 11 frames (the last has no step)."""
     joints = still_body(11).repeat(3, 1, 1, 1)
     frame = torch.arange(11.0)
-    left, right = metrics.TOE_JOINTS
+    left, right = contact.TOE_JOINTS
     joints[0, :, :, 0] = 0.04 * frame[:, None]
     joints[0, :, left, 1] = torch.where(frame <= 5, 0.3, 0.35)
     joints[0, :, left, 0] = 0.01 * frame.clamp(max=5)
@@ -144,16 +146,16 @@ def test_contact_error_is_the_foot_to_ball_gap_at_the_kick_and_penetration_the_d
     ball[0, 10:, 2] = 0.2 * torch.arange(0.0, frames - 10)   # kicked at frame 10: 6 m/s from rest
     joints[0, :, FOOT_JOINTS[1]] = ball[0, 10] + torch.tensor([BALL_RADIUS + 0.04, 0.0, 0.0])
     known = torch.ones(1, frames, dtype=torch.bool)
-    distance, events = metrics.contact_error(joints, ball, known)
+    distance, events = contact.contact_error(joints, ball, known)
     assert events == 1 and distance == pytest.approx(0.04, abs=1e-5)
-    assert metrics.contact_error(joints, ball, torch.zeros_like(known))[1] == 0   # ball out of reach
+    assert contact.contact_error(joints, ball, torch.zeros_like(known))[1] == 0   # ball out of reach
     coming_into_reach = known.clone()
     coming_into_reach[0, :5] = False
-    assert metrics.contact_error(joints, ball, coming_into_reach)[1] == 1
+    assert contact.contact_error(joints, ball, coming_into_reach)[1] == 1
     flight = torch.zeros(1, frames, 3)
     seconds = torch.arange(frames) / FPS
     flight[0, :, 1] = 1.0 + 4.0 * seconds - 0.5 * GRAVITY * seconds**2   # thrown up, falling freely
-    assert not metrics.contact_events(flight, known).any()
+    assert not contact.contact_events(flight, known).any()
     assert metrics.foot_penetration(joints) == 0.0
     joints[0, ::2, FOOT_JOINTS[0], 1] = -0.02                 # sunk 2 cm on every other frame
     assert metrics.foot_penetration(joints) == pytest.approx(0.01, rel=1e-5)
@@ -285,7 +287,7 @@ def test_a_condition_gets_the_same_motion_in_any_batch(tiny_model_dir, tiny_clip
 def test_the_skill_guidance_ablation_is_there_when_the_pipeline_guides_on_the_skill(tiny_model_dir, database):
     plain = comparison_methods(Pipeline.load(tiny_model_dir), database)
     assert "w/o skill guidance" not in [method.name for method in plain]
-    guided = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir, skill_guidance=2.0), database)}
+    guided = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir, skill_guidance=SkillGuidance(2.0)), database)}
     assert guided["SMGDiff"].model.skill_guidance == guided["SMGDiff"].model.sampler.skill_guidance == 2.0
     assert guided["w/o skill guidance"].model.sampler.skill_guidance == 1.0
     assert guided["w/o skill guidance"].model.denoiser is guided["SMGDiff"].model.denoiser

@@ -5,9 +5,11 @@ import torch
 
 from smgdiff.data.synth.generate import build_clip
 from smgdiff.data.synth.players import sample_players
-from smgdiff.data.windows import PAST, WindowDataset, compute_stats
+from smgdiff.data.windows import WindowDataset, compute_stats
+from smgdiff.motion.window import PAST
 from smgdiff.models.diffusion import GuidanceContext, Sampler, Schedule
-from smgdiff.models.guidance import ContactGuidance, GuidanceConfig, contact_distance, contact_events
+from smgdiff.models.guidance import ContactGuidance, GuidanceConfig
+from smgdiff.motion.contact import contact_distance, contact_events
 from smgdiff.motion.layout import Slices
 from smgdiff.skeleton import FOOT_JOINTS
 from smgdiff.skills import SKILL_INDEX, SKILLS
@@ -204,7 +206,7 @@ def test_only_the_guided_skills_are_guided(tiny_payloads):
 
 def test_contact_guidance_skills_on_the_command_line(tiny_model_dir, tiny_data, tmp_path, capsys):
     from smgdiff.cli import main
-    from smgdiff.models.guidance import contact_guidance_skills
+    from smgdiff.cli.options import contact_guidance_skills
     assert contact_guidance_skills("all") == SKILLS and contact_guidance_skills("trick, shoot") == ("trick", "shoot")
     out = tmp_path / "s.png"
     command = ["sample", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--clip", "synth_000001_trick",

@@ -11,7 +11,7 @@ from smgdiff.motion.features import ContactParams
 from smgdiff.motion.played_ball import (HANDOVER_DISTANCE, MAX_RELEASE_SPEED, REST_SPEED, PlayedBalls, foot_touches,
                                        next_ball, with_ball)
 from smgdiff.skeleton import JOINT_INDEX
-from smgdiff.physics import advance_free_ball
+from smgdiff.motion.physics import advance_free_ball
 
 
 def test_the_model_moves_the_ball_while_it_has_it_and_physics_from_the_frame_it_lets_go():

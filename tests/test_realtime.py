@@ -11,9 +11,11 @@ import torch
 from smgdiff import stages
 from smgdiff.cli import main
 from smgdiff.control.controller import Control, Engine
-from smgdiff.data.windows import PAST, WindowDataset, compute_stats
+from smgdiff.data.windows import WindowDataset, compute_stats
+from smgdiff.motion.window import PAST
 from smgdiff.models.diffusion import GuidanceContext
-from smgdiff.models.guidance import ContactGuidance, contact_distance, contact_events
+from smgdiff.models.guidance import ContactGuidance
+from smgdiff.motion.contact import contact_distance, contact_events
 from smgdiff.motion.cleanup import CleanupConfig, FootLockState, MotionCleanup, _unchanging
 from smgdiff.motion.features import decode_features
 from smgdiff.motion.layout import Slices

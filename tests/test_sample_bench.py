@@ -11,13 +11,12 @@ from smgdiff.eval import metrics
 from smgdiff.eval.features import Evaluator
 from smgdiff.eval.harness import Conditions, embed_windows
 from smgdiff.eval.reading import read_clip
-from smgdiff.data.windows import ANCHOR_FRAME, FUTURE, PAST
+from smgdiff.motion.window import ANCHOR_FRAME, FUTURE, PAST
 from smgdiff.models.diffusion import ALLOWED_STEPS
 from smgdiff.models.motion import MotionCondition
 from smgdiff.models.checkpoint import load_checkpoint, save_checkpoint
-from smgdiff.errors import UserError
-from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
-from smgdiff.models.ship import ship
+from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline, SkillGuidance
+from smgdiff.training.ship import ship
 from smgdiff.models.rollout import rollout
 from smgdiff.motion.canonical import to_canonical
 from smgdiff.motion.features import decode_features, encode_clip
@@ -251,7 +250,7 @@ def test_a_shipped_skill_guidance_weight_is_what_the_pipeline_samples_with(tiny_
     payload = load_checkpoint(tmp_path / MOTION_FILE, "motion")
     assert "model" not in payload and payload["config"]["skill_guidance"] == 2.0
     assert "skill_guidance=2.0" in (tmp_path / "MODEL_CARD.md").read_text()
-    shipped, unguided = Pipeline.load(tmp_path), Pipeline.load(tmp_path, skill_guidance=1.0)
+    shipped, unguided = Pipeline.load(tmp_path), Pipeline.load(tmp_path, skill_guidance=SkillGuidance(weight=1.0))
     assert shipped.skill_guidance == 2.0 and unguided.skill_guidance == 1.0
     skill, past, trajectory = torch.tensor([2, 1]), torch.randn(2, PAST, 160), torch.randn(2, FUTURE, 4)
 
@@ -266,8 +265,8 @@ def test_a_shipped_skill_guidance_weight_is_what_the_pipeline_samples_with(tiny_
         with pytest.raises(SystemExit) as exit:
             main(["models", "ship", str(tiny_model_dir), str(tmp_path / "bad"), option, value])
         assert exit.value.code == 2 and message in capsys.readouterr().err
-    with pytest.raises(UserError, match="share must be in"):
-        ship(tiny_model_dir, tmp_path / "bad", skill_guidance_share=1.5)
+    with pytest.raises(ValueError, match="share must be in"):
+        ship(tiny_model_dir, tmp_path / "bad", skill_guidance=SkillGuidance(share=1.5))
     assert not (tmp_path / "bad").exists()
 
 
@@ -280,11 +279,11 @@ def test_shipped_skill_guidance_on_some_skills_and_steps_is_kept_and_can_be_over
     shipped = Pipeline.load(tmp_path)
     assert shipped.describe_skill_guidance() == "2 on shoot, trick, the first 2 of 8 steps"
     assert shipped.skill_guided.tolist() == [False, True, True, False, False, False]
-    everywhere = Pipeline.load(tmp_path, skill_guidance_skills=(), skill_guidance_share=1.0)
+    everywhere = Pipeline.load(tmp_path, skill_guidance=SkillGuidance(skills=(), share=1.0))
     assert everywhere.describe_skill_guidance() == "2 on every skill, every step"
     assert Pipeline.load(tiny_model_dir).describe_skill_guidance() == "off"
     # Another model told to sample as this one does (the bench's paper model) guides alike.
-    alike = Pipeline.load(tiny_model_dir, **everywhere.skill_guidance_settings())
+    alike = Pipeline.load(tiny_model_dir, skill_guidance=everywhere.skill_guidance_settings())
     assert alike.describe_skill_guidance() == "2 on every skill, every step"
     assert alike.skill_guided.tolist() == [True] * 6
 

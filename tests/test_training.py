@@ -12,14 +12,16 @@ from torch.utils.data import DataLoader
 from smgdiff.cli import main
 from smgdiff.data.soccerx import write_tree
 from smgdiff.data.synth.dataset import GENERATOR, write_dataset
-from smgdiff.data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
+from smgdiff.data.windows import WindowDataset, compute_stats
+from smgdiff.motion.stats import FeatureStats
+from smgdiff.motion.window import PAST, WINDOW
 from smgdiff.errors import UserError
 from smgdiff.models.checkpoint import ADDED_LATER, load_checkpoint, model_from_checkpoint, save_checkpoint
-from smgdiff.models.losses import motion_losses
+from smgdiff.training.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
-from smgdiff.models.ship import _history, _section
-from smgdiff.models.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
+from smgdiff.training.ship import _history, _section
+from smgdiff.training.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
                                   WeightedDistributedSampler, checkpoint_payload, kick_windows, learning_rate_factor,
                                   load_windows, recorded_pieces, sampling_weights, skill_weights, train)
 from smgdiff.models.trajectory import TrajectoryCondition

@@ -4,8 +4,9 @@ from collections import Counter
 import pytest
 import torch
 
-from smgdiff.data.windows import (ANCHOR_FRAME, FUTURE, PAST, SMOOTHING_PROBABILITIES, SMOOTHING_SIGMAS,
-                                  FeatureStats, WindowDataset, compute_stats, window_count)
+from smgdiff.data.windows import SMOOTHING_PROBABILITIES, SMOOTHING_SIGMAS, WindowDataset, compute_stats
+from smgdiff.motion.stats import FeatureStats
+from smgdiff.motion.window import ANCHOR_FRAME, FUTURE, PAST, window_count
 from smgdiff.data.splits import split_clips
 from smgdiff.errors import UserError
 from smgdiff.motion.canonical import to_canonical

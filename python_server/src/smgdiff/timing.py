@@ -1,4 +1,5 @@
-"""Latency figures shared by the benchmarks and the replay report, and the machine they ran on."""
+"""Latency figures (percentiles of a list of times) and the machine they ran on: shared by the
+benchmarks, the evaluation and the replay report, so it sits below all of them."""
 import os
 import platform
 from pathlib import Path

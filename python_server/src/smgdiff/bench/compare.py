@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..skills import SKILLS
-from .latency import load_average, machine, percentile
+from ..timing import load_average, machine, percentile
 from . import served_worker
 
 HERE = Path(__file__).resolve().parents[2]      # this checkout's python_server/src

@@ -11,23 +11,22 @@ from pathlib import Path
 
 import torch
 
-from ..data.windows import FeatureStats
 from ..control.controller import Engine
 from ..models.checkpoint import load_checkpoint, make_payload
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.fastpath import EXECUTION_PATHS
 from ..models.guidance import GuidanceConfig
 from ..models.motion import MotionConfig, build_motion_denoiser
-from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline, SkillGuidance
 from ..models.trajectory import TrajectoryConfig, TrajectoryModel
 from ..motion.cleanup import FootLockState, MotionCleanup
 from ..motion.layout import FEATURE_DIM
+from ..motion.stats import FeatureStats
 from ..motion.trajectory import TRAJECTORY_DIM
 from ..skills import SKILLS
-from .latency import load_average, machine, percentile
+from ..timing import load_average, machine, percentile
 from .served import run_served_rows
 
-DEFAULT_MODEL = Path("models/demo")
 BUDGET_MS = 12.0          # one generation for one player (DESIGN.md, performance stance)
 STEPS = 8
 BATCHES = (1, 8, 32)
@@ -139,30 +138,28 @@ def describe(config: MotionConfig) -> str:
 
 
 def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
-    """The given model folder, else the shipped one (models/demo), else a random MotionConfig() +
-    TrajectoryConfig() model."""
-    if model_dir is None and not (DEFAULT_MODEL / MOTION_FILE).is_file():
+    """The given model folder, or (None) a random MotionConfig() + TrajectoryConfig() model."""
+    if model_dir is None:
         trajectory, motion = untrained_payloads(MotionConfig(), TrajectoryConfig())
-        return trajectory, motion, f"random init MotionConfig() ({describe(MotionConfig())}), no {DEFAULT_MODEL}"
-    chosen = model_dir or DEFAULT_MODEL
-    motion = load_checkpoint(chosen / MOTION_FILE, "motion")
-    return (load_checkpoint(chosen / TRAJECTORY_FILE, "trajectory"), motion,
-            f"{chosen} ({describe(MotionConfig(**motion['config']))})")
+        return trajectory, motion, f"random init MotionConfig() ({describe(MotionConfig())}), no model folder"
+    motion = load_checkpoint(model_dir / MOTION_FILE, "motion")
+    return (load_checkpoint(model_dir / TRAJECTORY_FILE, "trajectory"), motion,
+            f"{model_dir} ({describe(MotionConfig(**motion['config']))})")
 
 
-def served_engine(trajectory: dict, motion: dict, device: str, path: str, skill_guidance: dict | None) -> Engine:
+def served_engine(trajectory: dict, motion: dict, device: str, path: str, skill_guidance: SkillGuidance) -> Engine:
     """The engine the server runs (contact guidance and cleanup on, as `smgdiff serve` has them)."""
     return Engine(Pipeline(trajectory, motion, device, execution=path, contact_guidance=GuidanceConfig(),
-                           **(skill_guidance or {})))
+                           skill_guidance=skill_guidance))
 
 
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
-                    paths=EXECUTION_PATHS, out=print, skill_guidance: dict | None = None,
+                    paths=EXECUTION_PATHS, out=print, skill_guidance: SkillGuidance = SkillGuidance(),
                     served_only: bool = False) -> dict:
     """Print the tables; returns {(model, path, steps, batch): Latency}, and the served rows as
-    {("served", path, skill or "mixed", batch): Served}. `skill_guidance`: Pipeline keywords for
-    the skill guidance both models sample with (None or {}: the fast model's own). `served_only`:
-    the served rows alone."""
+    {("served", path, skill or "mixed", batch): Served}. `skill_guidance`: the skill guidance both
+    models sample with (fields left None: the fast model's own). `served_only`: the served rows
+    alone."""
     trajectory, motion, fast_label = fast_payloads(model_dir)
     if served_only:
         out("smgdiff bench model --served-only: the whole served generation, by stage")
@@ -187,13 +184,13 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
-    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, **(skill_guidance or {}))}
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, skill_guidance=skill_guidance)}
                  for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
     own = pipelines[paths[0]]["fast"]
     for path in paths:
         pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path,
-                                            **own.skill_guidance_settings())
+                                            skill_guidance=own.skill_guidance_settings())
     out(f"skill guidance {own.describe_skill_guidance()} for both" +
         (" (one stacked pass of twice the batch on each guided step)" if own.skill_guidance != 1.0 else ""))
     # With guidance on some skills only, one more batch-1 row times a skill without it.

@@ -16,7 +16,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from ..control.controller import Control, Engine
 from ..skills import SKILLS
 from ..stages import recording
-from .latency import percentile
+from ..timing import percentile
 from .served_worker import DIRECTION, INTENSITY, SETTLE_CALLS
 
 NETWORK_STAGES = ("tgm", "denoiser")

@@ -19,7 +19,7 @@ from ..motion.clip import FPS
 from ..server.client import Client
 from ..server.process import ServerProcess
 from ..skills import SKILLS
-from .latency import load_average, machine, summarise
+from ..timing import load_average, machine, summarise
 
 SKILL_SECONDS = 2.0          # each client holds a skill this long, then takes the next
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, RandomSampler
 
-from ..models.train import TASKS, TrainSettings, load_windows, make_task, start_state, to_device, train_step
-from .latency import machine, summarise
+from ..training.train import TASKS, TrainSettings, load_windows, make_task, start_state, to_device, train_step
+from ..timing import machine, summarise
 
 # What `--kind both` times: the two stages of SMGDiff.
 STAGES = ("trajectory", "motion")

@@ -1,20 +1,23 @@
-"""The `smgdiff` command. Each area registers its own subcommands; this file only wires them."""
+"""The `smgdiff` command: every subcommand's argument parsing lives in this package, one module per
+area; this file only wires them. Options several commands share are declared once, in
+smgdiff.cli.options."""
 import argparse
 import sys
 
-from .errors import UserError
+from ..errors import UserError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench.cli import register as register_bench
-    from .data.cli import register as register_data
-    from .eval.cli import register as register_eval
-    from .eval.cli import register_train_evaluator
-    from .models.sample_cli import register as register_sample
-    from .models.ship import register as register_models
-    from .models.train_cli import register as register_train
-    from .render.cli import register as register_render
-    from .server.cli import register as register_server
+    from .bench import register as register_bench
+    from .data import register as register_data
+    from .eval import register as register_eval
+    from .models import register as register_models
+    from .protocol import register as register_protocol
+    from .replay import register as register_replay
+    from .render import register as register_render
+    from .sample import register as register_sample
+    from .serve import register as register_serve
+    from .train import register as register_train
 
     parser = argparse.ArgumentParser(
         prog="smgdiff",
@@ -23,12 +26,14 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     register_data(commands)
     register_render(commands)
-    register_train_evaluator(register_train(commands))
+    register_train(commands)
     register_sample(commands)
     register_bench(commands)
     register_models(commands)
     register_eval(commands)
-    register_server(commands)
+    register_serve(commands)
+    register_replay(commands)
+    register_protocol(commands)
     return parser
 
 

@@ -3,14 +3,16 @@ from pathlib import Path
 
 import torch
 
+from ..bench.model import run_model_bench
+from ..bench.server import run_server_bench
+from ..bench.train import STAGES, run_train_bench
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
-from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
-from ..models.train import TASKS
-from .compare import run_compare
-from .model import run_model_bench
-from .server import run_server_bench
-from .train import STAGES, run_train_bench
+from ..bench.compare import run_compare
+from ..models.pipeline import MOTION_FILE
+from ..training.train import TASKS
+from .options import (DEFAULT_MODEL, add_data, add_model, add_no_guidance, add_skill_guidance, add_threads,
+                      apply_threads, skill_guidance)
 
 
 def register(commands):
@@ -32,39 +34,37 @@ def register_model(bench_commands):
                     "runs it per player) and print p50 and p99 in ms: the shipped fast model and a "
                     "paper-architecture model of the authors' size (random weights) at 8 steps, batch "
                     "1, and their ratio; then the fast model at 2/4/8/16/32 steps and at batch 1/8/32. "
-                    "Each row is timed eager and on the compiled path (torch.compile), side by side.")
-    model.add_argument("--model", metavar="DIR", type=Path,
-                       help="folder with trajectory.pt and motion.pt (default: models/demo if it "
-                            "exists, else a randomly initialised default-size model)")
+                    "Each row is timed eager and on the compiled path (torch.compile), side by side. "
+                    f"Without --model and without {DEFAULT_MODEL}, the fast model is a randomly "
+                    "initialised default-size one.")
+    add_model(model)
     model.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where to run (default cpu)")
     model.add_argument("--repeats", metavar="N", type=int, default=200,
                        help="timed runs per row (default 200)")
     model.add_argument("--warmup", metavar="N", type=int, default=20,
                        help="untimed runs before each row (default 20)")
-    model.add_argument("--threads", metavar="T", type=int,
-                       help="torch intra-op threads (default: torch's choice, one per core)")
+    add_threads(model)
     model.add_argument("--path", choices=(*EXECUTION_PATHS, "both"), default="both",
                        help="execution path: eager, compile (torch.compile) or both (default)")
     model.add_argument("--served-only", action="store_true",
                        help="only the served rows: the whole served generation (Engine.step_many, as the "
                             "server runs it) per skill at batch 1 and for 32 players, by stage, against the floor")
-    add_skill_guidance_option(model)
+    add_skill_guidance(model)
     model.set_defaults(run=run_model)
 
 
 def run_model(args) -> int:
-    for option in ("repeats", "threads"):
-        value = getattr(args, option)
-        if value is not None and value < 1:
-            raise UserError(f"--{option} must be at least 1, got {value}")
+    if args.repeats < 1:
+        raise UserError(f"--repeats must be at least 1, got {args.repeats}")
     if args.warmup < 0:
         raise UserError(f"--warmup must be at least 0, got {args.warmup}")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise UserError("--device cuda: no CUDA GPU is visible to torch here; use --device cpu")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    apply_threads(args)
     paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
-    run_model_bench(args.model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance_options(args),
+    # No shipped model here (a bare checkout): time a randomly initialised one of the default size.
+    model = None if args.model == DEFAULT_MODEL and not (DEFAULT_MODEL / MOTION_FILE).is_file() else args.model
+    run_model_bench(model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance(args),
                     served_only=args.served_only)
     return 0
 
@@ -76,15 +76,14 @@ def register_server(bench_commands):
                     "one session each) playing 30 controls per second for S seconds, turning and switching "
                     "skills; print the round trip the clients saw, the server's tick time, the generation "
                     "time and batch size, p50 and p99, for each N.")
-    server.add_argument("--model", metavar="DIR", type=Path, default=Path("models/demo"),
-                        help="folder with trajectory.pt and motion.pt (default models/demo)")
+    add_model(server)
     server.add_argument("--clients", metavar="N", type=int, nargs="+", default=[1, 8, 32],
                         help="client counts, one row each (default 1 8 32)")
     server.add_argument("--seconds", metavar="S", type=float, default=10.0, help="seconds per row (default 10)")
     server.add_argument("--transport", choices=("zmq", "tcp", "ws"), default="zmq",
                         help="how the clients connect: ZeroMQ, plain TCP or WebSocket (default zmq)")
-    server.add_argument("--threads", metavar="T", type=int, default=1, help="the server's torch threads (default 1)")
-    server.add_argument("--no-guidance", action="store_true", help="serve without contact guidance")
+    add_threads(server)   # the server's
+    add_no_guidance(server)
     server.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
                         help="the server's model execution path (default eager; compile compiles every "
                              "skill's batch-1 generation at start, other batch sizes on first use)")
@@ -92,11 +91,12 @@ def register_server(bench_commands):
 
 
 def run_server(args) -> int:
-    if min(args.clients) < 1 or args.seconds <= 0 or args.threads < 1:
-        raise UserError("--clients must be at least 1, --seconds positive and --threads at least 1")
+    if min(args.clients) < 1 or args.seconds <= 0:
+        raise UserError("--clients must be at least 1 and --seconds positive")
+    threads = apply_threads(args)
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
-    run_server_bench(args.model, args.clients, args.seconds, args.transport, args.threads, not args.no_guidance,
+    run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
                      execution=args.execution)
     return 0
 
@@ -109,23 +109,21 @@ def register_train(bench_commands):
                     "one's default config unless "
                     "--config): cutting a batch and one optimiser step, p50 and p99 in ms, and minutes "
                     "per 1000 steps. `make train` runs 2500 TGM steps and 10000 motion steps.")
-    train.add_argument("--data", metavar="DIR", type=Path, default=Path("data/builtin"),
-                       help="a Soccer-X folder (default data/builtin, from `make data`)")
+    add_data(train)
     train.add_argument("--kind", choices=(*TASKS, "both"), default="both",
                        help="which stage, or cm (default both stages)")
     train.add_argument("--config", metavar="NAME", help="a named config of the stage (default: its default)")
     train.add_argument("--batch-size", metavar="B", type=int, default=128, help="windows per step (default 128)")
     train.add_argument("--steps", metavar="N", type=int, default=10, help="timed steps per stage (default 10)")
     train.add_argument("--warmup", metavar="N", type=int, default=2, help="untimed steps first (default 2)")
-    train.add_argument("--threads", metavar="T", type=int,
-                       help="torch intra-op threads (default: torch's choice, one per core)")
+    add_threads(train)
     train.set_defaults(run=run_train)
 
 
 def run_train(args) -> int:
-    for option in ("batch_size", "steps", "threads"):
+    for option in ("batch_size", "steps"):
         value = getattr(args, option)
-        if value is not None and value < 1:
+        if value < 1:
             raise UserError(f"--{option.replace('_', '-')} must be at least 1, got {value}")
     if args.warmup < 0:
         raise UserError(f"--warmup must be at least 0, got {args.warmup}")
@@ -135,8 +133,7 @@ def run_train(args) -> int:
         if unknown:
             raise UserError(f"no {unknown[0]} config {args.config!r}; choose from {', '.join(TASKS[unknown[0]].configs)}"
                             + (" (or pick one stage with --kind)" if len(kinds) > 1 else ""))
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    apply_threads(args)
     run_train_bench(args.data, kinds, args.batch_size, args.steps, args.warmup, args.config)
     return 0
 
@@ -152,21 +149,20 @@ def register_compare(bench_commands):
                     "for 32 players.")
     compare.add_argument("--baseline", metavar="SRC", type=Path, required=True,
                          help="the other source tree: a folder holding smgdiff/ (a checkout's python_server/src)")
-    compare.add_argument("--model", metavar="DIR", type=Path, default=Path("models/demo"),
-                         help="folder with trajectory.pt and motion.pt, for both sides (default models/demo)")
+    add_model(compare)   # for both sides
     compare.add_argument("--rounds", metavar="N", type=int, default=10,
                          help="turns each side gets per row (default 10)")
     compare.add_argument("--calls", metavar="N", type=int, default=5, help="timed calls per turn (default 5)")
-    compare.add_argument("--threads", metavar="T", type=int, default=1,
-                         help="torch threads of each side (default 1; the sides run one after the other)")
+    add_threads(compare)   # each side's; the sides run one after the other
     compare.set_defaults(run=run_compare_command)
 
 
 def run_compare_command(args) -> int:
-    for option in ("rounds", "calls", "threads"):
+    for option in ("rounds", "calls"):
         if getattr(args, option) < 1:
             raise UserError(f"--{option} must be at least 1, got {getattr(args, option)}")
+    threads = apply_threads(args)
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
-    run_compare(args.baseline.resolve(), args.model.resolve(), args.rounds, args.calls, args.threads)
+    run_compare(args.baseline.resolve(), args.model.resolve(), args.rounds, args.calls, threads)
     return 0

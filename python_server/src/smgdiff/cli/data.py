@@ -11,8 +11,8 @@ from ..motion.features import (ContactParams, ball_control_weight, ball_velocity
 from ..progress import Progress
 from ..skeleton import FOOT_JOINTS
 from ..skills import SKILLS
-from .soccerx import read_tree
-from .synth_cli import print_skill_counts, register_synth
+from ..data.soccerx import read_tree
+from .synth import print_skill_counts, register_synth
 
 
 def register(commands):

@@ -1,22 +1,18 @@
-"""`smgdiff eval [contacts]` and `smgdiff train evaluator`."""
+"""`smgdiff eval [contacts]`: the paper's tables, and the contact guidance comparison."""
 import time
 from pathlib import Path
 
-import torch
-
 from ..data.splits import GROUPS
 from ..errors import UserError
-from ..models.guidance import add_contact_guidance_option, contact_guidance_option
-from ..models.pipeline import add_skill_guidance_option, skill_guidance_options
-from .contacts import compare_contacts
-from .features import EVALUATOR_FILE
-from .harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
-from .recorded import RECORDINGS, evaluate_recorded_inputs, recording_files
-from .report import machine_info, summary_lines, write_json, write_report
-from .training import CARD, EvaluatorSettings, train_evaluator
+from ..eval.contacts import compare_contacts
+from ..eval.features import EVALUATOR_FILE
+from ..eval.harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
+from ..eval.recorded import RECORDINGS, evaluate_recorded_inputs, recording_files
+from ..eval.report import machine_info, summary_lines, write_json, write_report
+from .options import (DEFAULT_DATA, DEFAULT_MODEL, add_contact_guidance, add_data, add_model, add_seed,
+                      add_skill_guidance, add_threads, apply_threads, contact_guidance, skill_guidance)
 
-EVAL_DEFAULTS = EvalSettings(model=Path("models/demo"), data=Path("data/builtin"))
-TRAIN_DEFAULTS = EvaluatorSettings(data=Path(), out=Path())
+EVAL_DEFAULTS = EvalSettings(model=DEFAULT_MODEL, data=DEFAULT_DATA)
 SEEDS = ("true trajectories: condition i, sample s draws from its own generator seeded with "
          "numpy SeedSequence([seed, s, i]), the same for every method; recorded inputs: the controller "
          "of sample s of a recording is seeded with SeedSequence([seed, s, recording seed]), and at a "
@@ -26,10 +22,8 @@ SEEDS = ("true trajectories: condition i, sample s draws from its own generator 
 
 def add_condition_options(parser, subset: int | None):
     """The options that choose the model, the data and the test conditions (both commands)."""
-    parser.add_argument("--model", metavar="DIR", type=Path, default=EVAL_DEFAULTS.model,
-                        help=f"model folder with trajectory.pt and motion.pt (default {EVAL_DEFAULTS.model})")
-    parser.add_argument("--data", metavar="DIR", type=Path, default=EVAL_DEFAULTS.data,
-                        help=f"Soccer-X folder (holds clip/Part*/); default {EVAL_DEFAULTS.data}, made by `make data`")
+    add_model(parser)
+    add_data(parser)
     parser.add_argument("--split", choices=GROUPS, default=EVAL_DEFAULTS.split,
                         help="whose clips the conditions come from: the held-out test players (default: what "
                              "is reported), the validation players (every tuning choice is made on them) or "
@@ -37,14 +31,12 @@ def add_condition_options(parser, subset: int | None):
     parser.add_argument("--subset", metavar="N", type=int, default=subset,
                         help=f"use N segments, drawn evenly over the skills (default {subset or 'all'}; "
                              "0 for every segment)")
-    parser.add_argument("--seed", metavar="S", type=int, default=EVAL_DEFAULTS.seed, help="random seed (default 0)")
+    add_seed(parser)
     parser.add_argument("--batch", metavar="B", type=int, default=EVAL_DEFAULTS.batch,
                         help=f"conditions per model call (default {EVAL_DEFAULTS.batch})")
-    add_skill_guidance_option(parser)
-    add_contact_guidance_option(parser)
-    parser.add_argument("--threads", metavar="T", type=int, default=1,
-                        help="torch threads (default 1: timings are per thread, and on a busy 2-core "
-                             "machine a second thread slows torch down)")
+    add_skill_guidance(parser)
+    add_contact_guidance(parser, can_turn_off=False)
+    add_threads(parser)
 
 
 def register(commands):
@@ -93,15 +85,14 @@ def register(commands):
 
 
 def settings_of(args) -> EvalSettings:
-    for option in ("batch", "threads"):
-        if getattr(args, option) < 1:
-            raise UserError(f"--{option} must be at least 1, got {getattr(args, option)}")
+    if args.batch < 1:
+        raise UserError(f"--batch must be at least 1, got {args.batch}")
     if args.subset is not None and args.subset < 0:
         raise UserError(f"--subset must be 0 (all) or more, got {args.subset}")
-    torch.set_num_threads(args.threads)
+    args.threads = apply_threads(args)   # the report records the count used
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
                         split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
-                        skill_guidance=skill_guidance_options(args), guidance=contact_guidance_option(args),
+                        skill_guidance=skill_guidance(args), guidance=contact_guidance(args),
                         cm=getattr(args, "cm", None))
 
 
@@ -134,36 +125,4 @@ def run_contacts(args) -> int:
     figures = compare_contacts(settings_of(args))
     if args.json:
         print(f"wrote {write_json({**figures, 'machine': machine_info()}, args.json)}")
-    return 0
-
-
-def register_train_evaluator(kinds):
-    """`smgdiff train evaluator`, beside the model kinds of `smgdiff train`."""
-    command = kinds.add_parser(
-        "evaluator", help=f"train the skill classifier behind FID (writes OUT/{EVALUATOR_FILE})",
-        description=f"Train the evaluation's skill classifier on the training players' 60-frame windows and "
-                    f"write OUT/{EVALUATOR_FILE} and OUT/{CARD} with its accuracy on the test players. "
-                    "A few minutes on one CPU thread.",
-        epilog="Example: OMP_NUM_THREADS=1 smgdiff train evaluator --data data/builtin --out models/eval --force")
-    command.add_argument("--data", metavar="DIR", type=Path, required=True,
-                         help="a Soccer-X folder (holds clip/Part*/); e.g. the built-in set from `make data`")
-    command.add_argument("--out", metavar="DIR", type=Path, required=True, help=f"folder to write {EVALUATOR_FILE} to")
-    command.add_argument("--epochs", metavar="N", type=int, default=TRAIN_DEFAULTS.epochs,
-                         help=f"passes over the training windows (default {TRAIN_DEFAULTS.epochs})")
-    command.add_argument("--batch-size", metavar="B", type=int, default=TRAIN_DEFAULTS.batch_size,
-                         help=f"windows per step (default {TRAIN_DEFAULTS.batch_size})")
-    command.add_argument("--stride", metavar="K", type=int, default=TRAIN_DEFAULTS.stride,
-                         help=f"frames between training windows (default {TRAIN_DEFAULTS.stride})")
-    command.add_argument("--lr", metavar="LR", type=float, default=TRAIN_DEFAULTS.lr,
-                         help=f"peak learning rate (default {TRAIN_DEFAULTS.lr:g})")
-    command.add_argument("--seed", metavar="S", type=int, default=TRAIN_DEFAULTS.seed, help="random seed (default 0)")
-    command.add_argument("--force", action="store_true", help=f"train even if OUT/{EVALUATOR_FILE} exists")
-    command.set_defaults(run=run_train_evaluator)
-
-
-def run_train_evaluator(args) -> int:
-    meta = train_evaluator(EvaluatorSettings(data=args.data, out=args.out, epochs=args.epochs, batch_size=args.batch_size,
-                                             stride=args.stride, lr=args.lr, seed=args.seed, force=args.force))
-    print(f"wrote {args.out / EVALUATOR_FILE} and {args.out / CARD}: test-player accuracy "
-          f"{100 * meta['test']['accuracy']:.1f}% ({meta['test']['windows']} windows), {meta['wall_seconds']:.0f} s")
     return 0

@@ -4,8 +4,8 @@ from pathlib import Path
 from ..data.soccerx import UnusableClip, read_clip_in_tree
 from ..errors import UserError
 from ..motion.features import foot_ball_contacts, foot_ground_contacts
-from .figure import Track
-from .output import DEFAULT_STRIP_FRAMES, OUTPUT_SUFFIXES, render_frames
+from ..render.figure import Track
+from ..render.output import DEFAULT_STRIP_FRAMES, OUTPUT_SUFFIXES, render_frames
 
 
 def register(commands):

@@ -1,29 +1,28 @@
 """`smgdiff sample`: roll a model out along a test clip's trajectory and draw it beside the truth."""
-import json
-from glob import escape
 from pathlib import Path
 
 import torch
 
-from ..data.soccerx import MANIFEST, UnusableClip, read_clip_in_tree
-from ..data.windows import FUTURE, PAST
+from ..data.lookup import clip_of_skill, find_clip
+from ..data.soccerx import UnusableClip
 from ..errors import UserError
 from ..eval.features import EVALUATOR_FILE, Evaluator
 from ..eval.reading import format_readings, read_clip
+from ..models.diffusion import ALLOWED_STEPS
+from ..models.pipeline import Pipeline
+from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
 from ..motion.trajectory import trajectory_from_features
+from ..motion.window import FUTURE, PAST
 from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
-from .diffusion import ALLOWED_STEPS
-from .guidance import add_contact_guidance_option, contact_guidance_option
-from .pipeline import Pipeline, add_skill_guidance_option, skill_guidance_options
-from .rollout import rollout
+from .options import add_contact_guidance, add_data, add_model, add_seed, add_skill_guidance, contact_guidance, \
+    skill_guidance
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
-LISTED_CLIPS = 8     # clip names an error message offers
 DEFAULT_EVALUATOR = Path("models/eval")
 
 
@@ -37,10 +36,8 @@ def register(commands):
         epilog="Examples: smgdiff sample --model models/demo --data data/builtin "
                "--clip synth_000001_trick --out trick.gif; smgdiff sample --model models/demo "
                "--data data/builtin --skill shoot --out shoot.gif")
-    sample.add_argument("--model", metavar="DIR", type=Path, required=True,
-                        help="model folder with trajectory.pt and motion.pt (e.g. models/demo)")
-    sample.add_argument("--data", metavar="DIR", type=Path, required=True,
-                        help="the Soccer-X folder the clip is in (holds clip/Part*/)")
+    add_model(sample)
+    add_data(sample)
     which = sample.add_mutually_exclusive_group(required=True)
     which.add_argument("--skill", choices=SKILLS,
                        help="the first test-player clip of this skill (the data's manifest names the test players)")
@@ -53,9 +50,9 @@ def register(commands):
                              f"length (default: that, capped at {MAX_FRAMES})")
     sample.add_argument("--keep", metavar="K", type=int, default=15,
                         help=f"frames kept of each {FUTURE} generated (default 15)")
-    sample.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
-    add_contact_guidance_option(sample, "sample without contact guidance (default: with it, as the server does)")
-    add_skill_guidance_option(sample)
+    add_seed(sample)
+    add_contact_guidance(sample)
+    add_skill_guidance(sample)
     sample.add_argument("--model-ball", action="store_true",
                         help="draw the model's own ball rows instead of the ball as the server plays it (the model's "
                              "while it has the ball, free-ball physics once it lets go; the default)")
@@ -74,57 +71,6 @@ def register(commands):
                              f"{DEFAULT_EVALUATOR} when it holds {EVALUATOR_FILE})")
     sample.add_argument("--no-reading", action="store_true", help="skip that reading")
     sample.set_defaults(run=run_sample)
-
-
-def manifest_clips(data: Path) -> tuple[list[dict], set[str]] | None:
-    """(the clip entries, the test players) of a dataset's manifest; None without one."""
-    manifest = data / MANIFEST
-    if not manifest.is_file():
-        return None
-    content = json.loads(manifest.read_text())
-    return content.get("clips", []), set(content.get("split", {}).get("test", []))
-
-
-def available_clips(data: Path) -> list[str]:
-    """Clip names in a Soccer-X folder: those of the test players its manifest names, else all."""
-    listed = manifest_clips(data)
-    if listed:
-        entries, test_players = listed
-        names = [entry.get("name") for entry in entries if entry.get("player") in test_players]
-        if names:
-            return names
-    return sorted(path.stem for path in data.glob("clip/Part*/*.pt"))
-
-
-def clip_of_skill(data: Path, skill: str) -> str:
-    """The first test-player clip of `skill` that the dataset's manifest lists (any player's when
-    no test player has one)."""
-    manifest = data / MANIFEST
-    listed = manifest_clips(data)
-    if listed is None:
-        raise UserError(f"--skill needs {manifest} (it names the test players and each clip's skill); "
-                        f"pass --clip NAME instead")
-    entries, test_players = listed
-    for players in (test_players, None):
-        for entry in entries:
-            if entry.get("skill") == skill and (players is None or entry.get("player") in players):
-                return entry["name"]
-    raise UserError(f"{manifest} lists no {skill} clip; pass --clip NAME instead")
-
-
-def find_clip(data: Path, name: str) -> Clip:
-    """The clip `name` of the Soccer-X folder `data` (run_sample has checked it is a folder)."""
-    files = sorted(data.glob(f"clip/Part*/{escape(name)}.pt"))
-    if not files:
-        names = available_clips(data)
-        if not names:
-            raise UserError(f"{data} holds no clips under clip/Part*/; make a dataset with `smgdiff data synth`")
-        shown = ", ".join(names[:LISTED_CLIPS]) + (", ..." if len(names) > LISTED_CLIPS else "")
-        raise UserError(f"no clip {name!r} in {data}; test-player clips there include: {shown}")
-    try:
-        return read_clip_in_tree(files[0])
-    except UnusableClip as error:
-        raise UserError(f"cannot sample {error}") from None
 
 
 def check_options(args):
@@ -181,13 +127,14 @@ def print_reading(evaluator: Evaluator | None, generated: torch.Tensor, truth: t
 def run_sample(args) -> int:
     check_options(args)
     evaluator = reading_evaluator(args)
-    guidance = contact_guidance_option(args)
-    pipeline = Pipeline.load(args.model, steps=args.steps,
-                             contact_guidance=guidance,
-                             **skill_guidance_options(args))
+    guidance = contact_guidance(args)
+    pipeline = Pipeline.load(args.model, steps=args.steps, contact_guidance=guidance, skill_guidance=skill_guidance(args))
     if not args.data.is_dir():
         raise UserError(f"--data {args.data} is not a folder; pass a Soccer-X folder (holding clip/Part1, ...)")
-    clip = find_clip(args.data, args.clip or clip_of_skill(args.data, args.skill))
+    try:
+        clip = find_clip(args.data, args.clip or clip_of_skill(args.data, args.skill))
+    except UnusableClip as error:
+        raise UserError(f"cannot sample {error}") from None
     if clip.frames <= PAST:
         raise UserError(f"clip {clip.name} has {clip.frames} frames; sampling needs more than {PAST}")
     frames = min(args.frames or MAX_FRAMES, clip.frames)

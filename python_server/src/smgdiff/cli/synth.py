@@ -1,10 +1,11 @@
 """`smgdiff data synth`: write the built-in procedural dataset as a Soccer-X folder."""
 from pathlib import Path
 
+from ..data.synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, GENERATOR, update_action, write_dataset
 from ..errors import UserError
 from ..motion.clip import FPS
 from ..skills import SKILLS
-from .synth.dataset import DEFAULT_CLIPS, DEFAULT_PLAYERS, GENERATOR, update_action, write_dataset
+from .options import add_seed
 
 
 def register_synth(data_commands):
@@ -28,7 +29,7 @@ def register_synth(data_commands):
     synth.add_argument("--players", metavar="P", type=int, default=DEFAULT_PLAYERS,
                        help=f"how many players, a sixth of them held out for validation and as many for test "
                             f"(default {DEFAULT_PLAYERS})")
-    synth.add_argument("--seed", metavar="S", type=int, default=0, help="random seed (default 0)")
+    add_seed(synth)
     synth.add_argument("--skills", metavar="SKILL", nargs="+",
                        help=f"only clips ending in these skills: {', '.join(SKILLS)} (Soccer-X's 'beat' "
                             "is trick); each appears at least once when --clips allows (default: all)")

@@ -1,10 +1,30 @@
-"""`smgdiff train trajectory|motion|cm`: train one stage, or the CM baseline, on a Soccer-X folder."""
+"""`smgdiff train trajectory|motion|cm|evaluator`: train one stage, the CM baseline or the
+evaluation's skill classifier on a Soccer-X folder."""
 from dataclasses import replace
 from pathlib import Path
 
-from .train import TASKS, MotionTask, TrainSettings, train
+from ..eval.features import EVALUATOR_FILE
+from ..eval.training import CARD, EvaluatorSettings, train_evaluator
+from ..training.train import TASKS, MotionTask, TrainSettings, train
+from .options import add_data, add_seed
 
 DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
+EVALUATOR_DEFAULTS = EvaluatorSettings(data=Path(), out=Path())
+
+
+def add_run_options(command, file: str, defaults, lr_default: float):
+    """--data, --out, --batch-size, --stride, --lr, --seed and --force: what every training command
+    takes. `defaults` is the command's settings object; --lr's default None means `lr_default`."""
+    add_data(command)
+    command.add_argument("--out", metavar="DIR", type=Path, required=True, help=f"the folder to write {file} to")
+    command.add_argument("--batch-size", metavar="B", type=int, default=defaults.batch_size,
+                         help=f"windows per step (and per process under torchrun; default {defaults.batch_size})")
+    command.add_argument("--stride", metavar="K", type=int, default=defaults.stride,
+                         help=f"frames between training windows (default {defaults.stride})")
+    command.add_argument("--lr", metavar="LR", type=float, default=defaults.lr,
+                         help=f"peak learning rate (default {lr_default:g})")
+    add_seed(command)
+    command.add_argument("--force", action="store_true", help=f"start over even if OUT/{file} exists")
 
 
 def register(commands):
@@ -24,7 +44,7 @@ def register(commands):
     kinds = parser.add_subparsers(dest="kind", metavar="KIND", required=True)
     for kind, task in TASKS.items():
         register_kind(kinds, kind, task)
-    return kinds
+    register_evaluator(kinds)
 
 
 def register_kind(kinds, kind: str, task):
@@ -33,10 +53,7 @@ def register_kind(kinds, kind: str, task):
     command = kinds.add_parser(
         kind, help=f"train {task.title} (writes OUT/{task.file})",
         description=f"Train {task.title} and write OUT/{task.file}.")
-    command.add_argument("--data", metavar="DIR", type=Path, required=True,
-                         help="a Soccer-X folder (holds clip/Part*/); e.g. the built-in set from `make data`")
-    command.add_argument("--out", metavar="DIR", type=Path, required=True,
-                         help=f"the model folder to write {task.file} to")
+    add_run_options(command, task.file, defaults, task.learning_rate)
     command.add_argument("--config", metavar="NAME", choices=list(task.configs),
                          help=f"named model config: {names} (default {task.default_config})")
     command.add_argument("--steps", metavar="N", type=int, default=defaults.steps,
@@ -47,24 +64,16 @@ def register_kind(kinds, kind: str, task):
     command.add_argument("--schedule-steps", metavar="N", type=int,
                          help="length of the learning-rate schedule (warmup, cosine decay), when the run is to "
                               "stop before its end at --steps (default: --steps)")
-    command.add_argument("--batch-size", metavar="B", type=int, default=defaults.batch_size,
-                         help=f"windows per step and process (default {defaults.batch_size})")
-    command.add_argument("--lr", metavar="LR", type=float,
-                         help=f"peak learning rate after the warmup (default {task.learning_rate:g})")
-    command.add_argument("--seed", metavar="S", type=int, default=defaults.seed, help="random seed (default 0)")
     command.add_argument("--device", choices=("auto", "cpu", "cuda"), default=defaults.device,
                          help="where to train (default auto: the GPU when there is one)")
     command.add_argument("--workers", metavar="W", type=int, default=defaults.workers,
                          help="DataLoader worker processes (default 0: windows are cut in the main process)")
-    command.add_argument("--stride", metavar="K", type=int, default=defaults.stride,
-                         help=f"frames between training windows (default {defaults.stride})")
     command.add_argument("--val-every", metavar="N", type=int, default=defaults.val_every,
                          help=f"validation loss every N steps and at the end (default {defaults.val_every})")
     command.add_argument("--save-every", metavar="N", type=int, default=defaults.save_every,
                          help=f"checkpoint every N steps and at the end (default {defaults.save_every})")
     command.add_argument("--resume", action="store_true",
                          help=f"continue OUT/{task.file}: its config, weights, optimiser, EMA and step")
-    command.add_argument("--force", action="store_true", help=f"start over even if OUT/{task.file} exists")
     command.add_argument("--continue", dest="keep_going", action="store_true",
                          help=f"for a recipe that may be cut short (`make train`): resume OUT/{task.file} if it "
                               "is an unfinished run of these settings, leave it as it is if it has trained "
@@ -96,4 +105,26 @@ def run_train(args) -> int:
         val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
         print(f"wrote {args.out / TASKS[args.kind].file}: {meta['steps']} steps, train loss "
               f"{meta['train_loss']:.4f}{val}, {meta['wall_seconds']:.0f} s")
+    return 0
+
+
+def register_evaluator(kinds):
+    """`smgdiff train evaluator`, beside the model kinds."""
+    command = kinds.add_parser(
+        "evaluator", help=f"train the skill classifier behind FID (writes OUT/{EVALUATOR_FILE})",
+        description=f"Train the evaluation's skill classifier on the training players' 60-frame windows and "
+                    f"write OUT/{EVALUATOR_FILE} and OUT/{CARD} with its accuracy on the test players. "
+                    "A few minutes on one CPU thread.",
+        epilog="Example: OMP_NUM_THREADS=1 smgdiff train evaluator --data data/builtin --out models/eval --force")
+    add_run_options(command, EVALUATOR_FILE, EVALUATOR_DEFAULTS, EVALUATOR_DEFAULTS.lr)
+    command.add_argument("--epochs", metavar="N", type=int, default=EVALUATOR_DEFAULTS.epochs,
+                         help=f"passes over the training windows (default {EVALUATOR_DEFAULTS.epochs})")
+    command.set_defaults(run=run_train_evaluator)
+
+
+def run_train_evaluator(args) -> int:
+    meta = train_evaluator(EvaluatorSettings(data=args.data, out=args.out, epochs=args.epochs, batch_size=args.batch_size,
+                                             stride=args.stride, lr=args.lr, seed=args.seed, force=args.force))
+    print(f"wrote {args.out / EVALUATOR_FILE} and {args.out / CARD}: test-player accuracy "
+          f"{100 * meta['test']['accuracy']:.1f}% ({meta['test']['windows']} windows), {meta['wall_seconds']:.0f} s")
     return 0

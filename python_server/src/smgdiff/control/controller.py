@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..data.windows import ANCHOR_FRAME, FUTURE
+from ..motion.window import ANCHOR_FRAME, FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from ..motion.canonical import Anchor, to_canonical, to_world
@@ -266,7 +266,7 @@ class Engine:
              cleanup: CleanupConfig | None = CleanupConfig(), **sampling) -> "Engine":
         """The engine of a model directory (trajectory.pt + motion.pt); contact guidance and motion
         cleanup on by default, skill guidance as the model's config says (`sampling`: Pipeline
-        keywords that override it, e.g. skill_guidance=2.0)."""
+        keywords that override it, e.g. skill_guidance=SkillGuidance(2.0))."""
         pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance,
                                  **sampling)
         model_dir = Path(model_dir)

@@ -1,36 +1,20 @@
 """The pose a session starts from: ten frames of a player standing with the ball at their feet.
 
-The model needs ten past frames before it can generate. They come from the dataset generator's
-own standing motion (on the default skeleton), so the first generation starts from a pose the
-model has seen, not from a T-pose it has not.
+Shipped as data (standing_start.npy, [10, 160] canonical features: standing at the origin facing
++Z at the last frame), made from the dataset generator's own standing motion by
+smgdiff.data.synth.standing, so the server needs no generator to start.
 """
-import dataclasses
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import torch
 
-from ..data.synth.generate import build_clip
-from ..data.synth.players import sample_players
-from ..data.windows import ANCHOR_FRAME, PAST
-from ..motion.canonical import to_canonical
-from ..motion.features import encode_clip
-from ..motion.layout import Slices
-
-_CANDIDATE_SEEDS = range(32)
+STANDING_START = Path(__file__).with_name("standing_start.npy")
 
 
 @lru_cache(maxsize=1)
 def standing_start() -> torch.Tensor:
     """[10, 160] world features: standing at the origin facing +Z at the last frame, ball at the
-    feet. Deterministic (the first standing clip of a fixed player that keeps the ball close)."""
-    player = dataclasses.replace(sample_players(1, np.random.default_rng(0))[0], bone_scale=1.0)
-    for seed in _CANDIDATE_SEEDS:
-        clip, _ = build_clip("start", "stand", player, np.random.default_rng(seed))
-        features = encode_clip(clip)
-        middle = clip.frames // 2
-        window = features[middle - PAST:middle]
-        if bool((window[:, Slices.BALL_WEIGHT] > 0.5).all()):
-            canonical, _ = to_canonical(window[None].float(), ANCHOR_FRAME)
-            return canonical[0]
-    raise RuntimeError("no standing clip with the ball at the feet among the candidate seeds")
+    feet. Read once; every session shares it."""
+    return torch.from_numpy(np.load(STANDING_START))

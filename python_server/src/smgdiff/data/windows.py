@@ -1,42 +1,28 @@
-"""Training windows (10 past + 45 future frames) in the canonical frame and their statistics.
+"""Training windows (smgdiff.motion.window: 10 past + 45 future frames) in the canonical frame and
+their statistics.
 
 Each clip is encoded and its trajectory smoothed once; a window is then only a slice and a
 canonical transform, so an item costs little and any stride is cheap.
 """
-import pickle
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..atomic import atomic_torch_save
 from ..errors import UserError
 from ..motion.canonical import to_canonical
 from ..motion.clip import Clip
 from ..motion.features import encode_clip
 from ..motion.layout import FEATURE_DIM, Slices
+from ..motion.stats import FeatureStats
 from ..motion.trajectory import (TRAJECTORY_DIM, gaussian_smooth, to_canonical_trajectory,
                                  trajectory_from_features, waypoints_from_trajectory)
+from ..motion.window import ANCHOR_FRAME, PAST, WINDOW, window_starts
 from ..skills import SKILL_INDEX
-
-PAST = 10
-FUTURE = 45
-WINDOW = PAST + FUTURE
-ANCHOR_FRAME = PAST - 1  # the last past frame: windows are expressed relative to it
 
 # Training mixes raw and smoothed future trajectories (the authors' 50/25/25) so that the smooth
 # trajectories the controller produces at runtime are not out of distribution.
 SMOOTHING_SIGMAS = (0.0, 5.0, 10.0)
 SMOOTHING_PROBABILITIES = (0.5, 0.25, 0.25)
-
-
-def window_count(frames: int, stride: int = 1) -> int:
-    return max(0, (frames - WINDOW) // stride + 1)
-
-
-def window_starts(frames: int, stride: int = 1) -> range:
-    return range(0, window_count(frames, stride) * stride, stride)
 
 
 class WindowDataset(Dataset):
@@ -115,32 +101,6 @@ class WindowDataset(Dataset):
             index = torch.tensor(starts[first:first + batch])[:, None] + torch.arange(WINDOW)
             canonical, anchor = to_canonical(features[index], ANCHOR_FRAME)
             yield canonical, to_canonical_trajectory(trajectory[index], anchor)
-
-
-@dataclass
-class FeatureStats:
-    """Per-dimension mean and std of the last dim, for 160-dim features or 4-dim trajectories."""
-
-    mean: torch.Tensor
-    std: torch.Tensor
-
-    def normalise(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean.to(x)) / self.std.to(x)
-
-    def denormalise(self, x: torch.Tensor) -> torch.Tensor:
-        return x * self.std.to(x) + self.mean.to(x)
-
-    def save(self, path) -> None:
-        atomic_torch_save({"mean": self.mean, "std": self.std}, path)
-
-    @staticmethod
-    def load(path) -> "FeatureStats":
-        try:
-            state = torch.load(path, weights_only=True)
-            return FeatureStats(state["mean"], state["std"])
-        except (OSError, EOFError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as error:
-            raise UserError(f"cannot read statistics from {path} ({error}); "
-                            "recompute them from the training data") from error
 
 
 # Below this a dimension barely varies; dividing by its std would blow up noise in it.

@@ -1,6 +1,6 @@
 """Physics checks on motion with a ball: what no part of the model optimises, read on the data too.
 
-A loose ball obeys free-ball physics (smgdiff.physics: gravity, drag, bounces, rolling) and only
+A loose ball obeys free-ball physics (smgdiff.motion.physics: gravity, drag, bounces, rolling) and only
 a touch changes that; in this dataset only feet touch it. So a velocity change that physics does
 not predict needs a foot at the ball (ghost touches, touch distance), a ball in the air with no
 foot near stays on a ballistic path (free-flight deviation), and a shot is one sharp contact and a
@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ..motion.clip import BALL_RADIUS, FPS
-from ..physics import advance_free_ball
+from ..motion.physics import advance_free_ball
 from ..skeleton import FOOT_JOINTS
 from .metrics import TOE_JOINTS
 
@@ -137,7 +137,7 @@ def _miss_after_path_through(positions: np.ndarray, lag: int) -> np.ndarray:
 def unexplained_velocity_change(ball: torch.Tensor, known: torch.Tensor) -> torch.Tensor:
     """[N, T] m/s: the velocity change at frame t that free-ball physics does not explain.
 
-    The free-ball path (smgdiff.physics.advance_free_ball, mid-range rolling deceleration) that
+    The free-ball path (smgdiff.motion.physics.advance_free_ball, mid-range rolling deceleration) that
     passes b[t-1] and b[t] is run on to frame t+1; the figure is |b[t+1] - that| * FPS. Fitting
     the path, not taking v = (b[t] - b[t-1]) * FPS as the velocity at t, matters: that mean
     velocity lags by half a frame of gravity (0.15 m/s), enough to turn a bounce into a landing.

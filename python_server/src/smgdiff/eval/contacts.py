@@ -17,11 +17,12 @@ import time
 
 import torch
 
-from ..data.windows import PAST
+from ..motion import contact
+from ..motion.window import PAST
 from ..models.pipeline import Pipeline
 from ..motion.features import decode_features
 from ..progress import Progress
-from . import ball_checks, metrics
+from . import ball_checks
 from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
 from .intervals import mean_interval, resamples
 from .methods import NO_DRIBBLES, Method, sampling_view
@@ -64,7 +65,7 @@ def measure(motion: torch.Tensor, conditions: Conditions, ball_path: torch.Tenso
     frames with a foot at the ball, and ghost touches. The contact error is the guidance's own
     objective; the physical ones are not."""
     decoded = decode_features(motion[:, PAST:], conditions.skeleton)
-    error, events = metrics.contact_error(decoded.joints, decoded.ball, decoded.ball_known)
+    error, events = contact.contact_error(decoded.joints, decoded.ball, decoded.ball_known)
     path = decode_features(motion[:, PAST - 1:], conditions.skeleton).joints.double()
     ball = ball_path[:, PAST - 1:].double()
     known = torch.isfinite(ball).all(dim=-1)
@@ -74,14 +75,14 @@ def measure(motion: torch.Tensor, conditions: Conditions, ball_path: torch.Tenso
     physical = {"touch_distance": ball_checks.touch_distance(path, ball, known),
                 "ball_on_foot": ball_checks.ball_on_foot_share(path, ball, known),
                 "ghost_touch_rate": ghost / checked.where(checked > 0, torch.full_like(checked, math.nan))}
-    return {"contact_error": error, "contact_events": events, "foot_slide": metrics.foot_slide(decoded.joints),
+    return {"contact_error": error, "contact_events": events, "foot_slide": contact.foot_slide(decoded.joints),
             **{name: mean_interval(values, indices).to_dict() for name, values in physical.items()}}
 
 
 def compare_contacts(settings: EvalSettings, out=print) -> dict:
     """Print the table; returns {variant: figures} and the ground truth's figures."""
     started = time.monotonic()
-    pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
+    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
     conditions = load_conditions(settings)
     steps = pipeline.denoiser.config.steps
     default = settings.guidance

@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..bench.latency import summarise
+from ..timing import summarise
 from ..data.soccerx import read_tree
 from ..data import splits as data_splits
 from ..data.splits import GROUPS, Split
-from ..data.windows import PAST
+from ..motion.window import PAST
 from ..errors import UserError
 from ..models.cm import CM_FILE, load_cm
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.guidance import GuidanceConfig
-from ..models.pipeline import Pipeline
+from ..models.pipeline import Pipeline, SkillGuidance
 from ..models.rollout import generations_needed
 from ..motion.clip import Clip
 from ..motion.features import encode_clip
@@ -236,7 +236,7 @@ class EvalSettings:
     segment_frames: int = SEGMENT_FRAMES
     timing_repeats: int = TIMING_REPEATS
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
-    skill_guidance: dict = field(default_factory=dict)   # Pipeline keywords (skill_guidance=2.0, ...); {}: the model's own
+    skill_guidance: SkillGuidance = SkillGuidance()   # fields left None: the model's own
     progress: bool = True
     # The trained CM baseline's folder (smgdiff.models.cm); None, or the default folder without
     # one: the CM row stands in with SMGDiff's denoiser
@@ -312,7 +312,7 @@ def prepare(settings: EvalSettings) -> Setup:
     unknown = [steps for steps in settings.steps if steps not in ALLOWED_STEPS]
     if unknown:
         raise UserError(f"diffusion steps must be among {ALLOWED_STEPS}, got {unknown}")
-    pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
+    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
     evaluator = Evaluator.load(settings.evaluator)
     split = load_split(settings)
     if settings.progress:

@@ -28,7 +28,7 @@ import torch
 
 from ..control.feel import ControlFeel
 from ..control.hfte import hfte_blend
-from ..data.windows import FUTURE
+from ..motion.window import FUTURE
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import rollout

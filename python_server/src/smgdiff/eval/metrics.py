@@ -6,30 +6,26 @@ evaluator features as [N, D] (smgdiff.eval.features). Each function says what it
 which units and whose definition it follows; "pooled" means one mean over all items and frames.
 The evaluation applies each to one segment at a time and averages the segments
 (smgdiff.eval.scoring); FID lives in smgdiff.eval.fid, the ball's physics checks in
-smgdiff.eval.ball_checks.
+smgdiff.eval.ball_checks, foot slide and the contact error in smgdiff.motion.contact (the guidance
+and the replay report share their definitions).
 """
 import math
 
 import torch
 
-from ..models.guidance import GuidanceConfig, contact_distance, contact_events
 from ..motion.clip import BALL_RADIUS, FPS
-from ..motion.features import ContactParams, foot_ball_contacts, foot_ground_contacts
+from ..motion.contact import TOE_JOINTS
+from ..motion.features import foot_ball_contacts, foot_ground_contacts
 from ..motion.trajectory import TrajectorySlices
 from ..rotations import wrap_angle
-from ..skeleton import FOOT_JOINTS, JOINT_INDEX
+from ..skeleton import FOOT_JOINTS
 
-TOE_JOINTS = (JOINT_INDEX["l_foot"], JOINT_INDEX["r_foot"])
-# A toe this low is on the ground (the contact labels' foot threshold; a planted foot joint of the
-# built-in skeleton sits at 0.025 m).
-TOE_CONTACT_HEIGHT = ContactParams().foot_height
 # Direction of travel is measured over this many frames: a single frame's root step sways with
 # the gait, a third of a second is where the player is going.
 DIRECTION_FRAMES = 10
 # Frames whose wished displacement over DIRECTION_FRAMES is shorter than this (0.3 m/s) have no
 # direction of travel to miss.
 MOVING_DISTANCE = 0.1
-CONTACT_ACCELERATION = GuidanceConfig().acceleration_threshold   # tau_a, m/s^2
 
 
 # CAMDM's contact threshold: 1 cm (their BVH units are centimetres, the threshold 1).
@@ -63,25 +59,6 @@ def camdm_foot_slide(joints: torch.Tensor, contact_height: float = CAMDM_CONTACT
     """CAMDM's foot slide of a set of clips: the mean over clips of `camdm_foot_slide_per_clip`
     (step 5 of their definition: each clip one value)."""
     return float(camdm_foot_slide_per_clip(joints, contact_height).mean())
-
-
-def foot_slide(joints: torch.Tensor, contact_height: float = TOE_CONTACT_HEIGHT) -> float:
-    """Toe slide, this project's own measure (not CAMDM's: `camdm_foot_slide` is), dimensionless:
-    the mean horizontal displacement of a toe (l_foot, r_foot joints) per frame step in which it
-    stays below `contact_height` (5 cm, the contact labels' foot height, no grounding) at both
-    ends, pooled over every item and frame, divided by the mean horizontal root displacement per
-    frame step. 0 for feet that never slide; a toe dragged on the ground at the root's speed gives
-    1. Normalising by the root makes fast motion comparable with slow; NaN when the root never
-    moves."""
-    toes = joints[..., TOE_JOINTS, :]
-    toe_step = (toes[..., 1:, :, :] - toes[..., :-1, :, :])[..., [0, 2]].norm(dim=-1)
-    low = toes[..., 1] < contact_height
-    on_ground = low[..., 1:, :] & low[..., :-1, :]
-    root_step = (joints[..., 1:, 0, :] - joints[..., :-1, 0, :])[..., [0, 2]].norm(dim=-1).mean()
-    if float(root_step) == 0.0:
-        return math.nan
-    slide = toe_step[on_ground].mean() if bool(on_ground.any()) else toe_step.new_zeros(())
-    return float(slide / root_step)
 
 
 def acceleration(joints: torch.Tensor, fps: int = FPS) -> float:
@@ -142,28 +119,11 @@ def skill_accuracy(logits: torch.Tensor, skill: torch.Tensor) -> float:
     return float((logits.argmax(-1) == skill).float().mean())
 
 
-def contact_error(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor,
-                  threshold: float = CONTACT_ACCELERATION) -> tuple[float, int]:
-    """(mean foot-ball distance at contact events in metres, number of events).
-
-    Events are `contact_events`; the distance is from the nearest foot joint (ankles and toes) to
-    the ball's surface, unweighted: 0 when a foot is at the ball. NaN with no events.
-    joints [..., T, 24, 3], ball [..., T, 3] (anything where unknown), ball_known [..., T] bool."""
-    ball = torch.where(ball_known[..., None], ball, torch.zeros_like(ball))   # decoded: NaN where unknown
-    events = contact_events(ball, ball_known, threshold)
-    count = int(events.sum())
-    if count == 0:
-        return math.nan, 0
-    planted = torch.zeros(joints.shape[:-2] + (len(FOOT_JOINTS),), dtype=joints.dtype)
-    distance = contact_distance(joints, ball, planted, planted_weight=1.0)
-    return float(distance[events].mean()), count
-
-
 def ball_touch_share(joints: torch.Tensor, ball: torch.Tensor, ball_known: torch.Tensor) -> float:
     """Share (0..1) of the frames with the ball under control on which a foot touches it, by the
     dataset's own labelling rule (smgdiff.motion.features.foot_ball_contacts): how often the ball
     sits on a foot. It says what the contact error cannot: a ball glued to the foot has no gap at
-    any contact event. NaN with no ball under control. Arguments as for `contact_error`."""
+    any contact event. NaN with no ball under control. Arguments as for smgdiff.motion.contact.contact_error."""
     if not bool(ball_known.any()):
         return math.nan
     ball = torch.where(ball_known[..., None], ball, torch.zeros_like(ball))

@@ -22,7 +22,8 @@ import math
 
 import torch
 
-from ..data.windows import ANCHOR_FRAME, PAST, WINDOW, WindowDataset
+from ..data.windows import WindowDataset
+from ..motion.window import ANCHOR_FRAME, PAST, WINDOW
 from ..motion.canonical import to_canonical
 from ..motion.clip import FPS, Clip
 from ..motion.features import decode_features

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import torch
 
-from ..data.windows import PAST
+from ..motion import contact
+from ..motion.window import PAST
 from ..motion.features import decode_features
 from ..skeleton import Skeleton
 from ..skills import SKILLS
@@ -24,7 +25,7 @@ class Reading:
 
     windows: int                   # evaluator windows read
     shares: dict[str, float]       # skill -> share (0..1) of the windows read as that skill
-    foot_slide: float              # metrics.foot_slide (dimensionless; NaN if the root never moves)
+    foot_slide: float              # smgdiff.motion.contact.foot_slide (dimensionless; NaN if the root never moves)
     foot_on_ball: float            # metrics.ball_touch_share (0..1; NaN with no ball under control)
 
     def share(self, skill: str) -> float:
@@ -43,7 +44,7 @@ def read_clip(evaluator: Evaluator, features: torch.Tensor, skeleton: Skeleton, 
     read_as = torch.bincount(logits.argmax(-1), minlength=len(SKILLS)).float() / len(starts)
     decoded = decode_features(features[None, given:], skeleton)
     return Reading(len(starts), {skill: float(read_as[i]) for i, skill in enumerate(SKILLS)},
-                   metrics.foot_slide(decoded.joints),
+                   contact.foot_slide(decoded.joints),
                    metrics.ball_touch_share(decoded.joints, decoded.ball, decoded.ball_known))
 
 

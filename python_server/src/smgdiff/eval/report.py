@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import atomic_path
-from ..bench.latency import machine
+from ..timing import machine
 from ..skills import SKILLS
 from .scoring import GROUND_TRUTH
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
+from ..motion import contact
 from ..motion.features import decode_features
 from ..motion.layout import Slices
 from ..motion.trajectory import trajectory_from_features
@@ -88,10 +89,10 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
     strikes = ball_checks.strike_figures(path_joints, path_ball, path_known)
     shots = skill == SKILL_INDEX["shoot"]
     strike_jump = per_item(metrics.strike_speed_jump, motion[:, given:, Slices.BALL_VEL])
-    contacts = [metrics.contact_error(joints[i:i + 1], ball[i:i + 1], known[i:i + 1]) for i in range(items)]
+    contacts = [contact.contact_error(joints[i:i + 1], ball[i:i + 1], known[i:i + 1]) for i in range(items)]
     values = {
         "camdm_foot_slide": metrics.camdm_foot_slide_per_clip(joints),
-        "foot_slide": per_item(metrics.foot_slide, joints),
+        "foot_slide": per_item(contact.foot_slide, joints),
         "acceleration": per_item(metrics.acceleration, joints),
         "diversity": (per_item_windows(metrics.diversity, windows, items, windows.features, other_windows)
                       if other_windows is not None else torch.zeros(items, dtype=torch.float64)),

@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 
 from ..atomic import atomic_path
-from ..bench.latency import machine
+from ..timing import machine
 from ..data.soccerx import read_tree
 from ..data.splits import load_split
 from ..errors import UserError

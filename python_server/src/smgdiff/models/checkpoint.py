@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import atomic_torch_save
-from ..data.windows import FeatureStats
+from ..motion.stats import FeatureStats
 from ..errors import UserError
 from .motion import MotionConfig, build_motion_denoiser
 from .trajectory import TrajectoryConfig, TrajectoryModel

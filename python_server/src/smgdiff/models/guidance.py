@@ -29,18 +29,16 @@ Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
 the network per guided step).
 """
-import argparse
 from dataclasses import asdict, dataclass
 
 import torch
-import torch.nn.functional as F
 
-from ..data.windows import FeatureStats
 from ..motion.cleanup import smooth_weighted
-from ..motion.clip import BALL_RADIUS, FPS
+from ..motion.clip import BALL_RADIUS
+from ..motion.contact import CONTACT_ACCELERATION, contact_events, feet_distances
 from ..motion.features import decode_ball
 from ..motion.layout import FEATURE_DIM, Slices
-from ..physics import GRAVITY
+from ..motion.stats import FeatureStats
 from ..rotations import rotation_6d_to_matrix
 from ..skeleton import FOOT_JOINTS, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
 from ..skills import SKILL_INDEX, SKILLS, skills_among
@@ -51,7 +49,7 @@ from .diffusion import GuidanceContext, Sampler
 class GuidanceConfig:
     enabled: bool = True
     last_steps: int = 2               # guide the last this-many denoising steps
-    acceleration_threshold: float = 2.0   # tau_a, m/s^2
+    acceleration_threshold: float = CONTACT_ACCELERATION   # tau_a, m/s^2
     distance_threshold: float = 0.1   # tau_d, m from the ball surface
     planted_weight: float = 2.0       # w_d: a planted foot counts this much farther away
     step_weight: float = 0.5          # w_r: how far the DSG step turns towards the gradient
@@ -105,70 +103,6 @@ class GuidanceConfig:
     def guided_skills(self, skill: torch.Tensor) -> torch.Tensor:
         """[B] bool: which of the skill indices [B] this guidance guides."""
         return skills_among(skill, self.skills)
-
-
-def contact_guidance_skills(text: str) -> tuple:
-    """`--contact-guidance-skills`: `shoot,trick` -> ("shoot", "trick"); "all" -> every skill."""
-    names = tuple(name.strip() for name in text.split(",") if name.strip())
-    if names == ("all",):
-        return SKILLS
-    if not names:
-        raise argparse.ArgumentTypeError("give the skills to guide, comma-separated, or all")
-    try:
-        return GuidanceConfig(skills=names).skills
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"{error} (or all)") from None
-
-
-def add_contact_guidance_option(parser, no_guidance: str | None = None) -> None:
-    """`--contact-guidance-skills S,..` for the commands that sample with contact guidance, and
-    `--no-guidance` (with the help text `no_guidance`) where it can be turned off."""
-    if no_guidance:
-        parser.add_argument("--no-guidance", action="store_true", help=no_guidance)
-    parser.add_argument("--contact-guidance-skills", metavar="S,..", type=contact_guidance_skills,
-                        help="the skills whose generations contact guidance guides, comma-separated, or 'all' "
-                             "(default: all, the paper's rule)")
-
-
-def contact_guidance_option(args) -> "GuidanceConfig | None":
-    """The GuidanceConfig of `add_contact_guidance_option`'s arguments (None: --no-guidance)."""
-    if getattr(args, "no_guidance", False):
-        return None
-    return GuidanceConfig() if args.contact_guidance_skills is None else GuidanceConfig(skills=args.contact_guidance_skills)
-
-
-# A ball whose centre is this high is off the ground (2 cm above resting on it).
-AIRBORNE_HEIGHT = BALL_RADIUS + 0.02
-
-
-def contact_events(ball: torch.Tensor, ball_known: torch.Tensor, threshold: float = GuidanceConfig.acceleration_threshold,
-                   fps: int = FPS) -> torch.Tensor:
-    """[..., T] bool: frames where something other than gravity accelerates the ball by more than
-    `threshold` (tau_a, m/s^2): a touch, as the contact guidance detects it, where rolling on grass
-    decelerates the ball far more gently. Gravity is taken off while the ball is in the air (free
-    flight is not a touch), and the ball must be known (w_b > 0) on the frame and both neighbours
-    (a ball coming into reach is not a jump in its path). First and last frames: no event. The
-    guidance and the evaluation's contact error both use this definition."""
-    second = (ball[..., 2:, :] - 2 * ball[..., 1:-1, :] + ball[..., :-2, :]) * fps * fps
-    airborne = ball[..., 1:-1, 1] > AIRBORNE_HEIGHT
-    second[..., 1] = second[..., 1] + GRAVITY * airborne.to(second.dtype)
-    known = ball_known[..., :-2] & ball_known[..., 1:-1] & ball_known[..., 2:]
-    inner = (second.norm(dim=-1) > threshold) & known
-    return F.pad(inner, (1, 1), value=False)
-
-
-def contact_distance(joints: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
-                     planted_weight: float) -> torch.Tensor:
-    """[..., T] weighted distance from the nearest foot joint to the ball surface, metres."""
-    return feet_distances(joints[..., FOOT_JOINTS, :], ball, foot_ground, planted_weight).min(dim=-1).values
-
-
-def feet_distances(feet: torch.Tensor, ball: torch.Tensor, foot_ground: torch.Tensor,
-                   planted_weight: float) -> torch.Tensor:
-    """[..., T, 4] weighted distance from each foot joint [..., T, 4, 3] (FOOT_JOINTS) to the ball
-    surface, metres: `contact_distance` before the nearest is taken."""
-    surface = ((feet - ball[..., None, :]).norm(dim=-1) - BALL_RADIUS).clamp_min(0.0)
-    return surface * (1 + (planted_weight - 1) * foot_ground.clamp(0, 1))
 
 
 def _chain_constants():

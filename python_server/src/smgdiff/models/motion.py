@@ -19,7 +19,7 @@ existed loads with it at zero and computes what it did). Training drops the skil
 `skill_drop` of the items (the skill token becomes `null_skill`, the added embedding 0), so the
 sampler can guide on the skill as it does on the past.
 
-All inputs are normalised features (see smgdiff.data.windows.FeatureStats).
+All inputs are normalised features (see smgdiff.motion.stats.FeatureStats).
 """
 from dataclasses import dataclass, fields, replace
 

@@ -3,7 +3,7 @@
 Everything here is batched and in the canonical frame of each item (the last past frame's root
 on the ground, facing +Z), in real units; normalisation happens inside.
 """
-import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -36,67 +36,39 @@ def check_skill_guidance(weight: float | None = None, skills=None, share: float 
         raise ValueError(f"skill guidance share must be in (0, 1] of the steps, got {share}")
 
 
-def _checked(hint: str = "", **setting) -> None:
-    """check_skill_guidance for one command-line value, its error (and `hint`) as argparse's."""
-    try:
-        check_skill_guidance(**setting)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"{error}{hint}") from None
+@dataclass(frozen=True)
+class SkillGuidance:
+    """Classifier-free guidance on the skill, as a sampling setting: its `weight` (1: off; any
+    other value costs one more denoiser pass per guided step), the `skills` it applies to (empty:
+    every skill) and the `share` of the denoising steps, the noisiest first, it runs on. A field
+    left None takes the motion model's own (its config holds the shipped default)."""
 
+    weight: float | None = None
+    skills: tuple | None = None
+    share: float | None = None
 
-def skill_guidance_weight(text: str) -> float:
-    value = float(text)
-    _checked(weight=value)
-    return value
+    def __post_init__(self):
+        if self.skills is not None:
+            object.__setattr__(self, "skills", tuple(self.skills))
+        check_skill_guidance(self.weight, self.skills, self.share)
 
-
-def skill_names(text: str) -> tuple:
-    """`shoot,trick` -> ("shoot", "trick"); "all" or "" -> () (every skill)."""
-    names = tuple(name.strip() for name in text.split(",") if name.strip())
-    if names == ("all",):
-        return ()
-    _checked(" (or all)", skills=names)
-    return names
-
-
-def guidance_share(text: str) -> float:
-    value = float(text)
-    _checked(share=value)
-    return value
-
-
-def add_skill_guidance_option(parser) -> None:
-    """`--skill-guidance W`, `--skill-guidance-skills S,..` and `--skill-guidance-share F` for the
-    commands that sample (serve, sample, eval, bench model) and for `models ship`."""
-    parser.add_argument("--skill-guidance", metavar="W", type=skill_guidance_weight,
-                        help="classifier-free guidance weight on the skill: 1 turns it off, more makes each "
-                             "skill more itself and costs one more denoiser pass per guided step (default: "
-                             "the model's own, in its card)")
-    parser.add_argument("--skill-guidance-skills", metavar="S,..", type=skill_names,
-                        help="the skills that get skill guidance, comma-separated, or 'all' (default: the model's own)")
-    parser.add_argument("--skill-guidance-share", metavar="F", type=guidance_share,
-                        help="the share of the denoising steps, the noisiest first, that skill guidance runs on, "
-                             "in (0, 1] (default: the model's own)")
-
-
-def skill_guidance_options(args) -> dict:
-    """The Pipeline keywords of `add_skill_guidance_option`'s arguments (None: the model's own)."""
-    return {"skill_guidance": args.skill_guidance, "skill_guidance_skills": args.skill_guidance_skills,
-            "skill_guidance_share": args.skill_guidance_share}
+    def config_keys(self) -> dict:
+        """The motion config's keys for the fields that are set (what `models ship` stores)."""
+        keys = {"skill_guidance": self.weight, "skill_guidance_skills": self.skills,
+                "skill_guidance_share": self.share}
+        return {key: value for key, value in keys.items() if value is not None}
 
 
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
                  guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None,
-                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: float | None = None,
-                 skill_guidance_skills: tuple | None = None, skill_guidance_share: float | None = None):
+                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: SkillGuidance = SkillGuidance()):
         """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
         `contact_guidance`: CGM settings; None (the default) samples without it.
         `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none).
-        `guidance_weight`, `skill_guidance`: classifier-free guidance weights on the past motion and
-        on the skill (1: none; each other value costs one more denoiser pass per step it runs on);
-        `skill_guidance_skills`: the skill names it applies to (empty: all); `skill_guidance_share`:
-        the share of the steps, the noisiest first, it runs on. None takes the motion model's own."""
+        `guidance_weight`: classifier-free guidance weight on the past motion (1: none; any other
+        value costs one more denoiser pass per step). `skill_guidance`: guidance on the skill, each
+        field not given taken from the motion model's config."""
         if trajectory_smoothing < 0:
             raise ValueError(f"trajectory_smoothing must be >= 0 frames, got {trajectory_smoothing}")
         if execution not in EXECUTION_PATHS:
@@ -114,11 +86,11 @@ class Pipeline:
         self.trajectory_smoothing = trajectory_smoothing
         self.guidance_weight = guidance_weight
         config = self.denoiser.config
-        self.skill_guidance = config.skill_guidance if skill_guidance is None else skill_guidance
-        skills = tuple(config.skill_guidance_skills if skill_guidance_skills is None else skill_guidance_skills)
-        self.skill_guidance_skills = skills
-        self.skill_guidance_share = config.skill_guidance_share if skill_guidance_share is None else skill_guidance_share
         # the settings sampled with, given or the model's own
+        self.skill_guidance = config.skill_guidance if skill_guidance.weight is None else skill_guidance.weight
+        skills = tuple(config.skill_guidance_skills if skill_guidance.skills is None else skill_guidance.skills)
+        self.skill_guidance_skills = skills
+        self.skill_guidance_share = config.skill_guidance_share if skill_guidance.share is None else skill_guidance.share
         check_skill_guidance(self.skill_guidance, skills, self.skill_guidance_share)
         # [6] bool: which skill indices get skill guidance
         self.skill_guided = torch.tensor([not skills or name in skills for name in SKILLS], device=self.device)
@@ -161,11 +133,10 @@ class Pipeline:
             future = gaussian_smooth(torch.cat([past, future], dim=-2), self.trajectory_smoothing)[..., past.shape[-2]:, :]
         return future
 
-    def skill_guidance_settings(self) -> dict:
-        """The skill guidance this pipeline samples with (given or the model's own), as the
-        keywords that make another Pipeline sample the same way."""
-        return {"skill_guidance": self.skill_guidance, "skill_guidance_skills": self.skill_guidance_skills,
-                "skill_guidance_share": self.skill_guidance_share}
+    def skill_guidance_settings(self) -> SkillGuidance:
+        """The skill guidance this pipeline samples with (given or the model's own), every field
+        set: another Pipeline given it samples the same way."""
+        return SkillGuidance(self.skill_guidance, self.skill_guidance_skills, self.skill_guidance_share)
 
     def describe_skill_guidance(self) -> str:
         """E.g. "2 on shoot, the first 2 of 8 steps", or "off"."""

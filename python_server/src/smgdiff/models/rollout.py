@@ -10,7 +10,7 @@ import math
 
 import torch
 
-from ..data.windows import ANCHOR_FRAME, FUTURE, PAST
+from ..motion.window import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
 from ..motion.features import decode_ball

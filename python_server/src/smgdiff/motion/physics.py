@@ -5,7 +5,7 @@ and the server (a ball nobody controls flies on, rolls to rest and can be reache
 """
 import numpy as np
 
-from .motion.clip import BALL_RADIUS, FPS
+from .clip import BALL_RADIUS, FPS
 
 GRAVITY = 9.81
 AIR_DRAG = 0.013         # quadratic drag 0.5 * rho * Cd * A / m for a size-5 ball, 1/m

@@ -16,7 +16,7 @@ from .clip import BALL_RADIUS, FPS
 from .features import (ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features,
                        feet_low, foot_ball_contacts)
 from .layout import Slices
-from ..physics import advance_free_ball
+from .physics import advance_free_ball
 from ..skeleton import Skeleton
 from ..skills import OFF_BALL_SKILLS, skills_among
 

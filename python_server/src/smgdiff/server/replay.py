@@ -14,12 +14,10 @@ import numpy as np
 import torch
 
 from .. import __version__
-from ..bench.latency import summarise
+from ..timing import summarise
 from ..errors import UserError
-from ..eval.metrics import contact_error, foot_slide
+from ..motion.contact import contact_error, foot_slide
 from ..motion.clip import BALL_RADIUS, FPS
-from ..render.figure import Track
-from ..render.output import render_frames
 from .protocol import Config, Control, Frames, Ping, Reset
 from .recording import Recording, unmet_expectations
 
@@ -201,11 +199,3 @@ def summary_lines(report: dict) -> list[str]:
         lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")
     lines.append("  passed" if report["passed"] else "  FAILED")
     return lines
-
-
-def write_gif(played: Played, out_path, title: str):
-    """Draw the replayed frames (ball, contacts and skill per frame) as a GIF."""
-    contacts = played.array("contacts")
-    track = Track(played.array("joints"), played.array("ball"), "server", played.skills,
-                  foot_ground=contacts[:, :4], foot_ball=contacts[:, 4:])
-    return render_frames(track, out_path, title=title, stride=2)

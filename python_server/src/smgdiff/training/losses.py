@@ -10,12 +10,12 @@ from contextlib import contextmanager
 import torch
 import torch.nn.functional as F
 
-from ..data.windows import FeatureStats
+from ..motion.stats import FeatureStats
 from ..motion.features import decode_features
 from ..motion.layout import BALL_ROWS
 from ..skeleton import FOOT_JOINTS, Skeleton
-from .motion import MotionConfig
-from .trajectory import TrajectoryCondition, TrajectoryConfig
+from ..models.motion import MotionConfig
+from ..models.trajectory import TrajectoryCondition, TrajectoryConfig
 
 # Contact labels are 0/1 in the data; a predicted or averaged label counts from one half.
 CONTACT_THRESHOLD = 0.5

@@ -14,10 +14,10 @@ from pathlib import Path
 
 from ..atomic import atomic_path, atomic_torch_save
 from ..errors import UserError
-from .checkpoint import load_checkpoint
-from .cm import CM_FILE
+from ..models.checkpoint import load_checkpoint
+from ..models.cm import CM_FILE
 from .train import recorded_pieces
-from .pipeline import MOTION_FILE, TRAJECTORY_FILE, add_skill_guidance_option, check_skill_guidance, skill_guidance_options
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, SkillGuidance
 
 CARD = "MODEL_CARD.md"
 # The pair's files, in the card's order: (file, checkpoint kind, the card's section name).
@@ -152,21 +152,13 @@ def read_notes(notes: str = "", notes_file=None) -> str:
     return text.strip() + "\n"
 
 
-def ship(source, target, notes: str = "", skill_guidance: float | None = None, skill_guidance_skills=None,
-         skill_guidance_share: float | None = None, notes_file=None) -> Path:
-    """Copy the pair to `target` and write its card; `skill_guidance`, `skill_guidance_skills` and
-    `skill_guidance_share` set the motion model's default guidance on the skill: its weight, the
-    skills it applies to, the share of the steps it runs on (None: as trained). The card's
-    hand-written part is `notes_file` (Markdown with its own sections) or the text `notes`."""
+def ship(source, target, notes: str = "", skill_guidance: SkillGuidance = SkillGuidance(), notes_file=None) -> Path:
+    """Copy the pair to `target` and write its card; `skill_guidance` sets the motion model's
+    default guidance on the skill (its fields left None: as trained). The card's hand-written part
+    is `notes_file` (Markdown with its own sections) or the text `notes`."""
     source, target = Path(source), Path(target)
     written_notes = read_notes(notes, notes_file)   # before anything is written
-    try:
-        check_skill_guidance(skill_guidance, skill_guidance_skills, skill_guidance_share)
-    except ValueError as error:
-        raise UserError(str(error)) from None
-    settings = {name: value for name, value in (("skill_guidance", skill_guidance),
-                                                ("skill_guidance_skills", skill_guidance_skills),
-                                                ("skill_guidance_share", skill_guidance_share)) if value is not None}
+    settings = skill_guidance.config_keys()
     payloads = {}   # both loaded before either is written: a bad motion file leaves DST's pair as it was
     for file, kind, _ in PARTS:
         payload = inference_payload(source / file, kind)
@@ -206,7 +198,7 @@ the heading (sin, cos) to face there (CAMDM's control: a direction and a speed, 
 facing). In the evaluation the target comes from the last waypoint. No trajectory model, no
 contact guidance, no skill guidance; sampled with the diffusion steps it was trained with.
 Reproduce with `smgdiff train cm --data DIR --out DIR` (its defaults are its recipe,
-smgdiff.models.train.CMTask) and `smgdiff models ship-cm`.
+smgdiff.training.train.CMTask) and `smgdiff models ship-cm`.
 """
 
 CM_LIMITS = """\
@@ -227,26 +219,3 @@ def ship_cm(source, target) -> Path:
     atomic_torch_save(payload, target / CM_FILE)
     section = _section("CM baseline", payload, (target / CM_FILE).stat().st_size / 1e6)
     return write_card(target, "\n".join([CM_INTRO, section, CM_LIMITS]))
-
-
-def register(commands):
-    models = commands.add_parser("models", help="ship trained models (inference-only files + model card)",
-                                 description="Tools for trained model folders.")
-    sub = models.add_subparsers(dest="models_command", metavar="COMMAND", required=True)
-    command = sub.add_parser("ship", help="copy a trained pair without resume state and write MODEL_CARD.md",
-                             description="Copy SRC/trajectory.pt and SRC/motion.pt to DST without the "
-                                         "optimizer and raw weights, and write DST/MODEL_CARD.md.")
-    command.add_argument("source", metavar="SRC", help="folder that `smgdiff train` wrote")
-    command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/demo")
-    command.add_argument("--notes", default="", help="text for the card's Speed section (e.g. bench figures)")
-    command.add_argument("--notes-file", metavar="FILE", default=None,
-                         help="Markdown put into the card between the models' sections and the known limits, "
-                              "starting with its own '## ' heading (the demo pair's: models/demo/NOTES.md)")
-    add_skill_guidance_option(command)   # kept in the motion model's config as its default
-    command.set_defaults(run=lambda args: print(f"wrote {ship(args.source, args.target, args.notes, **skill_guidance_options(args), notes_file=args.notes_file)}"))
-    command = sub.add_parser("ship-cm", help="copy a trained CM baseline without resume state and write its card",
-                             description=f"Copy SRC/{CM_FILE} (from `smgdiff train cm`) to DST without the optimizer "
-                                         "and raw weights, and write DST/MODEL_CARD.md.")
-    command.add_argument("source", metavar="SRC", help="folder that `smgdiff train cm` wrote")
-    command.add_argument("target", metavar="DST", help="folder to ship to, e.g. models/cm")
-    command.set_defaults(run=lambda args: print(f"wrote {ship_cm(args.source, args.target)}"))

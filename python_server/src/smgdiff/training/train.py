@@ -24,19 +24,21 @@ from torch.utils.data import DataLoader, DistributedSampler, Sampler, Subset
 
 from ..data.soccerx import MANIFEST, read_tree
 from ..data.splits import load_split
-from ..data.windows import PAST, WINDOW, FeatureStats, WindowDataset, compute_stats
+from ..data.windows import WindowDataset, compute_stats
+from ..motion.stats import FeatureStats
+from ..motion.window import PAST, WINDOW
 from ..motion.layout import Slices
 from ..motion.trajectory import target_from_trajectory
 from ..errors import UserError
 from ..progress import Progress
 from ..skills import SKILL_INDEX
-from .checkpoint import load_checkpoint, load_weights, make_payload, save_checkpoint, stats_of
-from .diffusion import Schedule
+from ..models.checkpoint import load_checkpoint, load_weights, make_payload, save_checkpoint, stats_of
+from ..models.diffusion import Schedule
 from .losses import motion_losses, trajectory_losses
-from .motion import MotionCondition, MotionConfig, build_motion_denoiser
-from .cm import CM_FILE
-from .pipeline import MOTION_FILE, TRAJECTORY_FILE
-from .trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
+from ..models.motion import MotionCondition, MotionConfig, build_motion_denoiser
+from ..models.cm import CM_FILE
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE
+from ..models.trajectory import TrajectoryCondition, TrajectoryConfig, TrajectoryModel
 
 # Validation windows overlap less than training ones: the same players, fewer near-duplicates.
 VALIDATION_STRIDE = 8

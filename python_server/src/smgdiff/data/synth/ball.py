@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ...motion.clip import BALL_RADIUS, FPS
-from ...physics import free_flight
+from ...motion.physics import free_flight
 from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
 

@@ -1,0 +1,38 @@
+"""Feature statistics: the per-dimension mean and std every model normalises its inputs with.
+
+Computed from training windows (smgdiff.data.windows.compute_stats) and stored in each
+checkpoint, so a checkpoint alone is enough to serve.
+"""
+import pickle
+from dataclasses import dataclass
+
+import torch
+
+from ..atomic import atomic_torch_save
+from ..errors import UserError
+
+
+@dataclass
+class FeatureStats:
+    """Per-dimension mean and std of the last dim, for 160-dim features or 4-dim trajectories."""
+
+    mean: torch.Tensor
+    std: torch.Tensor
+
+    def normalise(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean.to(x)) / self.std.to(x)
+
+    def denormalise(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.std.to(x) + self.mean.to(x)
+
+    def save(self, path) -> None:
+        atomic_torch_save({"mean": self.mean, "std": self.std}, path)
+
+    @staticmethod
+    def load(path) -> "FeatureStats":
+        try:
+            state = torch.load(path, weights_only=True)
+            return FeatureStats(state["mean"], state["std"])
+        except (OSError, EOFError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as error:
+            raise UserError(f"cannot read statistics from {path} ({error}); "
+                            "recompute them from the training data") from error
