@@ -63,36 +63,20 @@ data: setup
 check-data: data
 	$(VENV)/bin/smgdiff data check $(DATA)
 
-# Reproduces models/demo on the built-in dataset: four runs one after another, each on every core
-# (TGM, TGM fine-tune, motion denoiser, motion fine-tune; the fine-tunes draw every skill equally
-# often), then the ship with the shipped skill guidance and the card's hand-written notes
-# (models/demo/NOTES.md). Every run checkpoints and `--continue`s, so `make train` again after an
-# interruption goes on where it stopped (TRAIN_FRESH=1 starts over). The recipe, why it has this
-# shape and what it costs: python_server/docs/training.md.
+# Reproduces models/demo on the built-in dataset: the recipe RECIPE (models/demo/recipe.toml, every
+# length and setting of it): four runs one after another, each on every core (TGM, TGM fine-tune,
+# motion denoiser, motion fine-tune; the fine-tunes draw every skill equally often), then the ship
+# with the shipped skill guidance and the card's hand-written notes (models/demo/NOTES.md). Every
+# run checkpoints and `--continue`s, so `make train` again after an interruption goes on where it
+# stopped (TRAIN_FRESH=1 starts over). Why the recipe has this shape and what it costs:
+# python_server/docs/training.md.
 TRAIN_OUT ?= out/train
 TRAIN_THREADS ?= $(shell nproc 2>/dev/null || echo 2)
 TRAIN_FRESH ?=
-TRAJECTORY_STEPS ?= 1500
-TGM_TUNE_STEPS ?= 1000
-TGM_TUNE_SCHEDULE ?= 1500
-MOTION_STEPS ?= 9000
-TUNE_STEPS ?= 1000
-TUNE_SCHEDULE ?= 3000
-SKILL_GUIDANCE ?= 2
-SKILL_GUIDANCE_SKILLS ?= shoot
-SKILL_GUIDANCE_SHARE ?= 0.25
+RECIPE ?= models/demo/recipe.toml
 TRAIN = OMP_NUM_THREADS=$(TRAIN_THREADS) $(VENV)/bin/smgdiff train
-TRAIN_RUN = --data $(DATA) $(if $(TRAIN_FRESH),--force,--continue) --batch-size 128 --save-every 250 --val-every 250
 train: data
-	$(TRAIN) trajectory --out $(TRAIN_OUT)/base $(TRAIN_RUN) --steps $(TRAJECTORY_STEPS)
-	$(TRAIN) trajectory --out $(TRAIN_OUT) $(TRAIN_RUN) --init-from $(TRAIN_OUT)/base/trajectory.pt \
-		--balance-skills 1 --lr 1.5e-4 --steps $(TGM_TUNE_STEPS) --schedule-steps $(TGM_TUNE_SCHEDULE)
-	$(TRAIN) motion --out $(TRAIN_OUT)/base $(TRAIN_RUN) --steps $(MOTION_STEPS)
-	$(TRAIN) motion --out $(TRAIN_OUT) $(TRAIN_RUN) --init-from $(TRAIN_OUT)/base/motion.pt \
-		--balance-skills 1 --lr 2e-4 --steps $(TUNE_STEPS) --schedule-steps $(TUNE_SCHEDULE)
-	$(VENV)/bin/smgdiff models ship $(TRAIN_OUT) models/demo --skill-guidance $(SKILL_GUIDANCE) \
-		--skill-guidance-skills $(SKILL_GUIDANCE_SKILLS) --skill-guidance-share $(SKILL_GUIDANCE_SHARE) \
-		--notes-file models/demo/NOTES.md
+	$(TRAIN) recipe $(RECIPE) --data $(DATA) --out $(TRAIN_OUT) $(if $(TRAIN_FRESH),--fresh)
 
 # The CM baseline of the evaluation, trained as its own model (CAMDM's condition: past motion,
 # skill, a target direction, speed and heading; CAMDM's recipe scaled to 2 cores, the defaults of

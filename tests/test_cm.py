@@ -20,8 +20,11 @@ from smgdiff.models.motion import MotionCondition, MotionConfig, build_motion_de
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.models.rollout import rollout
 from smgdiff.training.ship import CARD
-from smgdiff.training.train import CM_RUN_STEPS, EMA, CMTask, TrainSettings, TrainingState, checkpoint_payload, \
-    load_windows, train
+from smgdiff.training.loop import train
+from smgdiff.training.optimisation import EMA, TrainingState, checkpoint_payload
+from smgdiff.training.settings import TrainSettings
+from smgdiff.training.tasks import CM_RUN_STEPS, CMTask
+from smgdiff.training.windows import load_windows
 from smgdiff.motion.cleanup import CleanupConfig
 from smgdiff.motion.features import encode_clip
 from smgdiff.motion.layout import FEATURE_DIM

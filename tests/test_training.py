@@ -21,9 +21,12 @@ from smgdiff.training.losses import motion_losses
 from smgdiff.models.motion import MotionCondition, MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline
 from smgdiff.training.ship import _history, _section
-from smgdiff.training.train import (EMA, MotionTask, TrainSettings, TrajectoryTask, TrainingState,
-                                  WeightedDistributedSampler, checkpoint_payload, kick_windows, learning_rate_factor,
-                                  load_windows, recorded_pieces, sampling_weights, skill_weights, train)
+from smgdiff.training.loop import train
+from smgdiff.training.optimisation import EMA, TrainingState, checkpoint_payload, learning_rate_factor
+from smgdiff.training.record import recorded_pieces
+from smgdiff.training.settings import TrainSettings
+from smgdiff.training.tasks import MotionTask, TrajectoryTask
+from smgdiff.training.windows import WeightedDistributedSampler, kick_windows, load_windows, sampling_weights, skill_weights
 from smgdiff.models.trajectory import TrajectoryCondition
 from smgdiff.motion.clip import Clip
 from smgdiff.motion.layout import BALL_ROWS, FEATURE_DIM, Slices

@@ -11,7 +11,10 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, RandomSampler
 
-from ..training.train import TASKS, TrainSettings, load_windows, make_task, start_state, to_device, train_step
+from ..training.optimisation import start_state, train_step
+from ..training.settings import TrainSettings
+from ..training.tasks import TASKS, make_task
+from ..training.windows import load_windows, to_device
 from ..timing import machine, summarise
 
 # What `--kind both` times: the two stages of SMGDiff.

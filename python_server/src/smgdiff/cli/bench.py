@@ -10,7 +10,7 @@ from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..bench.compare import run_compare
 from ..models.pipeline import MOTION_FILE
-from ..training.train import TASKS
+from ..training.tasks import TASKS
 from .options import (DEFAULT_MODEL, add_data, add_model, add_no_guidance, add_skill_guidance, add_threads,
                       apply_threads, skill_guidance)
 

@@ -5,11 +5,17 @@ from pathlib import Path
 
 from ..eval.features import EVALUATOR_FILE
 from ..eval.training import CARD, EvaluatorSettings, train_evaluator
-from ..training.train import TASKS, MotionTask, TrainSettings, train
+from ..training.distributed import distributed_from_environment
+from ..training.loop import train
+from ..training.recipe import load_recipe
+from ..training.settings import TrainSettings
+from ..training.ship import ship
+from ..training.tasks import TASKS, MotionTask
 from .options import add_data, add_seed
 
 DEFAULTS = TrainSettings(kind="motion", data=Path(), out=Path())
 EVALUATOR_DEFAULTS = EvaluatorSettings(data=Path(), out=Path())
+DEMO_RECIPE = Path("models/demo/recipe.toml")
 
 
 def add_run_options(command, file: str, defaults, lr_default: float):
@@ -45,6 +51,7 @@ def register(commands):
     for kind, task in TASKS.items():
         register_kind(kinds, kind, task)
     register_evaluator(kinds)
+    register_recipe(kinds)
 
 
 def register_kind(kinds, kind: str, task):
@@ -100,12 +107,16 @@ def run_train(args) -> int:
                              init_from=args.init_from, balance_skills=args.balance_skills,
                              schedule_steps=args.schedule_steps, kick_weight=args.kick_weight,
                              loss_ball=getattr(args, "loss_ball", None))
-    meta = train(settings)
-    if "train_loss" in meta and not meta.get("unchanged"):  # under torchrun only the first process saves and reports
-        val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
-        print(f"wrote {args.out / TASKS[args.kind].file}: {meta['steps']} steps, train loss "
-              f"{meta['train_loss']:.4f}{val}, {meta['wall_seconds']:.0f} s")
+    report(train(settings), args.out / TASKS[args.kind].file)
     return 0
+
+
+def report(meta: dict, path: Path) -> None:
+    """A run's line: what it wrote, its steps and losses (under torchrun the first process's)."""
+    if "train_loss" in meta and not meta.get("unchanged"):
+        val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
+        print(f"wrote {path}: {meta['steps']} steps, train loss {meta['train_loss']:.4f}{val}, "
+              f"{meta['wall_seconds']:.0f} s")
 
 
 def register_evaluator(kinds):
@@ -127,4 +138,34 @@ def run_train_evaluator(args) -> int:
                                              stride=args.stride, lr=args.lr, seed=args.seed, force=args.force))
     print(f"wrote {args.out / EVALUATOR_FILE} and {args.out / CARD}: test-player accuracy "
           f"{100 * meta['test']['accuracy']:.1f}% ({meta['test']['windows']} windows), {meta['wall_seconds']:.0f} s")
+    return 0
+
+
+def register_recipe(kinds):
+    """`smgdiff train recipe`: a recipe's runs one after another, then its ship."""
+    command = kinds.add_parser(
+        "recipe", help=f"run a training recipe: several runs in order, then ship (default {DEMO_RECIPE})",
+        description="Run the runs of a recipe (a TOML file: smgdiff.training.recipe) one after another in "
+                    "this process, each with --continue: a finished run is left alone and an unfinished "
+                    "one of the same settings goes on, so the same command after an interruption goes on "
+                    "where it stopped. Then, when the recipe has a [ship] table, ship OUT with its model "
+                    f"card. {DEMO_RECIPE} reproduces models/demo (`make train`).",
+        epilog=f"Example: smgdiff train recipe {DEMO_RECIPE} --data data/builtin --out out/train")
+    command.add_argument("recipe", metavar="RECIPE", type=Path, nargs="?", default=DEMO_RECIPE,
+                         help=f"the recipe file (default {DEMO_RECIPE})")
+    add_data(command)
+    command.add_argument("--out", metavar="DIR", type=Path, required=True,
+                         help="the folder the runs write under (their folders and init_from are relative to it)")
+    command.add_argument("--fresh", action="store_true", help="start every run over (--force) instead of --continue")
+    command.set_defaults(run=run_recipe)
+
+
+def run_recipe(args) -> int:
+    recipe = load_recipe(args.recipe)
+    runs = recipe.settings(args.data, args.out, fresh=args.fresh)   # every run's settings built before any starts
+    for number, (run, settings) in enumerate(zip(recipe.runs, runs), 1):
+        print(f"{args.recipe} run {number} of {len(runs)}: {run.describe()}", flush=True)
+        report(train(settings), settings.out / TASKS[settings.kind].file)
+    if recipe.ship is not None and distributed_from_environment().is_main:
+        print(f"wrote {ship(args.out, recipe.ship.to, skill_guidance=recipe.ship.skill_guidance, notes_file=recipe.ship.notes_file)}")
     return 0

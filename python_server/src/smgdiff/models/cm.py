@@ -5,7 +5,7 @@ constant velocity (its runtime blends that wish into the path the body is on, by
 trajectory model and no contact guidance. The CM model takes that control itself: it is the
 project's motion denoiser with `condition="target"`, conditioned on the skill, the 10 past frames
 and one target token (direction, speed, heading at the end: TargetSlices), trained by
-`smgdiff train cm` (smgdiff.training.train.CMTask has the recipe).
+`smgdiff train cm` (smgdiff.training.tasks.CMTask has the recipe).
 
 `CMPipeline` puts it behind the interface the rollout and the controller drive: future_trajectory
 returns the straight path to the last waypoint (CAMDM's wish), and future_motion reads the target

@@ -16,7 +16,7 @@ from ..atomic import atomic_path, atomic_torch_save
 from ..errors import UserError
 from ..models.checkpoint import load_checkpoint
 from ..models.cm import CM_FILE
-from .train import recorded_pieces
+from .record import recorded_pieces
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, SkillGuidance
 
 CARD = "MODEL_CARD.md"
@@ -198,7 +198,7 @@ the heading (sin, cos) to face there (CAMDM's control: a direction and a speed, 
 facing). In the evaluation the target comes from the last waypoint. No trajectory model, no
 contact guidance, no skill guidance; sampled with the diffusion steps it was trained with.
 Reproduce with `smgdiff train cm --data DIR --out DIR` (its defaults are its recipe,
-smgdiff.training.train.CMTask) and `smgdiff models ship-cm`.
+smgdiff.training.tasks.CMTask) and `smgdiff models ship-cm`.
 """
 
 CM_LIMITS = """\
