@@ -11,16 +11,14 @@ from ..models.fastpath import EXECUTION_PATHS
 from ..bench.compare import run_compare
 from ..models.pipeline import MOTION_FILE
 from ..training.tasks import TASKS
-from .options import (DEFAULT_MODEL, add_data, add_model, add_no_guidance, add_skill_guidance, add_threads,
+from .options import (DEFAULT_MODEL, add_data, add_group, add_model, add_no_guidance, add_skill_guidance, add_threads,
                       apply_threads, skill_guidance)
 
 
 def register(commands):
-    bench = commands.add_parser(
-        "bench", help="benchmarks that print latency figures",
-        description="Benchmarks that print figures. They time this machine as it is: other work "
-                    "running beside them shows in the p99.")
-    bench_commands = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", required=True)
+    bench_commands = add_group(commands, "bench", "benchmarks that print latency figures",
+                               "Benchmarks that print figures. They time this machine as it is: other work "
+                               "running beside them shows in the p99.")
     register_model(bench_commands)
     register_server(bench_commands)
     register_train(bench_commands)

@@ -12,15 +12,14 @@ from ..progress import Progress
 from ..skeleton import FOOT_JOINTS
 from ..skills import SKILLS
 from ..data.soccerx import read_tree
+from .options import add_group
 from .synth import print_skill_counts, register_synth
 
 
 def register(commands):
-    data = commands.add_parser(
-        "data", help="dataset tools: make the built-in dataset, check a Soccer-X folder",
-        description="Dataset tools. A dataset is a Soccer-X folder: <DIR>/clip/Part1 ... PartK, "
-                    "one torch file per clip.")
-    data_commands = data.add_subparsers(dest="data_command", metavar="SUBCOMMAND", required=True)
+    data_commands = add_group(commands, "data", "dataset tools: make the built-in dataset, check a Soccer-X folder",
+                              "Dataset tools. A dataset is a Soccer-X folder: <DIR>/clip/Part1 ... PartK, "
+                              "one torch file per clip.")
     register_synth(data_commands)
     register_check(data_commands)
 

@@ -1,13 +1,12 @@
 """`smgdiff models ship|ship-cm`: ship a trained pair (or the CM baseline) with its model card."""
 from ..models.cm import CM_FILE
 from ..training.ship import ship, ship_cm
-from .options import add_skill_guidance, skill_guidance
+from .options import add_group, add_skill_guidance, skill_guidance
 
 
 def register(commands):
-    models = commands.add_parser("models", help="ship trained models (inference-only files + model card)",
-                                 description="Tools for trained model folders.")
-    sub = models.add_subparsers(dest="models_command", metavar="COMMAND", required=True)
+    sub = add_group(commands, "models", "ship trained models (inference-only files + model card)",
+                    "Tools for trained model folders.")
     command = sub.add_parser("ship", help="copy a trained pair without resume state and write MODEL_CARD.md",
                              description="Copy SRC/trajectory.pt and SRC/motion.pt to DST without the "
                                          "optimizer and raw weights, and write DST/MODEL_CARD.md.")

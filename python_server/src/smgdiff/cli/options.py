@@ -17,6 +17,12 @@ DEFAULT_MODEL = Path("models/demo")
 DEFAULT_DATA = Path("data/builtin")
 
 
+def add_group(commands, name: str, help: str, description: str):
+    """A command made of subcommands (`smgdiff bench model|server|train`); returns where they go."""
+    parser = commands.add_parser(name, help=help, description=description)
+    return parser.add_subparsers(dest=f"{name}_command", metavar="SUBCOMMAND", required=True)
+
+
 def add_model(parser) -> None:
     parser.add_argument("--model", metavar="DIR", type=Path, default=DEFAULT_MODEL,
                         help=f"model folder with trajectory.pt and motion.pt (default {DEFAULT_MODEL})")

@@ -3,12 +3,12 @@ import sys
 from pathlib import Path
 
 from ..server.vectors import DEFAULT_OUT, drifted, write_vectors
+from .options import add_group
 
 
 def register(commands):
-    protocol = commands.add_parser("protocol", help="protocol tools: the shared test vectors",
-                                   description="Tools for the wire protocol (protocol/PROTOCOL.md).")
-    protocol_commands = protocol.add_subparsers(dest="protocol_command", metavar="SUBCOMMAND", required=True)
+    protocol_commands = add_group(commands, "protocol", "protocol tools: the shared test vectors",
+                                  "Tools for the wire protocol (protocol/PROTOCOL.md).")
     vectors = protocol_commands.add_parser(
         "vectors", help="write (or check) protocol/vectors/",
         description="Write the test vectors of PROTOCOL.md section 9 (one JSON file per message, plus "

@@ -6,16 +6,15 @@ from ..errors import UserError
 from ..motion.features import foot_ball_contacts, foot_ground_contacts
 from ..render.figure import Track
 from ..render.output import DEFAULT_STRIP_FRAMES, OUTPUT_SUFFIXES, render_frames
+from .options import add_group
 
 
 def register(commands):
-    render = commands.add_parser(
-        "render", help="draw motion as an animated GIF or a PNG frame strip",
-        description="Draw motion as stick figures: per track a side view and a top view that "
-                    "follow the pelvis at a fixed scale (grid lines every metre), the ball at its "
-                    "real size, feet on the ground and on the ball marked. Left limbs are blue, "
-                    "right limbs orange.")
-    render_commands = render.add_subparsers(dest="render_command", metavar="SUBCOMMAND", required=True)
+    render_commands = add_group(commands, "render", "draw motion as an animated GIF or a PNG frame strip",
+                                "Draw motion as stick figures: per track a side view and a top view that "
+                                "follow the pelvis at a fixed scale (grid lines every metre), the ball at its "
+                                "real size, feet on the ground and on the ball marked. Left limbs are blue, "
+                                "right limbs orange.")
     clip = render_commands.add_parser(
         "clip", help="render one Soccer-X clip file",
         description="Render one Soccer-X clip file (.pt). OUT.gif plays it in real time (with "
