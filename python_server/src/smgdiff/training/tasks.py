@@ -40,8 +40,7 @@ class MotionTask(Task):
     kind, title, file, learning_rate = "motion", "the motion denoiser", MOTION_FILE, 5e-4
     default_config = "fast"
     # "realtime" is the size that fits the 12 ms budget compiled on one 2-core CPU thread
-    # (smgdiff bench model: 10.2 ms p50 / 10.9 ms p99 for TGM + 8 steps, against 16 / 21 ms
-    # for "fast").
+    # (python_server/docs/models.md, "Sizes and execution paths").
     configs = {"fast": MotionConfig, "paper": MotionConfig.paper,
                "realtime": lambda: MotionConfig(width=128, layers=3, ff=256),
                "tiny": lambda: MotionConfig(width=32, layers=2, heads=2, ff=64)}
