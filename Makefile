@@ -5,9 +5,9 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup mono test test-csharp demo serve bench data check-data train train-cm eval samples clean clean-data
+.PHONY: setup mono chromium play test test-csharp demo serve bench data check-data train train-cm eval samples clean clean-data
 
-setup: $(STAMP) mono
+setup: $(STAMP) mono chromium
 
 # Re-installs only when the package metadata changes; the editable install picks up code edits.
 $(STAMP): python_server/pyproject.toml
@@ -23,6 +23,13 @@ mono:
 	@command -v mcs >/dev/null && command -v nunit-console >/dev/null || { \
 		$(SUDO) apt-get update -qq && \
 		$(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mono-devel nunit-console >/dev/null; }
+
+# Debian's Chromium runs the web client's tests headless (tests/test_web_client.py drives it over
+# the DevTools protocol); installed once, about 40 s with its update.
+chromium:
+	@command -v chromium >/dev/null || { \
+		$(SUDO) apt-get update -qq && \
+		$(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
 # The C# tests and the headless client run inside pytest (tests/test_csharp.py).
 test: setup
@@ -44,6 +51,12 @@ demo: setup
 # web page on 5557; Ctrl-C stops it).
 serve: setup
 	$(VENV)/bin/smgdiff serve --model models/demo
+
+# Play in a browser: the server on the shipped model and its web page at http://127.0.0.1:PLAY_PORT/
+# (the address is printed; Ctrl-C stops it). Needs only the Python install, no browser of ours.
+PLAY_PORT ?= 5557
+play: $(STAMP)
+	$(VENV)/bin/smgdiff play --model models/demo --ws-port $(PLAY_PORT)
 
 # Latency figures: one generation (eager and compiled) and the server under 1, 8 and 32 clients.
 bench: setup

@@ -130,3 +130,10 @@ def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     assert [row[0] for row in rows] == ["1", "3"]
     assert all(int(row[1]) > 0 for row in rows)          # controls answered
     assert float(rows[1][-2]) > 1.0                      # three clients share generation batches
+
+
+def test_bench_transports_prints_a_row_per_transport(tiny_model_dir, capsys):
+    assert main(["bench", "transports", "--model", str(tiny_model_dir), "--pings", "20"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:1] in (["zmq"], ["tcp"], ["ws"])]
+    assert [row[0] for row in rows] == ["zmq", "tcp", "ws"]
+    assert all(int(row[1]) == 20 and 0 < float(row[2]) <= float(row[3]) <= float(row[4]) for row in rows)

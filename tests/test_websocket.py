@@ -18,6 +18,7 @@ from smgdiff.server.client import Client, ServerClosed, WebSocketTransport
 from smgdiff.server.protocol import Error, encode, parse_server
 from smgdiff.server.server import ServerSettings
 from smgdiff.server.transport import ZMQ_HARD_LIMIT_FACTOR
+from smgdiff.server.websocket import origin_allowed, own_origins
 
 VECTORS = Path(__file__).parents[1] / "protocol" / "vectors"
 LIMIT = 4096
@@ -145,3 +146,14 @@ def test_serve_says_when_the_websocket_port_is_taken(server, tiny_model_dir, cap
                  "--ws-port", str(server.ports["ws"])]) == 2
     error = capsys.readouterr().err
     assert "--ws-port" in error and "address already in use" in error.lower()
+
+
+def test_on_a_wildcard_address_the_page_is_its_host_and_on_loopback_only_the_list():
+    loopback = own_origins("127.0.0.1", 5557)
+    assert origin_allowed(None, loopback, "127.0.0.1", "127.0.0.1:5557")
+    assert origin_allowed("http://localhost:5557", loopback, "127.0.0.1", "localhost:5557")
+    # A rebound DNS name reaches 127.0.0.1 with a matching Host header: still refused.
+    assert not origin_allowed("http://evil.example:5557", loopback, "127.0.0.1", "evil.example:5557")
+    wide = own_origins("0.0.0.0", 5557)
+    assert origin_allowed("http://192.0.2.7:5557", wide, "0.0.0.0", "192.0.2.7:5557")
+    assert not origin_allowed("http://evil.example", wide, "0.0.0.0", "192.0.2.7:5557")

@@ -6,6 +6,7 @@ import torch
 from ..bench.model import run_model_bench
 from ..bench.server import run_server_bench
 from ..bench.train import STAGES, run_train_bench
+from ..bench.transports import run_transport_bench
 from ..errors import UserError
 from ..models.fastpath import EXECUTION_PATHS
 from ..bench.compare import run_compare
@@ -21,6 +22,7 @@ def register(commands):
                                "running beside them shows in the p99.")
     register_model(bench_commands)
     register_server(bench_commands)
+    register_transports(bench_commands)
     register_train(bench_commands)
     register_compare(bench_commands)
 
@@ -96,6 +98,26 @@ def run_server(args) -> int:
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
                      execution=args.execution)
+    return 0
+
+
+def register_transports(bench_commands):
+    transports = bench_commands.add_parser(
+        "transports", help="ping round trips over ZeroMQ, plain TCP and WebSocket (no model in the path)",
+        description="Start `smgdiff serve` on free ports and ping it N times over each transport, one "
+                    "client at a time; print p50, p99 and max round trip in ms. A ping never reaches the "
+                    "model, so this is what each transport and the server's loop add to a round trip.")
+    add_model(transports)
+    transports.add_argument("--pings", metavar="N", type=int, default=2000, help="pings per transport (default 2000)")
+    transports.set_defaults(run=run_transports)
+
+
+def run_transports(args) -> int:
+    if args.pings < 1:
+        raise UserError(f"--pings must be at least 1, got {args.pings}")
+    if not (args.model / "motion.pt").is_file():
+        raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
+    run_transport_bench(args.model, args.pings)
     return 0
 
 

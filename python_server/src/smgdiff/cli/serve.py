@@ -1,8 +1,9 @@
-"""`smgdiff serve`: the inference server on a model folder."""
+"""`smgdiff serve`: the inference server on a model folder; `smgdiff play`: the same, for a browser."""
 import logging
 import os
 import sys
 import time
+import webbrowser
 
 from ..models.fastpath import EXECUTION_PATHS
 from ..motion.cleanup import CleanupConfig
@@ -20,47 +21,71 @@ def register(commands):
                     "web page on the same port), all speaking protocol/PROTOCOL.md. Each client gets a "
                     "session with its own player; all controls due in a tick go through the model as one "
                     "batch. Logs go to stderr; SIGINT or SIGTERM stops it cleanly.")
-    add_model(serve)
-    serve.add_argument("--host", default="127.0.0.1",
-                       help="address to listen on (default 127.0.0.1, this machine only; anything else "
-                            "needs --token)")
-    serve.add_argument("--port", type=int, default=5555, help="ZeroMQ port (default 5555; 0 picks a free one)")
-    serve.add_argument("--tcp-port", type=int, default=5556,
-                       help="plain TCP port (default 5556; 0 picks a free one)")
-    add_web_options(serve, 5557)
-    serve.add_argument("--token", default=os.environ.get("SMGDIFF_TOKEN"),
-                       help="shared secret clients must send in hello (default: $SMGDIFF_TOKEN); required "
-                            "off loopback")
-    serve.add_argument("--max-sessions", type=int, default=MAX_SESSIONS,
-                       help=f"sessions at once; the next hello gets server_full (default {MAX_SESSIONS})")
-    serve.add_argument("--idle-timeout", type=float, default=IDLE_TIMEOUT_S, metavar="SECONDS",
-                       help=f"drop a session after this long without a message (default {IDLE_TIMEOUT_S:g})")
-    serve.add_argument("--max-message-bytes", type=int, default=MAX_MESSAGE_BYTES,
-                       help=f"largest client message (default {MAX_MESSAGE_BYTES})")
-    serve.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
-                       help="model execution path (default eager; compile uses torch.compile)")
-    add_contact_guidance(serve)
-    add_skill_guidance(serve)
-    serve.add_argument("--no-cleanup", action="store_true",
-                       help="send the model's raw frames, without the motion cleanup (seam inertialization, "
-                            "pose and ball smoothing, foot lock)")
-    add_threads(serve)
-    serve.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
-                       help="seconds between tick statistics log lines (default 10)")
-    serve.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info",
-                       help="logging detail (default info)")
+    add_server_options(serve, zmq_port=5555, tcp_port=5556, ws_port=5557)
     serve.set_defaults(run=run_serve)
+    play = commands.add_parser(
+        "play", help="play in a browser: the server on the shipped model, and its web page",
+        description="Start the server (as `smgdiff serve`) and print the address of its web page: open it "
+                    "in a browser and drive the footballer with the keyboard or a gamepad, tune the control "
+                    "feel live, record a session for `smgdiff replay`. The page and its WebSocket share "
+                    "--ws-port; ZeroMQ and plain TCP listen on free ports unless given. Ctrl-C stops it.")
+    add_server_options(play, zmq_port=0, tcp_port=0, ws_port=5557)
+    play.add_argument("--open", action="store_true", help="also open the page in the default browser")
+    play.set_defaults(run=run_play)
 
 
-def add_web_options(parser, port: int) -> None:
-    parser.add_argument("--ws-port", type=int, default=port,
-                        help=f"WebSocket port, which also serves the web page (default {port}; 0 picks a free one)")
+def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> None:
+    """The options of `serve` and `play`, which differ only in their default ports."""
+    add_model(parser)
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (default 127.0.0.1, this machine only; anything else "
+                             "needs --token)")
+    parser.add_argument("--port", type=int, default=zmq_port,
+                        help=f"ZeroMQ port (default {zmq_port or 'a free one'}; 0 picks a free one)")
+    parser.add_argument("--tcp-port", type=int, default=tcp_port,
+                        help=f"plain TCP port (default {tcp_port or 'a free one'}; 0 picks a free one)")
+    parser.add_argument("--ws-port", type=int, default=ws_port,
+                        help=f"WebSocket port, which also serves the web page (default {ws_port}; 0 picks a "
+                             "free one)")
     parser.add_argument("--origin", action="append", default=[], metavar="ORIGIN",
                         help="a web page origin allowed to open a WebSocket besides the server's own page, "
                              "e.g. http://localhost:8000 (repeatable); any other Origin gets HTTP 403")
+    parser.add_argument("--token", default=os.environ.get("SMGDIFF_TOKEN"),
+                        help="shared secret clients must send in hello (default: $SMGDIFF_TOKEN); required "
+                             "off loopback")
+    parser.add_argument("--max-sessions", type=int, default=MAX_SESSIONS,
+                        help=f"sessions at once; the next hello gets server_full (default {MAX_SESSIONS})")
+    parser.add_argument("--idle-timeout", type=float, default=IDLE_TIMEOUT_S, metavar="SECONDS",
+                        help=f"drop a session after this long without a message (default {IDLE_TIMEOUT_S:g})")
+    parser.add_argument("--max-message-bytes", type=int, default=MAX_MESSAGE_BYTES,
+                        help=f"largest client message (default {MAX_MESSAGE_BYTES})")
+    parser.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
+                        help="model execution path (default eager; compile uses torch.compile)")
+    add_contact_guidance(parser)
+    add_skill_guidance(parser)
+    parser.add_argument("--no-cleanup", action="store_true",
+                        help="send the model's raw frames, without the motion cleanup (seam inertialization, "
+                             "pose and ball smoothing, foot lock)")
+    add_threads(parser)
+    parser.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
+                        help="seconds between tick statistics log lines (default 10)")
+    parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info",
+                        help="logging detail (default info)")
 
 
-def run_serve(args) -> int:
+def run_play(args) -> int:
+    def announce(server) -> None:
+        host = server.settings.host
+        url = f"http://{f'[{host}]' if ':' in host else host}:{server.ports['ws']}/"
+        if server.settings.token:
+            url += f"#token={server.settings.token}"
+        print(f"smgdiff play: open {url} in a browser (Ctrl-C stops the server)", flush=True)
+        if args.open:
+            webbrowser.open(url)
+    return run_serve(args, announce)
+
+
+def run_serve(args, announce=None) -> int:
     from ..control.controller import Control, Engine
     from ..server.server import Server, ServerSettings
     from ..web import PAGE
@@ -84,5 +109,8 @@ def run_serve(args) -> int:
         engine.new_controller().step(Control((0.0, 1.0), 0.5, skill))
     log.info("model %s loaded and warmed up (one generation of each skill, %s) in %.1f s", args.model,
              args.execution, time.perf_counter() - began)
-    Server(engine, settings).run()
+    server = Server(engine, settings)
+    if announce is not None:
+        announce(server)   # `play` prints the page's address once the ports are bound
+    server.run()
     return 0

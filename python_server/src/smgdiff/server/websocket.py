@@ -39,10 +39,23 @@ CONTENT_TYPES = {".js": "text/javascript", ".html": "text/html", ".css": "text/c
                  ".png": "image/png", ".jsonl": "application/x-ndjson"}
 
 
+WILDCARDS = {"0.0.0.0", "::"}
+
+
 def own_origins(host: str, port: int) -> set[str]:
     """The origins of the page this endpoint serves: what a browser that loaded it sends."""
     hosts = {"127.0.0.1", "localhost", "[::1]"} if is_loopback(host) else {f"[{host}]" if ":" in host else host}
     return {f"http://{name}:{port}" for name in hosts}
+
+
+def origin_allowed(origin: str | None, allowed: set[str], bound_to: str, host_header: str | None) -> bool:
+    """No Origin (not a browser), one of `allowed`, or, on a wildcard address, the page's own
+    origin as the Host header names it: the server's address as the browser reached it, which
+    cannot be known in advance (the token, required off loopback, guards that case). On loopback
+    the Host header is not trusted: a rebound DNS name would pass it."""
+    if origin is None or origin in allowed:
+        return True
+    return bound_to in WILDCARDS and host_header is not None and origin == f"http://{host_header}"
 
 
 def read_page(folder: Path | None) -> dict[str, tuple[bytes, str]]:
@@ -206,7 +219,7 @@ class WebSocketEndpoint:
                                ("Cache-Control", "no-cache")])
             return Response(200, "OK", headers, body)
         origin = request.headers.get("Origin")
-        if origin is not None and origin not in self.origins:
+        if not origin_allowed(origin, self.origins, self.host, request.headers.get("Host")):
             host, port = connection.remote_address[:2]
             log.warning("ws %s:%s: refused a WebSocket from Origin %s (allowed: %s; more with --origin)",
                         host, port, origin, ", ".join(sorted(self.origins)))
