@@ -11,6 +11,8 @@ import torch
 from smgdiff import stages
 from smgdiff.cli import main
 from smgdiff.control.controller import Control, Engine
+from smgdiff.control.feel import ControlFeel
+from smgdiff.control.wish import wished_trajectory
 from smgdiff.data.windows import WindowDataset, compute_stats
 from smgdiff.motion.window import PAST
 from smgdiff.models.diffusion import GuidanceContext
@@ -285,3 +287,82 @@ def test_the_shipped_model_plays_the_frames_the_plain_implementations_play(monke
         for name, values in frames.items():
             # float32 rounding of the gradient's other arithmetic order, through the steps after it
             np.testing.assert_allclose(values, plain[name], rtol=0, atol=2e-4, err_msg=f"{skill} {name}")
+
+
+# -- the wished path and HFTE, batched -----------------------------------------------------------
+
+def reference_wished_trajectory(direction, speed, velocity, feel, frames=45):
+    """The wished path as it was computed before: numpy over the batch, frame by frame."""
+    dt = 1.0 / 30
+    d = direction.double().numpy()
+    d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-6)
+    speeds = speed.double().numpy()
+    speeds = np.repeat(speeds[:, None], frames, axis=1) if speeds.ndim == 1 else speeds
+    v = velocity.double().numpy().copy()
+    position, heading = np.zeros_like(v), np.zeros(len(v))
+    wanted_heading = np.arctan2(d[:, 0], d[:, 1])
+    horizon = int(round(feel.waypoint_horizon * 30))
+    turn_step = feel.turn_rate * dt
+    out = np.empty((len(v), frames, 4))
+    for frame in range(frames):
+        if frame >= horizon:
+            v = np.zeros_like(v)
+        else:
+            target = d * speeds[:, frame, None]
+            speeding_up = np.linalg.norm(target, axis=-1) >= np.linalg.norm(v, axis=-1)
+            limit = np.where(speeding_up, feel.acceleration, feel.deceleration) * dt
+            change = target - v
+            v = v + change * np.minimum(limit / np.maximum(np.linalg.norm(change, axis=-1), 1e-9), 1.0)[:, None]
+        position = position + v * dt
+        moving = np.linalg.norm(v, axis=-1) > 0.3
+        goal = np.where(moving, np.arctan2(v[:, 0], v[:, 1]), np.where(speeds[:, 0] > 0, heading, wanted_heading))
+        turn = np.remainder(goal - heading + np.pi, 2 * np.pi) - np.pi
+        heading = heading + np.clip(turn, -turn_step, turn_step)
+        out[:, frame] = np.stack([position[:, 0], position[:, 1], np.sin(heading), np.cos(heading)], -1)
+    return torch.from_numpy(out).to(direction.dtype)
+
+
+def test_the_wished_path_is_the_one_numpy_computed():
+    generator = torch.Generator().manual_seed(0)
+    direction = torch.randn(9, 2, generator=generator)
+    direction[0] = 0.0                                     # no direction: keeps its heading
+    velocity = 3 * torch.randn(9, 2, generator=generator)
+    feels = [ControlFeel(), ControlFeel(acceleration=12.0, deceleration=2.0, turn_rate=1.0, waypoint_horizon=0.8)]
+    for speed in (6 * torch.rand(9, generator=generator), 5 * torch.rand(9, 45, generator=generator)):
+        for feel in feels:
+            wished = wished_trajectory(direction, speed, velocity, feel)
+            assert torch.equal(wished, reference_wished_trajectory(direction, speed, velocity, feel))
+            # in float64 libm's sin and atan2 against numpy's: the last bits
+            torch.testing.assert_close(wished_trajectory(direction.double(), speed, velocity, feel),
+                                       reference_wished_trajectory(direction.double(), speed, velocity, feel),
+                                       rtol=0, atol=1e-12)
+        # one feel per item, as a batch of players with their own feel gets them
+        mixed = wished_trajectory(direction, speed, velocity, [feels[i % 2] for i in range(9)])
+        for i in range(9):
+            assert torch.equal(mixed[i], wished_trajectory(direction[i:i + 1], speed[i:i + 1], velocity[i:i + 1],
+                                                           feels[i % 2])[0])
+    with pytest.raises(ValueError, match="2 feels for 9 items"):
+        wished_trajectory(direction, speed, velocity, feels)
+
+
+def test_players_with_their_own_feel_get_in_a_batch_the_frames_they_get_alone(engine):
+    """The batched wished path and HFTE (one blend per HFTE setting) give each player what it
+    gets alone, whatever feel the others have."""
+    feels = [ControlFeel(), ControlFeel(hfte_bias=1.2, acceleration=9.0), ControlFeel(),
+             ControlFeel(hfte_bias=1.2, acceleration=9.0, hfte_heading_exponent=0.8)]
+    controls = [Control((0.3, 1.0), 0.8, "dribble"), Control((1.0, 0.2), 0.5, "move"),
+                Control((-1.0, 0.4), 0.9, "trick"), Control((0.0, 1.0), 0.6, "dribble")]
+
+    def play(together):
+        players = [engine.new_controller(seed=i, feel=feel) for i, feel in enumerate(feels)]
+        chunks = []
+        for turn in range(3):
+            requests = [(player, control, 15) for player, control in zip(players, controls)]
+            chunks.append(engine.step_many(requests) if together else [engine.step_many([r])[0] for r in requests])
+        return chunks
+    for alone, together in zip(play(False), play(True)):
+        for single, batched in zip(alone, together):
+            for name in ("wished", "predicted", "blended"):
+                np.testing.assert_allclose(batched.trajectory[name], single.trajectory[name], atol=1e-5)
+            # as in test_controller: batching changes the last bits, which the foot lock's IK can grow
+            np.testing.assert_allclose(batched.joints, single.joints, atol=1e-3)

@@ -326,11 +326,11 @@ class Engine:
             past_trajectory = trajectory_from_features(past)
             generators = [c.generator for c in controllers]
         with stage("wished"):
-            wished = torch.cat([self._wished(c, past[i:i + 1], _item(anchor, i), skills[i]) for i, c in enumerate(controllers)])
+            wished = self._wished(controllers, past, anchor, skills)
         with stage("tgm"):
             predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
         with stage("blend"):
-            blended = torch.cat([self._blend(c, predicted[i:i + 1], _item(anchor, i)) for i, c in enumerate(controllers)])
+            blended = self._blend(controllers, predicted, anchor)
         with stage("denoiser"):
             future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
         cleaned = None
@@ -347,61 +347,76 @@ class Engine:
                            {"wished": wished, "predicted": predicted, "blended": blended})
 
     def _hand_out(self, controllers, skills, future, cleaned, off, anchor, trajectories) -> None:
-        """Give each controller its generation: the frames decoded for the client."""
+        """Give each controller its generation: the frames decoded for the client (each array
+        made for the whole batch at once, then handed out by item)."""
         decoded = decode_features(future, self.skeleton)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()
+        world = {name: to_world_trajectory(value, anchor).numpy().astype(np.float32) for name, value in trajectories.items()}
+        root, joints, ball = decoded.root.numpy(), decoded.joints.numpy(), decoded.ball.numpy()
+        ball_weight, ball_velocity = decoded.ball_weight.numpy(), future[..., Slices.BALL_VEL].numpy()
+        contacts = future[..., Slices.CONTACTS].clamp(0, 1).numpy()
+        balls = torch.from_numpy(np.stack([c.ball_position for c in controllers])).to(future.dtype)
+        in_reach = ball_in_reach(balls, torch.stack([c.history[-1, Slices.ROOT_POS] for c in controllers])) & ~off
         for i, controller in enumerate(controllers):
-            ball_weight = decoded.ball_weight[i].numpy()
-            world = {name: to_world_trajectory(value[i:i + 1], _item(anchor, i))[0].numpy().astype(np.float32)
-                     for name, value in trajectories.items()}
             controller.generation = _Generation(
-                features=future[i], root=decoded.root[i].numpy(), rotations=rotations[i],
-                joints=decoded.joints[i].numpy(), ball=decoded.ball[i].numpy(),
-                ball_velocity=future[i, :, Slices.BALL_VEL].numpy(), ball_weight=ball_weight,
-                contacts=future[i, :, Slices.CONTACTS].clamp(0, 1).numpy(),
-                ball_in_reach=controller.ball_in_reach() and not bool(off[i]),
-                trajectory={"frame": controller.frame, **world},
+                features=future[i], root=root[i], rotations=rotations[i], joints=joints[i], ball=ball[i],
+                ball_velocity=ball_velocity[i], ball_weight=ball_weight[i], contacts=contacts[i],
+                ball_in_reach=bool(in_reach[i]),
+                trajectory={"frame": controller.frame, **{name: value[i] for name, value in world.items()}},
                 cleanup=cleaned.item(i) if cleaned is not None else None)
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
 
-    def _wished(self, controller: Controller, past: torch.Tensor, anchor: Anchor, skill: str) -> torch.Tensor:
-        """[1, 45, 4] wished path in the canonical frame of `anchor` for a generation of `skill`.
-        A shot's run brakes into the strike (ControlFeel.shot_speed_share, timed from the
-        frame it began to brake: `_time_the_shot`)."""
+    def _wished(self, controllers: list[Controller], past: torch.Tensor, anchor: Anchor, skills: list[str]) -> torch.Tensor:
+        """[B, 45, 4] wished paths in the canonical frames of `anchor` for generations of
+        `skills`, from the past frames [B, 10, 160]. A shot's run brakes into the strike
+        (ControlFeel.shot_speed_share, timed from the frame it began to brake: `_time_the_shot`)."""
+        speeds = np.stack([self._wished_speeds(c, skill) for c, skill in zip(controllers, skills)])
+        world = torch.tensor([[c.control.direction[0], 0.0, c.control.direction[1]] for c in controllers], dtype=past.dtype)
+        direction = (yaw_matrix(-anchor.yaw) @ world[..., None])[..., [0, 2], 0]
+        root = past[:, :, Slices.ROOT_POS]
+        velocity = ((root[:, -1] - root[:, -1 - _VELOCITY_FRAMES]) * FPS / _VELOCITY_FRAMES)[:, [0, 2]]
+        return wished_trajectory(direction, torch.from_numpy(speeds).to(past.dtype), velocity,
+                                 [c.feel for c in controllers])
+
+    @staticmethod
+    def _wished_speeds(controller: Controller, skill: str) -> np.ndarray:
+        """[45] m/s the controller's input wishes for at each future frame of a generation of `skill`."""
         control, feel = controller.control, controller.feel
         speed = feel.speed(control.skill, control.intensity) if control.heading() is not None else 0.0
-        speeds = np.full((1, FUTURE), speed)
+        speeds = np.full(FUTURE, speed)
         if skill == "shoot" and controller.shot_brake_from is not None:
             seconds = (controller.frame - controller.shot_brake_from + np.arange(FUTURE)) / FPS
             speeds = speeds * feel.shot_speed_share(seconds)
-        world = torch.tensor([control.direction[0], 0.0, control.direction[1]], dtype=past.dtype)
-        direction = (yaw_matrix(-anchor.yaw) @ world)[:, [0, 2]]
-        root = past[0, :, Slices.ROOT_POS]
-        velocity = ((root[-1] - root[-1 - _VELOCITY_FRAMES]) * FPS / _VELOCITY_FRAMES)[[0, 2]][None]
-        return wished_trajectory(direction, torch.from_numpy(speeds).to(past.dtype), velocity, feel)
+        return speeds
 
-    def _blend(self, controller: Controller, predicted: torch.Tensor, anchor: Anchor) -> torch.Tensor:
+    def _blend(self, controllers: list[Controller], predicted: torch.Tensor, anchor: Anchor) -> torch.Tensor:
         """HFTE: near points follow where the body is already going (the rest of the previous
-        generation), far points the new trajectory."""
-        generation = controller.generation
-        if generation is None:
-            return predicted
-        ahead = generation.features[generation.played:]
-        if len(ahead) == 0:
-            return predicted
-        # Past the previous generation's end the body is taken to stay where it got to.
-        ahead = torch.cat([ahead, ahead[-1:].expand(FUTURE - len(ahead), -1)])[None]
-        old = to_canonical_trajectory(trajectory_from_features(ahead), anchor)
-        return hfte_blend(old, predicted, controller.feel.hfte_bias, controller.feel.hfte_heading_exponent)
+        generation), far points the new trajectory. One batched blend per HFTE setting among the
+        controllers that have a generation to continue; the others take the new trajectory."""
+        blended = predicted.clone()
+        groups = {}
+        for i, controller in enumerate(controllers):
+            generation = controller.generation
+            if generation is not None and generation.played < len(generation.features):
+                groups.setdefault((controller.feel.hfte_bias, controller.feel.hfte_heading_exponent), []).append(i)
+        for (bias, heading_exponent), items in groups.items():
+            # Past the previous generation's end the body is taken to stay where it got to.
+            ahead = torch.stack([_padded(controllers[i].generation.features[controllers[i].generation.played:])
+                                 for i in items])
+            index = torch.tensor(items)
+            old = to_canonical_trajectory(trajectory_from_features(ahead), Anchor(anchor.origin[index], anchor.yaw[index]))
+            blended[index] = hfte_blend(old, predicted[index], bias, heading_exponent)
+        return blended
+
+
+def _padded(ahead: torch.Tensor) -> torch.Tensor:
+    """[n, 160] frames -> [45, 160], the last one repeated."""
+    return torch.cat([ahead, ahead[-1:].expand(FUTURE - len(ahead), -1)])
 
 
 def _or(value, default):
     return default if value is None else value
-
-
-def _item(anchor: Anchor, index: int) -> Anchor:
-    return Anchor(anchor.origin[index:index + 1], anchor.yaw[index:index + 1])
 
 
 def _model_id(path: Path, meta: dict) -> str:
