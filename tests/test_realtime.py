@@ -17,11 +17,12 @@ from smgdiff.data.windows import WindowDataset, compute_stats
 from smgdiff.motion.window import PAST
 from smgdiff.models.diffusion import GuidanceContext
 from smgdiff.models.guidance import ContactGuidance
+from smgdiff.motion import cleanup as cleanup_module
 from smgdiff.motion.contact import contact_distance, contact_events
 from smgdiff.motion.cleanup import CleanupConfig, FootLockState, MotionCleanup, _unchanging
 from smgdiff.motion.features import decode_features
 from smgdiff.motion.layout import Slices
-from smgdiff.rotations import axis_angle_to_matrix
+from smgdiff.rotations import axis_angle_to_matrix, rotation_about
 from smgdiff.skeleton import LEG_CHAIN, NUM_JOINTS, Skeleton
 from smgdiff.skills import SKILLS
 
@@ -264,8 +265,9 @@ def play_frames(engine, skill, generations=4, seed=5):
 
 def test_the_shipped_model_plays_the_frames_the_plain_implementations_play(monkeypatch):
     """The shipped model, whose contact guidance fires on dribbles and shots: the frames with
-    the closed-form guidance and the Python-float foot lock against those with the reference
-    implementations above put in their place."""
+    the closed-form guidance, the Python-float foot lock and Rodrigues' rotations in its IK
+    against those with the reference implementations above (and axis_angle_to_matrix) put in
+    their place."""
     torch.set_num_threads(1)
     engine = Engine.load(Path(__file__).resolve().parents[1] / "models" / "demo")
     fired = []
@@ -282,6 +284,7 @@ def test_the_shipped_model_plays_the_frames_the_plain_implementations_play(monke
                         lambda self, context: reference_loss_and_descent(self, context.x0))
     monkeypatch.setattr(MotionCleanup, "_targets",
                         lambda self, toes, labels, state: reference_targets(self.config, toes, labels, state))
+    monkeypatch.setattr(cleanup_module, "rotation_about", lambda axis, angle: axis_angle_to_matrix(axis * angle[..., None]))
     for skill, frames in fast.items():
         plain = play_frames(engine, skill)
         for name, values in frames.items():
@@ -366,3 +369,11 @@ def test_players_with_their_own_feel_get_in_a_batch_the_frames_they_get_alone(en
                 np.testing.assert_allclose(batched.trajectory[name], single.trajectory[name], atol=1e-5)
             # as in test_controller: batching changes the last bits, which the foot lock's IK can grow
             np.testing.assert_allclose(batched.joints, single.joints, atol=1e-3)
+
+
+def test_rodrigues_rotation_is_the_axis_angle_rotation():
+    generator = torch.Generator().manual_seed(3)
+    axis = torch.nn.functional.normalize(torch.randn(500, 3, generator=generator), dim=-1)
+    angle = torch.cat([4 * torch.randn(496, generator=generator), torch.tensor([0.0, 1e-7, -1e-5, 3.14159265])])
+    torch.testing.assert_close(rotation_about(axis, angle), axis_angle_to_matrix(axis * angle[:, None]),
+                               rtol=0, atol=2e-6)

@@ -82,6 +82,18 @@ def axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
     return quaternion_to_matrix(axis_angle_to_quaternion(axis_angle))
 
 
+def rotation_about(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """[..., 3, 3] rotations by `angle` [...] radians about the unit `axis` [..., 3]: Rodrigues'
+    formula, a third of the operations of axis_angle_to_matrix's way through a quaternion (the
+    motion cleanup's IK makes four of them a generation)."""
+    cos, sin = torch.cos(angle)[..., None, None], torch.sin(angle)[..., None, None]
+    x, y, z = axis.unbind(-1)
+    zero = torch.zeros_like(x)
+    cross = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).unflatten(-1, (3, 3))
+    identity = torch.eye(3, dtype=axis.dtype, device=axis.device)
+    return cos * identity + sin * cross + (1 - cos) * (axis[..., :, None] * axis[..., None, :])
+
+
 def matrix_to_axis_angle(matrix: torch.Tensor) -> torch.Tensor:
     return quaternion_to_axis_angle(matrix_to_quaternion(matrix))
 

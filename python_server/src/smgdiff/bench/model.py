@@ -220,7 +220,10 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         latency = results["cleanup", "eager", 0, batch] = time_cleanup(pipelines[paths[0]]["fast"], batch, repeats,
                                                                        warmup)
         out(ROW.format("clean", "eager", "-", batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
-    results.update(_served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out))
+    # Served rows on the eager path only when both are timed: served compiled, each new batch size and
+    # guided subset recompiles (minutes here); `--served-only --path compile` times it on purpose.
+    served_paths = ("eager",) if "eager" in paths else paths
+    results.update(_served(trajectory, motion, device, served_paths, repeats, warmup, skill_guidance, out))
     best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
     p99 = results["fast", best, STEPS, 1].p99
     verdict = "within" if p99 <= BUDGET_MS else "over"

@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..rotations import axis_angle_to_matrix, matrix_to_6d, rotation_6d_to_matrix
+from ..rotations import matrix_to_6d, rotation_6d_to_matrix, rotation_about
 from ..skeleton import JOINT_INDEX, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
 from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .layout import Slices
@@ -350,11 +350,11 @@ def two_bone_ik(hip, knee, ankle, target, hip_rotation, knee_rotation, bend_fall
     axis = _normalize(torch.cross(hip - knee, ankle - knee, dim=-1), bend_fallback)
     now = _angle_between(hip - knee, ankle - knee)
     wanted = torch.acos(((thigh**2 + shin**2 - reach**2) / (2 * thigh * shin)).clamp(-1.0, 1.0))
-    bend = axis_angle_to_matrix(axis * (wanted - now)[:, None])
+    bend = rotation_about(axis, wanted - now)
     bent_ankle = knee + (bend @ (ankle - knee)[..., None])[..., 0]
     start, goal = bent_ankle - hip, target - hip
     swing_axis = _normalize(torch.cross(start, goal, dim=-1), axis)
-    swing = axis_angle_to_matrix(swing_axis * _angle_between(start, goal)[:, None])
+    swing = rotation_about(swing_axis, _angle_between(start, goal))
     return swing @ hip_rotation, swing @ bend @ knee_rotation
 
 
