@@ -365,9 +365,11 @@ def test_players_with_their_own_feel_get_in_a_batch_the_frames_they_get_alone(en
         return chunks
     for alone, together in zip(play(False), play(True)):
         for single, batched in zip(alone, together):
+            # As in test_controller: batching changes the last float32 bits, which the steps after
+            # carry on (metres: a tenth of a millimetre on the paths, the foot lock's IK can grow
+            # it to a millimetre on the joints); another player's feel or HFTE setting moves them far more.
             for name in ("wished", "predicted", "blended"):
-                np.testing.assert_allclose(batched.trajectory[name], single.trajectory[name], atol=1e-5)
-            # as in test_controller: batching changes the last bits, which the foot lock's IK can grow
+                np.testing.assert_allclose(batched.trajectory[name], single.trajectory[name], atol=1e-4)
             np.testing.assert_allclose(batched.joints, single.joints, atol=1e-3)
 
 
