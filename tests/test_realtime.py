@@ -249,7 +249,8 @@ def test_bench_compare_times_both_trees_in_turn(tiny_model_dir, tmp_path, capsys
     for fields in rows:
         this_p50, this_p99, this_cpu, base_p50, base_p99, base_cpu = map(float, fields[2:8])
         assert 0 < this_p50 <= this_p99 and 0 < base_p50 <= base_p99 and this_cpu > 0 and base_cpu > 0
-        assert fields[8] == f"{base_p50 / this_p50:.2f}x"
+        # the ratio of the unrounded p50s, against that of the printed ones
+        assert float(fields[8].rstrip("x")) == pytest.approx(base_p50 / this_p50, abs=0.02)
     assert main(["bench", "compare", "--baseline", str(tmp_path), "--model", str(tiny_model_dir)]) == 2
     assert "is not a python_server/src folder of smgdiff" in capsys.readouterr().err
 
