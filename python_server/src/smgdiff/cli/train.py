@@ -40,9 +40,9 @@ def register(commands):
         description="Train one of the two stages on a Soccer-X folder and write OUT/trajectory.pt or "
                     "OUT/motion.pt (or the CM baseline's OUT/cm.pt, for the evaluation): config, feature "
                     "statistics, EMA weights (used for inference) and "
-                    "the training state that --resume continues. Players named as test in the "
-                    "dataset's manifest (else a seeded fifth of them) are held out for the validation "
-                    "loss. Under `torchrun --nproc_per_node=N` it trains with DistributedDataParallel "
+                    "the training state that --resume continues. The validation loss is computed on the "
+                    "validation players (the manifest's group; without one, whole performers or a hash "
+                    "of the clip name: smgdiff.data.splits), never trained on. Under `torchrun --nproc_per_node=N` it trains with DistributedDataParallel "
                     "(gloo on CPU, nccl on GPU) with no other change. Train both into one OUT folder "
                     "for a model folder that sampling and the server load.",
         epilog="Example: smgdiff train trajectory --data data/builtin --out out/models && "
