@@ -28,7 +28,8 @@ const state = {
   feel: null, inFlight: new Set(), resetPending: null, lastFrames: null, pose: null, positions: null,
   input: { direction: [0, 0], intensity: 0, skill: "stand" }, recorder: null, recording: null,
   replay: null, replayClock: 0, acknowledged: [], errors: [], restarts: 0, sessions: 0, status: "connecting",
-  timings: { tick_ms: 0, model_ms: 0, batch: 0 }, generation: { model_ms: 0, batch: 0 }, renderFps: 0, ticks: 0, lastPing: 0, frameError: null,
+  timings: { tick_ms: 0, model_ms: 0, batch: 0 }, generation: { model_ms: 0, batch: 0 },
+  renderFps: 0, ticks: 0, lastPing: 0, frameError: null,
 };
 window.smgdiff = { state, camera, devices };
 
@@ -49,7 +50,9 @@ async function onStatus(status, detail) {
     // (an Origin it does not allow), or it has gone. The page's own address tells which.
     try {
       await fetch(location.href, { cache: "no-store" });
-      detail = { ...detail, url: `${detail.url} (the page loads, so the server refused the WebSocket: is this page served by it, or is its Origin allowed with --origin?)` };
+      const why = "the page loads, so the server refused the WebSocket: is this page served by it, " +
+        "or is its Origin allowed with --origin?";
+      detail = { ...detail, url: `${detail.url} (${why})` };
     } catch { /* the server is gone: the plain message says so */ }
   }
   hud.status(status, detail);
@@ -164,7 +167,8 @@ function startReplay(text) {
     if (recording.header.feel) sendFeel(recording.header.feel);
     state.replay = new RecordingPlayer(recording);
     state.replayClock = 0;
-    element("record-status").textContent = `replaying ${recording.header.name || "a recording"} (${recording.events.length} events)…`;
+    const name = recording.header.name || "a recording";
+    element("record-status").textContent = `replaying ${name} (${recording.events.length} events)…`;
   });
 }
 

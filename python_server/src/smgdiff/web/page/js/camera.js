@@ -17,7 +17,10 @@ export class FollowCamera {
   // Mouse: drag to orbit, wheel to zoom. Returns a function that removes the listeners.
   attach(element) {
     let dragging = null;
-    const down = (event) => { dragging = { x: event.clientX, y: event.clientY }; element.setPointerCapture?.(event.pointerId); };
+    const down = (event) => {
+      dragging = { x: event.clientX, y: event.clientY };
+      element.setPointerCapture?.(event.pointerId);
+    };
     const move = (event) => {
       if (!dragging) return;
       this.orbit((event.clientX - dragging.x) * -0.005, (event.clientY - dragging.y) * 0.005);

@@ -51,7 +51,8 @@ export function clampFeel(changes, fields) {
 
 // The preset's whole feel: every field's default, with the preset's changes on top.
 export function presetFeel(name, fields) {
-  const defaults = Object.fromEntries(fields.filter((field) => "default" in field).map((field) => [field.name, field.default]));
+  const defaults = Object.fromEntries(fields.filter((field) => "default" in field)
+    .map((field) => [field.name, field.default]));
   return clampFeel({ ...defaults, ...PRESETS[name] }, fields);
 }
 
@@ -166,4 +167,7 @@ function setSlider(input, value) {
   input.nextElementSibling.textContent = format(value);
 }
 
-const format = (value) => (typeof value === "number" ? (Number.isInteger(value) ? String(value) : value.toFixed(2)) : String(value));
+function format(value) {
+  if (typeof value !== "number") return String(value);
+  return Number.isInteger(value) ? String(value) : value.toFixed(2);
+}

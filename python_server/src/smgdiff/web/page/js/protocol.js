@@ -51,7 +51,9 @@ function floatArrays(value) {
   if (value === null || typeof value !== "object" || value instanceof Uint8Array) return value;
   if (Array.isArray(value.shape) && value.data instanceof Uint8Array) {
     const count = value.shape.reduce((a, b) => a * b, 1);
-    if (value.data.length !== count * 4) throw new RangeError(`float array of shape ${value.shape} has ${value.data.length} bytes`);
+    if (value.data.length !== count * 4) {
+      throw new RangeError(`float array of shape ${value.shape} has ${value.data.length} bytes`);
+    }
     // Little-endian float32 on the wire; every browser this page runs in is little-endian, and the
     // decoder's copy is aligned, so this is the one block copy PROTOCOL.md promises.
     return { shape: value.shape, data: new Float32Array(value.data.buffer, value.data.byteOffset, count) };

@@ -28,7 +28,8 @@ export class Recorder {
 
   control({ direction, intensity, skill, frames }) {
     this.skills.add(skill);
-    this.events.push({ t: this.t(), control: { direction: direction.map(round), intensity: round(intensity), skill, frames } });
+    const control = { direction: direction.map(round), intensity: round(intensity), skill, frames };
+    this.events.push({ t: this.t(), control });
   }
 
   config(feel) { this.events.push({ t: this.t(), config: feel }); }
@@ -50,14 +51,18 @@ export function parseRecording(text) {
     try { return JSON.parse(line); } catch (error) { throw new Error(`line ${number}: not a JSON line (${error.message})`); }
   };
   const header = read(lines[0]);
-  if (!header || header.format !== FORMAT) throw new Error(`line ${lines[0][0]}: the first line must be a header with "format": "${FORMAT}"`);
+  if (!header || header.format !== FORMAT) {
+    throw new Error(`line ${lines[0][0]}: the first line must be a header with "format": "${FORMAT}"`);
+  }
   if (String(header.version).split(".")[0] !== RECORDING_VERSION.split(".")[0]) {
     throw new Error(`recording format ${header.version}; this page reads ${RECORDING_VERSION.split(".")[0]}.x`);
   }
   const events = lines.slice(1).map((line) => {
     const event = read(line);
     const kinds = ["control", "config", "reset", "ping"].filter((kind) => kind in event);
-    if (typeof event.t !== "number" || kinds.length !== 1) throw new Error(`line ${line[0]}: an event needs t and one of control, config, reset, ping`);
+    if (typeof event.t !== "number" || kinds.length !== 1) {
+      throw new Error(`line ${line[0]}: an event needs t and one of control, config, reset, ping`);
+    }
     return event;
   });
   return { header, events };

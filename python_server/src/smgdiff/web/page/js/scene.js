@@ -21,7 +21,9 @@ function pitchLines() {
   const half = { x: PITCH.width / 2, z: PITCH.length / 2 };
   const points = [];
   const segment = (ax, az, bx, bz) => points.push(new THREE.Vector3(ax, 0.01, az), new THREE.Vector3(bx, 0.01, bz));
-  const rectangle = (x0, z0, x1, z1) => { segment(x0, z0, x1, z0); segment(x1, z0, x1, z1); segment(x1, z1, x0, z1); segment(x0, z1, x0, z0); };
+  const rectangle = (x0, z0, x1, z1) => {
+    segment(x0, z0, x1, z0); segment(x1, z0, x1, z1); segment(x1, z1, x0, z1); segment(x0, z1, x0, z0);
+  };
   rectangle(-half.x, -half.z, half.x, half.z);
   segment(-half.x, 0, half.x, 0);
   for (const side of [-1, 1]) {
