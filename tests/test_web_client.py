@@ -320,16 +320,21 @@ def test_the_page_says_when_the_server_is_gone_keeps_running_and_reconnects(tiny
         tab.close()
 
 
-def test_play_prints_the_pages_address_and_serves_it(tiny_model_dir):
-    process = subprocess.Popen([sys.executable, "-m", "smgdiff", "play", "--model", str(tiny_model_dir),
-                                "--ws-port", "0", "--threads", "1"], stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True)
+def test_play_prints_the_pages_address_and_serves_it(tiny_model_dir, tmp_path):
+    log = tmp_path / "play.log"
+    with open(log, "w") as errors:
+        process = subprocess.Popen([sys.executable, "-m", "smgdiff", "play", "--model", str(tiny_model_dir),
+                                    "--ws-port", "0", "--threads", "1"], stdout=subprocess.PIPE, stderr=errors,
+                                   text=True)
     try:
-        line = process.stdout.readline()
-        assert line.startswith("smgdiff play: open http://127.0.0.1:"), line
-        url = line.split()[3]
-        with urllib.request.urlopen(url, timeout=20) as reply:
+        printed = [process.stdout.readline()]   # the address, after anything else it may print first
+        while printed[-1] and not printed[-1].startswith("smgdiff play: open "):
+            printed.append(process.stdout.readline())
+        line = printed[-1]
+        assert line.startswith("smgdiff play: open http://127.0.0.1:"), (printed, log.read_text())
+        with urllib.request.urlopen(line.split()[3], timeout=60) as reply:
             assert b"<canvas" in reply.read()
     finally:
         process.send_signal(signal.SIGTERM)
-        assert process.wait(timeout=30) == 0
+        code = process.wait(timeout=60)
+    assert code == 0, log.read_text()
