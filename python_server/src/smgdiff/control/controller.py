@@ -56,18 +56,42 @@ from .wish import waypoints, wished_trajectory
 _VELOCITY_FRAMES = 3     # the current velocity is the root's mean velocity over the last 3 frames
 
 
+_NO_DIRECTION = 1e-6     # a direction shorter than this is no direction
+
+
 @dataclass
 class Control:
-    """One control message's input."""
+    """One control message's input. `direction` may have any finite length (a client's stick,
+    or 1e308): it is kept as a unit vector or (0, 0), so no length reaches the model in float32,
+    where a huge one would overflow to infinity and the generation to NaN."""
 
     direction: tuple[float, float]   # (x, z) in the world frame; any length, zero = no direction
     intensity: float                 # 0..1
     skill: str
 
+    def __post_init__(self):
+        self.direction = unit_direction(*self.direction)
+
     def heading(self) -> float | None:
         """The direction's heading (atan2(x, z)), None for a zero direction."""
         x, z = self.direction
-        return math.atan2(x, z) if math.hypot(x, z) > 1e-6 else None
+        return math.atan2(x, z) if (x, z) != (0.0, 0.0) else None
+
+
+def unit_direction(x: float, z: float) -> tuple[float, float]:
+    """(x, z) scaled to length 1, or (0, 0) when shorter than _NO_DIRECTION; dividing by the larger
+    component first keeps the length itself from overflowing (hypot(1e308, 1e308) is inf)."""
+    x, z = float(x), float(z)
+    if not (math.isfinite(x) and math.isfinite(z)):
+        raise ValueError(f"a direction must be finite, got ({x}, {z})")
+    scale = max(abs(x), abs(z))
+    if scale == 0.0:
+        return 0.0, 0.0
+    x, z = x / scale, z / scale
+    length = math.hypot(x, z)
+    if scale * length <= _NO_DIRECTION:
+        return 0.0, 0.0
+    return x / length, z / length
 
 
 @dataclass
@@ -124,6 +148,7 @@ class Controller:
     def __init__(self, engine: "Engine", seed: int = 0, feel: ControlFeel | None = None):
         self.engine = engine
         self.feel = feel or ControlFeel()
+        self.unplayable_generations = 0    # generations refused as not finite (Engine.generate), ever
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -343,29 +368,53 @@ class Engine:
                                        FootLockState.stack([c.lock_state() for c in controllers]), continuation, skill)
                 future = cleaned.features
         with stage("decode"):
-            self._hand_out(controllers, skills, future, cleaned, off, anchor,
+            self._hand_out(controllers, skills, histories, future, cleaned, off, anchor,
                            {"wished": wished, "predicted": predicted, "blended": blended})
 
-    def _hand_out(self, controllers, skills, future, cleaned, off, anchor, trajectories) -> None:
+    def _hand_out(self, controllers, skills, histories, future, cleaned, off, anchor, trajectories) -> None:
         """Give each controller its generation: the frames decoded for the client (each array
         made for the whole batch at once, then handed out by item)."""
         decoded = decode_features(future, self.skeleton)
+        trajectories = {name: to_world_trajectory(value, anchor) for name, value in trajectories.items()}
+        # A generation with a value that is not finite (a NaN from the model, an overflow) is never
+        # played: the player holds its last good frame instead, and its next generation tries again.
+        unplayable = ~(_finite(future) & _finite(decoded.root) & _finite(decoded.rotations) & _finite(decoded.joints)
+                       & _finite(*trajectories.values()))
+        if unplayable.any():
+            future, decoded, trajectories = self._hold(histories, future, trajectories, unplayable)
         rotations = matrix_to_quaternion(decoded.rotations).numpy()
-        world = {name: to_world_trajectory(value, anchor).numpy().astype(np.float32) for name, value in trajectories.items()}
+        world = {name: value.numpy().astype(np.float32) for name, value in trajectories.items()}
         root, joints, ball = decoded.root.numpy(), decoded.joints.numpy(), decoded.ball.numpy()
         ball_weight, ball_velocity = decoded.ball_weight.numpy(), future[..., Slices.BALL_VEL].numpy()
         contacts = future[..., Slices.CONTACTS].clamp(0, 1).numpy()
         balls = torch.from_numpy(np.stack([c.ball_position for c in controllers])).to(future.dtype)
-        in_reach = ball_in_reach(balls, torch.stack([c.history[-1, Slices.ROOT_POS] for c in controllers])) & ~off
+        in_reach = ball_in_reach(balls, torch.stack([c.history[-1, Slices.ROOT_POS] for c in controllers])) & ~off \
+            & ~unplayable
         for i, controller in enumerate(controllers):
+            held = bool(unplayable[i])
+            controller.unplayable_generations += held
             controller.generation = _Generation(
                 features=future[i], root=root[i], rotations=rotations[i], joints=joints[i], ball=ball[i],
                 ball_velocity=ball_velocity[i], ball_weight=ball_weight[i], contacts=contacts[i],
                 ball_in_reach=bool(in_reach[i]),
                 trajectory={"frame": controller.frame, **{name: value[i] for name, value in world.items()}},
-                cleanup=cleaned.item(i) if cleaned is not None else None)
+                cleanup=cleaned.item(i) if cleaned is not None and not held else None)
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
+
+    def _hold(self, histories: torch.Tensor, future: torch.Tensor, trajectories: dict, unplayable: torch.Tensor):
+        """`future` (and its decoding and trajectories) with each unplayable item replaced by its
+        last frame played, held still for 45 frames, the ball left to physics."""
+        hold = histories[unplayable, -1:].expand(-1, FUTURE, -1).clone()
+        hold[..., Slices.BALL_REL] = 0.0
+        hold[..., Slices.BALL_VEL] = 0.0
+        hold[..., Slices.BALL_WEIGHT] = 0.0
+        future = future.clone()
+        future[unplayable] = hold
+        trajectories = {name: value.clone() for name, value in trajectories.items()}
+        for value in trajectories.values():
+            value[unplayable] = trajectory_from_features(hold)
+        return future, decode_features(future, self.skeleton), trajectories
 
     def _wished(self, controllers: list[Controller], past: torch.Tensor, anchor: Anchor, skills: list[str]) -> torch.Tensor:
         """[B, 45, 4] wished paths in the canonical frames of `anchor` for generations of
@@ -413,6 +462,11 @@ class Engine:
 def _padded(ahead: torch.Tensor) -> torch.Tensor:
     """[n, 160] frames -> [45, 160], the last one repeated."""
     return torch.cat([ahead, ahead[-1:].expand(FUTURE - len(ahead), -1)])
+
+
+def _finite(*tensors: torch.Tensor) -> torch.Tensor:
+    """[B] bool: every value of batch item b is finite in all `tensors` ([B, ...] each)."""
+    return torch.stack([torch.isfinite(tensor).flatten(1).all(1) for tensor in tensors]).all(0)
 
 
 def _or(value, default):

@@ -75,6 +75,8 @@ class TcpTransport:
                 data = self.socket.recv(1 << 16)
             except socket.timeout:
                 raise TimeoutError(f"no reply from the server within {timeout_s:g} s") from None
+            except ConnectionResetError:
+                raise ServerClosed("the server closed the connection (reset)") from None
             if not data:
                 raise ServerClosed("the server closed the connection")
             self.received.extend(self.reader.feed(data))

@@ -35,7 +35,8 @@ ERROR_CODES = {
     "bad_msgpack": False, "bad_message": False, "unknown_type": False, "unknown_skill": False,
     "no_session": False, "already_open": False, "bad_config": False, "version_mismatch": True,
     "unauthorized": True, "server_full": True, "too_large": False, "idle_timeout": True,
-    "internal": False,
+    "internal": False, "not_reading": True,
+    "shutting_down": True,
 }
 
 

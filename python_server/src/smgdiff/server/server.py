@@ -30,7 +30,7 @@ from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_
                        VERSION, Bye, Config, Configured, Control, Error, Frames, FramingError, Hello, Limits,
                        Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
                        build_welcome, encode_message, major, parse_client)
-from .transport import Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
+from .transport import QUEUE_FULL, Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
 from .websocket import WebSocketEndpoint
 
 log = logging.getLogger("smgdiff.server")
@@ -77,6 +77,7 @@ class Session:
     opened: float
     connection: "Connection | None" = None
     controls: int = 0
+    unplayable_logged: bool = False
 
 
 @dataclass
@@ -157,7 +158,8 @@ class Server:
             for endpoint, port, options in ((ZmqEndpoint, settings.port, {}), (TcpEndpoint, settings.tcp_port, {}),
                                             (WebSocketEndpoint, settings.ws_port, web)):
                 self.endpoints[endpoint.transport] = endpoint(self.context, settings.host, port,
-                                                              settings.max_message_bytes, **options)
+                                                              settings.max_message_bytes,
+                                                              close_grace_s=settings.idle_timeout_s, **options)
         except (zmq.ZMQError, OSError) as error:
             self.close()
             raise UserError(f"cannot listen on {settings.host} port {port}: {error}; is another server "
@@ -195,12 +197,20 @@ class Server:
         finally:
             for number, handler in previous.items():
                 signal.signal(number, handler)
+            self.say_goodbye()
             self.close()
             log.info("stopped; %s", self.stats.summary())
 
     def _on_signal(self, number, _frame):
         log.info("%s received: stopping", signal.Signals(number).name)
         self.stopping = True
+
+    def say_goodbye(self) -> None:
+        """Every open session is told the server is stopping (a fatal error), then ends."""
+        for connection in list(self.connections.values()):
+            if connection.session is not None:
+                self.refuse(connection, ProtocolError("shutting_down", "the server is shutting down; this "
+                                                      "session cannot be resumed: start a new one when it is back"))
 
     def close(self) -> None:
         for endpoint in self.endpoints.values():
@@ -300,8 +310,22 @@ class Server:
         if not connection.open:
             return
         failure = self.endpoints[connection.peer.transport].send(connection.peer, encode_message(message))
-        if failure:
+        if failure == QUEUE_FULL:
+            self.abandon(connection)
+        elif failure:
             self.drop(connection, f"a reply could not be sent: {failure}")
+
+    def abandon(self, connection: Connection) -> None:
+        """A client that lets its replies pile up unread is ended: its last message, past the
+        full queue, is the fatal error that says so, and its connection closes after it."""
+        error = ProtocolError("not_reading", "the server ended this session: its replies went unread until its "
+                              "send queue was full; read each reply as it comes (a client that stops reading "
+                              "holds replies the server cannot send)")
+        log.warning("%s: not_reading (fatal): %s", connection.name, error.message)
+        self.stats.errors[error.code] += 1
+        self.end_session(connection, "its replies went unread until its send queue was full")
+        self.forget(connection)
+        self.endpoints[connection.peer.transport].close_peer(connection.peer, encode_message(Error.of(error)))
 
     def session_of(self, connection: Connection, request) -> Session:
         if connection.session is None:
@@ -386,6 +410,12 @@ class Server:
     def send_frames(self, connection: Connection, arrival: float, control: Control, chunk) -> None:
         if isinstance(chunk, Exception):
             raise chunk
+        session = connection.session
+        if session and session.controller.unplayable_generations and not session.unplayable_logged:
+            session.unplayable_logged = True   # once per session: a broken model must not flood the log
+            log.warning("%s: a generation was not finite (NaN or infinity from the model); it was not played: "
+                        "the player holds its last good frame and the next generation tries again (the count "
+                        "is in the session's end line)", connection.name)
         message = frames_message(control, chunk, arrival)
         self.send(connection, message)
         self.stats.reply_ms.append(message.timings.tick_ms)
@@ -419,18 +449,22 @@ class Server:
             return
         del self.sessions[session.id]
         session.connection = connection.session = None
-        log.info("%s: session %s ended (%s) after %d controls, %.0f s", connection.name, session.id[:8], reason,
-                 session.controls, time.monotonic() - session.opened)
+        unplayable = session.controller.unplayable_generations
+        log.info("%s: session %s ended (%s) after %d controls, %.0f s%s", connection.name, session.id[:8], reason,
+                 session.controls, time.monotonic() - session.opened,
+                 f"; {unplayable} of its generations were not finite and were not played" if unplayable else "")
 
     def disconnect(self, connection: Connection) -> None:
         """Forgets the connection and drops what it sent but was not answered (on TCP also its
         partial bytes, with the connection)."""
-        if not connection.open:
-            return
+        if connection.open:
+            self.forget(connection)
+            self.endpoints[connection.peer.transport].close_peer(connection.peer)
+
+    def forget(self, connection: Connection) -> None:
         connection.open = False
         connection.queue.clear()
         self.connections.pop(connection.peer, None)
-        self.endpoints[connection.peer.transport].close_peer(connection.peer)
 
     def connected(self, connection: Connection) -> bool:
         """A TCP or WebSocket connection, as against a ZeroMQ identity (which holds no connection)."""

@@ -29,7 +29,8 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Response
 
 from .protocol import ProtocolError
-from .transport import CLOSE_LINGER_MS, SEND_QUEUE_MESSAGES, ZMQ_HARD_LIMIT_FACTOR, Event, Peer, is_loopback
+from .transport import (CLOSE_GRACE_S, CLOSE_LINGER_MS, QUEUE_FULL, SEND_QUEUE_MESSAGES, ZMQ_HARD_LIMIT_FACTOR, Event,
+                        Peer, is_loopback)
 
 log = logging.getLogger("smgdiff.server")
 logging.getLogger("websockets").setLevel(logging.WARNING)   # its per-connection lines repeat ours
@@ -88,8 +89,8 @@ class WebSocketEndpoint:
     connected = True    # one connection, one session: closing either ends the other
 
     def __init__(self, context: zmq.Context, host: str, port: int, max_message_bytes: int,
-                 origins: tuple[str, ...] = (), page: Path | None = None):
-        self.max_message_bytes = max_message_bytes
+                 close_grace_s: float = CLOSE_GRACE_S, origins: tuple[str, ...] = (), page: Path | None = None):
+        self.max_message_bytes, self.close_grace_s = max_message_bytes, close_grace_s
         self.host = "127.0.0.1" if host == "localhost" else host
         self.extra_origins = set(origins)
         self.page = read_page(page)
@@ -156,15 +157,18 @@ class WebSocketEndpoint:
             return "it is gone"
         with self.lock:
             if self.unsent.get(peer.identity, 0) >= SEND_QUEUE_MESSAGES:
-                return "its send queue is full (the client is not reading its replies)"
+                return QUEUE_FULL
             self.unsent[peer.identity] = self.unsent.get(peer.identity, 0) + 1
         self.loop.call_soon_threadsafe(self._deliver, peer.identity, payload)
         return None
 
-    def close_peer(self, peer: Peer) -> None:
-        """Closes the connection once the replies queued before are sent."""
+    def close_peer(self, peer: Peer, farewell: bytes | None = None) -> None:
+        """Closes the connection once the replies queued before (and `farewell`, past a full
+        queue) are sent; one whose client does not read them is cut after close_grace_s."""
         if self.peers.pop(peer.identity, None) is not None:
-            self.loop.call_soon_threadsafe(self._deliver, peer.identity, None)
+            for payload in (farewell, None) if farewell is not None else (None,):
+                self.loop.call_soon_threadsafe(self._deliver, peer.identity, payload)
+            self.loop.call_soon_threadsafe(self.loop.call_later, self.close_grace_s, self._abort, peer.identity)
 
     def close(self) -> None:
         if self.thread.is_alive():
@@ -246,6 +250,13 @@ class WebSocketEndpoint:
             with self.lock:
                 self.unsent.pop(identity, None)
             await self.events.send_multipart([identity, b"closed", b""])
+
+    def _abort(self, identity: bytes) -> None:
+        outbox = self.outboxes.get(identity)
+        if outbox is not None:
+            log.warning("ws [%s] closed before its last replies were read (waited %g s)", identity.hex(),
+                        self.close_grace_s)
+            outbox.websocket.transport.abort()
 
     def _deliver(self, identity: bytes, payload: bytes | None) -> None:
         outbox = self.outboxes.get(identity)

@@ -369,5 +369,7 @@ namespace SMGDiff.Core.Protocol
         public const string TooLarge = "too_large";
         public const string IdleTimeout = "idle_timeout";
         public const string Internal = "internal";
+        public const string NotReading = "not_reading";
+        public const string ShuttingDown = "shutting_down";
     }
 }
