@@ -228,11 +228,13 @@ def test_a_tcp_client_vanishing_mid_message_leaves_nothing_behind(server, bystan
     client.close()
     bystander.keeps_playing()
     deadline = time.monotonic() + WAIT_S
-    while f"session {session[:8]} ended (the client closed the connection)" not in server.log():
+    while f"session {session[:8]} resumable" not in server.log():
         assert time.monotonic() < deadline, "the server did not notice the client go"
         time.sleep(0.05)
     with server.session("zmq", resume=session) as other:
-        assert not other.welcome.resumed, "a closed TCP connection ends its session"
+        assert other.welcome.resumed, "a session whose connection closed waits to be resumed"
+        assert other.control((0.0, 1.0), 0.5, "dribble").start_frame == 0, "the cut control was never played"
+        other.bye()
 
 
 @pytest.mark.parametrize("transport", CONNECTED)

@@ -3,6 +3,7 @@ what only WebSocket has (binary and text messages, message sizes, the Origin che
 the same port), and its options."""
 import json
 import signal
+import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -85,12 +86,17 @@ def test_a_text_message_is_refused_and_the_session_goes_on(server):
         assert client.ping().seq is not None
 
 
-def test_closing_the_websocket_ends_its_session(server):
+def test_closing_the_websocket_leaves_its_session_to_be_resumed(server):
     client = server.session("ws")
     session = client.welcome.session
     client.close()
+    deadline = time.monotonic() + 20.0
+    while f"session {session[:8]} resumable" not in server.log():
+        assert time.monotonic() < deadline, "the server did not notice the WebSocket close"
+        time.sleep(0.05)
     with server.session("zmq", resume=session) as other:
-        assert not other.welcome.resumed
+        assert other.welcome.resumed
+        other.bye()
 
 
 def origin_client(server, origin):

@@ -5,6 +5,13 @@ each, as a client's playback clock asks), turning and switching skills, for the 
 Per client count the table gives the control round trip the clients saw, the server's own tick
 time (arrival to reply), the generation time of the ticks that ran one and the mean batch those
 generations shared, and how many round trips missed one frame (33.3 ms).
+
+With `flood`, every row runs beside one more client that floods the server (it is not counted
+in the row): `controls` pipelines one-frame controls as fast as it can write them, `frames`
+pipelines 45-frame controls; it keeps at most FLOOD_IN_FLIGHT unanswered, reading its replies
+(so it is served, not dropped as a client that stops reading). Each row then prints what the
+flooder was served, so the well-behaved clients' round trips can be read against the same
+rows without a flood (issue 24's fairness).
 """
 import math
 import signal
@@ -17,11 +24,14 @@ from pathlib import Path
 from ..errors import UserError
 from ..motion.clip import FPS
 from ..server.client import Client
+from ..server.protocol import Frames
 from ..server.process import ServerProcess
 from ..skills import SKILLS
 from ..timing import load_average, machine, summarise
 
 SKILL_SECONDS = 2.0          # each client holds a skill this long, then takes the next
+FLOOD_KINDS = {"controls": 1, "frames": 45}   # flood kind -> frames per control
+FLOOD_IN_FLIGHT = 200        # the flooder's unanswered controls: past the server's waiting limit
 
 
 @dataclass
@@ -59,6 +69,36 @@ def play_client(address: str, index: int, clients: int, seconds: float, start: t
         log.failure = f"{type(error).__name__}: {error}"
 
 
+@dataclass
+class FloodLog:
+    sent: int = 0
+    played: int = 0
+    frames: int = 0
+    refused: int = 0
+    failure: str | None = None
+
+
+def flood(address: str, frames: int, stop: threading.Event, log: FloodLog):
+    """Controls of `frames` frames, FLOOD_IN_FLIGHT ahead of their replies, until `stop`."""
+    try:
+        with Client.connect(address, timeout_s=30.0) as client:
+            client.hello(seed=999)
+            while not stop.is_set():
+                while log.sent - log.played - log.refused < FLOOD_IN_FLIGHT:
+                    client.send(client.control_message((1.0, 0.0), 0.9, "move", frames=frames))
+                    log.sent += 1
+                try:
+                    reply = client.receive(timeout_s=0.05)
+                except TimeoutError:
+                    continue
+                if isinstance(reply, Frames):
+                    log.played, log.frames = log.played + 1, log.frames + reply.count
+                else:
+                    log.refused += 1
+    except Exception as error:
+        log.failure = f"{type(error).__name__}: {error}"
+
+
 ROW = "{:>7}  {:>8}  {:>15}  {:>15}  {:>15}  {:>10}  {:>12}"
 
 
@@ -67,15 +107,21 @@ def _pair(figures: dict) -> str:
 
 
 def run_server_bench(model: Path, client_counts: list[int], seconds: float, transport: str, threads: int,
-                     guidance: bool = True, out=print, execution: str = "eager") -> dict:
-    """Print one row per client count; returns {clients: figures}."""
+                     guidance: bool = True, out=print, execution: str = "eager", flood_kind: str | None = None) -> dict:
+    """Print one row per client count (each beside a flooding client with `flood_kind`); returns
+    {clients: figures}."""
     out("smgdiff bench server: a real server process; each client plays 30 controls/s (one frame each), "
         f"turning and switching skill every {SKILL_SECONDS:g} s")
     out(f"machine  {machine()}")
     out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
         f"{execution} execution, {transport} transport, {seconds:g} s per row")
     log_dir = tempfile.TemporaryDirectory(prefix="smgdiff-bench-server-")
-    options = ["--max-sessions", str(max(client_counts)), "--stats-every", "3600", "--execution", execution]
+    if flood_kind:
+        out(f"flood    one more client beside each row pipelines {FLOOD_KINDS[flood_kind]}-frame controls, "
+            f"{FLOOD_IN_FLIGHT} unanswered at a time")
+    # A flooder leaves without bye (its session waits out the resume window): one more each row.
+    sessions = max(client_counts) + (len(client_counts) if flood_kind else 0)
+    options = ["--max-sessions", str(sessions), "--stats-every", "3600", "--execution", execution]
     options += [] if guidance else ["--no-guidance"]
     server = ServerProcess(model, Path(log_dir.name) / "serve.log", *options, threads=threads)
     results = {}
@@ -89,10 +135,18 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
             start = threading.Barrier(clients)
             workers = [threading.Thread(target=play_client, args=(address, i, clients, seconds, start, logs[i]))
                        for i in range(clients)]
-            for worker in workers:
+            stop, flooded = threading.Event(), FloodLog()
+            flooder = threading.Thread(target=flood, args=(address, FLOOD_KINDS[flood_kind], stop, flooded)) \
+                if flood_kind else None
+            for worker in workers + ([flooder] if flooder else []):
                 worker.start()
             for worker in workers:
                 worker.join()
+            if flooder:
+                stop.set()
+                flooder.join()
+                if flooded.failure:
+                    raise UserError(f"the flooding client failed: {flooded.failure}")
             failures = [log.failure for log in logs if log.failure]
             if failures:
                 raise UserError(f"{len(failures)} of {clients} clients failed, e.g. {failures[0]}")
@@ -106,6 +160,11 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
             out(ROW.format(clients, figures["controls"], _pair(figures["round_trip_ms"]),
                            _pair(figures["server_tick_ms"]), _pair(figures["generation_ms"]),
                            f"{figures['mean_batch']:.1f}", f"{100 * figures['over_budget']:.1f}%"))
+            if flooder:
+                figures["flood"] = {"sent": flooded.sent, "played": flooded.played, "frames": flooded.frames,
+                                    "rate_limited": flooded.refused}
+                out(f"         flood beside it: {flooded.sent} controls sent, {flooded.played} played "
+                    f"({flooded.frames / seconds:.0f} frames/s), {flooded.refused} answered rate_limited")
     finally:
         server.stop(signal.SIGTERM)
         log_dir.cleanup()

@@ -4,7 +4,7 @@ from pathlib import Path
 import torch
 
 from ..bench.model import run_model_bench
-from ..bench.server import run_server_bench
+from ..bench.server import FLOOD_KINDS, run_server_bench
 from ..bench.train import STAGES, run_train_bench
 from ..bench.transports import run_transport_bench
 from ..errors import UserError
@@ -87,6 +87,10 @@ def register_server(bench_commands):
     server.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
                         help="the server's model execution path (default eager; compile compiles every "
                              "skill's batch-1 generation at start, other batch sizes on first use)")
+    server.add_argument("--flood", choices=sorted(FLOOD_KINDS), metavar="KIND",
+                        help="run every row beside one more client that floods: 'controls' pipelines one-frame "
+                             "controls, 'frames' 45-frame ones, as fast as the server takes them; compare the "
+                             "rows' round trips with a run without it (the server's fairness)")
     server.set_defaults(run=run_server)
 
 
@@ -97,7 +101,7 @@ def run_server(args) -> int:
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
-                     execution=args.execution)
+                     execution=args.execution, flood_kind=args.flood)
     return 0
 
 

@@ -115,6 +115,19 @@ class FrameChunk:
     def count(self) -> int:
         return len(self.root)
 
+    @staticmethod
+    def joined(chunks: list["FrameChunk"]) -> "FrameChunk":
+        """Consecutive chunks of one controller as one (the newest skill and trajectory)."""
+        if len(chunks) == 1:
+            return chunks[0]
+        offsets = np.cumsum([0] + [chunk.count for chunk in chunks[:-1]])
+        arrays = {name: np.concatenate([getattr(chunk, name) for chunk in chunks])
+                  for name in ("root", "rotations", "joints", "ball", "ball_control", "contacts")}
+        return FrameChunk(start_frame=chunks[0].start_frame, skill=chunks[-1].skill, **arrays,
+                          seams=[int(offset) + seam for chunk, offset in zip(chunks, offsets) for seam in chunk.seams],
+                          trajectory=chunks[-1].trajectory, model_ms=sum(chunk.model_ms for chunk in chunks),
+                          batch=max(chunk.batch for chunk in chunks))
+
 
 @dataclass
 class _Generation:
@@ -302,9 +315,12 @@ class Engine:
     def new_controller(self, seed: int = 0, feel: ControlFeel | None = None) -> Controller:
         return Controller(self, seed, feel)
 
-    def step_many(self, requests: list[tuple[Controller, Control, int]]) -> list[FrameChunk]:
+    def step_many(self, requests: list[tuple[Controller, Control, int]],
+                  generations_each: int | None = None) -> list[FrameChunk]:
         """Give each controller its input and play its frames; every generation that falls due at
-        the same point goes through the model in one batch."""
+        the same point goes through the model in one batch. With `generations_each`, a controller
+        stops where it would need one more than that (its chunk then holds fewer frames than asked;
+        the next call carries on from there), so one request's share of a call is bounded."""
         starts, outputs = [], []
         for controller, control, frames in requests:
             if control.skill not in SKILLS:
@@ -315,14 +331,21 @@ class Engine:
             starts.append(controller.frame)
             outputs.append(_Output())
         remaining = [frames for _, _, frames in requests]
+        generations = [0] * len(requests)
         while any(remaining):
             due = [i for i, (controller, _, _) in enumerate(requests)
                    if remaining[i] and controller.needs_generation()]
+            if generations_each is not None:
+                for i in due:
+                    if generations[i] >= generations_each:
+                        remaining[i] = 0
+                due = [i for i in due if remaining[i]]
             if due:
                 began = time.perf_counter()
                 self.generate([requests[i][0] for i in due])
                 milliseconds = (time.perf_counter() - began) * 1000.0
                 for i in due:
+                    generations[i] += 1
                     outputs[i].seams.append(len(outputs[i].frames))
                     outputs[i].model_ms += milliseconds
                     outputs[i].batch = max(outputs[i].batch, len(due))

@@ -28,6 +28,7 @@ IDLE_TIMEOUT_S = 30.0
 MAX_FRAMES_PER_CONTROL = 45         # one generation; fixed by the model, not an option
 MAX_CLIENT_NAME_BYTES = 128
 MAX_ID_BYTES = 256                  # tokens and session ids
+MAX_ERROR_MESSAGE_BYTES = 1024     # an error's message, so no reply grows with what it refuses
 MAX_FEEL_DEPTH = 4                  # nesting of a feel map (speeds -> skill -> pair is 3)
 
 # code -> fatal (too_large is fatal on TCP only: the server decides there).
@@ -36,7 +37,7 @@ ERROR_CODES = {
     "no_session": False, "already_open": False, "bad_config": False, "version_mismatch": True,
     "unauthorized": True, "server_full": True, "too_large": False, "idle_timeout": True,
     "internal": False, "not_reading": True,
-    "shutting_down": True,
+    "shutting_down": True, "rate_limited": False,
 }
 
 
@@ -209,6 +210,21 @@ class Str:
 
     def encode(self, value):
         return str(value)
+
+
+class Token(Str):
+    """hello.token: any wrong one, of whatever type or size, is `unauthorized` (fatal), so a
+    connection cannot try tokens without limit behind non-fatal type errors."""
+
+    def __init__(self):
+        super().__init__(max_bytes=MAX_ID_BYTES)
+
+    def decode(self, value, path):
+        try:
+            return super().decode(value, path)
+        except ProtocolError:
+            raise ProtocolError("unauthorized", f"{path} must be the server's token (a str); got "
+                                f"{type_name(value)}") from None
 
 
 class Bool:
@@ -398,7 +414,7 @@ class Hello(Message):
     TYPE: ClassVar[str] = "hello"
     version: str = wire(Str(max_bytes=16, pattern=VERSION_FORM))
     client: str = wire(Str(max_bytes=MAX_CLIENT_NAME_BYTES))
-    token: str | None = wire(Str(max_bytes=MAX_ID_BYTES), default=None)
+    token: str | None = wire(Token(), default=None)
     seed: int = wire(SEED, default=0)
     feel: dict | None = wire(FeelChanges(), default=None)
     resume: str | None = wire(Str(max_bytes=MAX_ID_BYTES), default=None)
@@ -454,6 +470,7 @@ class Limits:
     max_sessions: int = wire(COUNT)
     idle_timeout_s: float = wire(Float(0.0))
     max_frames_per_control: int = wire(COUNT)
+    max_waiting: int | None = wire(COUNT, default=None)   # requests waiting per connection (since 1.1)
 
 
 @dataclass(kw_only=True)
@@ -474,14 +491,20 @@ class Welcome(Message):
     feel: dict = wire(PlainMap())
     limits: Limits = wire(Nested(Limits))
     feel_schema: tuple[dict, ...] | None = wire(ListOf(PlainMap()), default=None)  # since 1.1
+    # Why hello.resume did not resume (RESUME_FAILURES); absent when it did or none was asked.
+    resume_failed: str | None = wire(Str(), default=None)
+
+
+RESUME_FAILURES = ("ended", "in_use", "server_restarted")
 
 
 def build_welcome(*, server: str, model: ModelIds, session: str, resumed: bool, seed: int, feel: dict,
-                  limits: Limits) -> Welcome:
+                  limits: Limits, resume_failed: str | None = None) -> Welcome:
     """A welcome carrying this build's model facts: skeleton, fps, skills, ball, the feel's schema."""
     return Welcome(version=VERSION, server=server, model=model, session=session, resumed=resumed, seed=seed,
                    fps=FPS, joint_names=JOINT_NAMES, parents=PARENTS, rest_offsets=REST_OFFSETS.numpy(),
-                   skills=SKILLS, ball_radius=BALL_RADIUS, feel=feel, limits=limits, feel_schema=feel_schema())
+                   skills=SKILLS, ball_radius=BALL_RADIUS, feel=feel, limits=limits, feel_schema=feel_schema(),
+                   resume_failed=resume_failed)
 
 
 @dataclass(kw_only=True)
@@ -560,7 +583,10 @@ class Error(Message):
 
     @staticmethod
     def of(error: ProtocolError, fatal: bool | None = None) -> "Error":
-        return Error(code=error.code, message=error.message, seq=error.seq,
+        message = error.message
+        if len(message.encode()) > MAX_ERROR_MESSAGE_BYTES:   # e.g. a feel of 100,000 unknown keys, listed
+            message = message.encode()[:MAX_ERROR_MESSAGE_BYTES - 40].decode(errors="ignore") + " ... (cut to the limit)"
+        return Error(code=error.code, message=message, seq=error.seq,
                      fatal=ERROR_CODES[error.code] if fatal is None else fatal)
 
 

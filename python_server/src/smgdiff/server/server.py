@@ -2,10 +2,15 @@
 a session per client, and every control that is due in a tick played through the model as one
 batch.
 
-A tick: wait for input, read everything that arrived, then answer each connection's requests
-in the order they came. Requests other than `control` are answered as they come up; controls
-are gathered one per session per round, and each round is one `Engine.step_many` call, so a
-session that sent several controls gets them played in order, one per round.
+A tick: wait for input (not at all while requests wait), read what arrived, then answer each
+connection's requests in the order they came, up to its next control; the controls so reached,
+one per session, are one round: one `Engine.step_many` call, in which each plays until it would
+need a second generation (a longer control goes on in the next rounds, its reply sent when it
+is all played). One round per tick, so a session that sent many controls, or long ones, gets
+one generation's worth per tick, as every other session does, and the loop reads again between
+rounds: a flood waits its turn instead of holding everyone's.
+A connection keeps at most MAX_WAITING requests waiting; one more is answered at once with
+`rate_limited` and not played (protocol/PROTOCOL.md section 7).
 Nothing a client sends can stop the loop: each request is answered (or refused) on its own.
 """
 import hmac
@@ -37,6 +42,8 @@ log = logging.getLogger("smgdiff.server")
 
 SERVER_NAME = f"smgdiff-rt {__version__}"
 READ_BUDGET = 4096       # reads per socket per tick, so a flood cannot hold back the replies
+MAX_WAITING = 64         # requests a connection may have waiting for their replies
+GENERATIONS_PER_ROUND = 1   # a session's share of a round: a longer control goes on next round
 MAX_WAIT_S = 0.25        # the loop wakes at least this often (stop signals, idle timeouts)
 
 
@@ -77,6 +84,7 @@ class Session:
     opened: float
     connection: "Connection | None" = None
     controls: int = 0
+    detached: float | None = None    # when its connection closed; resumable until the idle timeout
     unplayable_logged: bool = False
 
 
@@ -88,12 +96,23 @@ class Connection:
     last_seen: float
     session: Session | None = None
     queue: deque = field(default_factory=deque)     # (arrival time, Message or ProtocolError)
+    turn: "Turn | None" = None                      # the control being played, round by round
     open: bool = True
 
     @property
     def name(self) -> str:
         session = f" session {self.session.id[:8]}" if self.session else ""
         return f"{self.peer.transport} {self.address} [{self.peer.identity.hex()}]{session}"
+
+
+@dataclass
+class Turn:
+    """A control being played: over several rounds when its frames need more than
+    GENERATIONS_PER_ROUND generations; its reply goes when all are played."""
+    arrival: float
+    control: Control
+    left: int                                        # frames still to play
+    chunks: list = field(default_factory=list)       # FrameChunks played so far
 
 
 def percentiles(values: list[float]) -> str:
@@ -124,10 +143,33 @@ class Stats:
                      sessions, connections)
         self.batches, self.reply_ms, self.step_ms, self.last_log = [], [], [], now
 
+    def error_counts(self) -> str:
+        return ", ".join(f"{code} {count}" for code, count in sorted(self.errors.items())) or "none"
+
     def summary(self) -> str:
-        errors = ", ".join(f"{code} {count}" for code, count in sorted(self.errors.items())) or "none"
+        errors = self.error_counts()
         return (f"served {time.monotonic() - self.started:.0f} s: {self.sessions} sessions, {self.controls} "
                 f"controls, {self.frames} frames; errors: {errors}")
+
+
+class LineBudget:
+    """At most `per_second` log lines a second on average (bursts of `burst`): a flood of bad
+    messages is answered in full but cannot fill the disk with its log; what was left out is
+    counted in the periodic statistics line."""
+
+    def __init__(self, per_second: float = 20.0, burst: float = 100.0):
+        self.per_second, self.burst = per_second, burst
+        self.tokens, self.last, self.suppressed = burst, time.monotonic(), 0
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.per_second)
+        self.last = now
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        self.suppressed += 1
+        return False
 
 
 def frames_message(control: Control, chunk: FrameChunk, arrival: float) -> Frames:
@@ -168,11 +210,16 @@ class Server:
         for endpoint in self.endpoints.values():
             self.poller.register(endpoint.socket, zmq.POLLIN)
         self.limits = Limits(max_message_bytes=settings.max_message_bytes, max_sessions=settings.max_sessions,
-                             idle_timeout_s=settings.idle_timeout_s, max_frames_per_control=MAX_FRAMES_PER_CONTROL)
+                             idle_timeout_s=settings.idle_timeout_s, max_frames_per_control=MAX_FRAMES_PER_CONTROL,
+                             max_waiting=MAX_WAITING)
         self.connections: dict[Peer, Connection] = {}
         self.sessions: dict[str, Session] = {}
         self.stats = Stats()
         self.stopping = False
+        # Every session id ends with this run's own mark, so a resume after a restart is told
+        # apart from one of a session that ended.
+        self.instance = secrets.token_hex(4)
+        self.error_lines = LineBudget()
         self.handlers = {Hello: self.on_hello, Control: self.on_control, Config: self.on_config,
                          Reset: self.on_reset, Ping: self.on_ping, Bye: self.on_bye}
 
@@ -211,6 +258,8 @@ class Server:
             if connection.session is not None:
                 self.refuse(connection, ProtocolError("shutting_down", "the server is shutting down; this "
                                                       "session cannot be resumed: start a new one when it is back"))
+        for session in list(self.sessions.values()):   # those whose connection had gone
+            self.end(session, repr(session.client), "the server stopped")
 
     def close(self) -> None:
         for endpoint in self.endpoints.values():
@@ -218,7 +267,8 @@ class Server:
         self.context.term()
 
     def tick(self) -> None:
-        self.poller.poll(MAX_WAIT_S * 1000)
+        waiting = any(connection.queue or connection.turn for connection in self.connections.values())
+        self.poller.poll(0 if waiting else MAX_WAIT_S * 1000)
         now = time.monotonic()
         for endpoint in self.endpoints.values():
             for event in endpoint.receive(READ_BUDGET):
@@ -228,6 +278,10 @@ class Server:
         self.expire_idle(now)
         if now - self.stats.last_log >= self.settings.stats_every_s:
             self.stats.log_period(now, len(self.sessions), len(self.connections))
+            if self.error_lines.suppressed:
+                log.warning("%d more error lines left out of the log in the last %.0f s (errors so far: %s)",
+                            self.error_lines.suppressed, self.settings.stats_every_s, self.stats.error_counts())
+                self.error_lines.suppressed = 0
 
     # -- input ----------------------------------------------------------------------------------
 
@@ -242,10 +296,16 @@ class Server:
         if event.kind == "opened":   # a ZeroMQ peer shows itself in its hello's log line instead
             log.info("%s connected", connection.name)
         connection.last_seen = now
-        if event.kind == "message":
-            connection.queue.append((now, self.parse(event.payload)))
-        elif event.kind == "refused":
-            connection.queue.append((now, event.error))
+        if event.kind not in ("message", "refused"):
+            return
+        request = self.parse(event.payload) if event.kind == "message" else event.error
+        if len(connection.queue) >= MAX_WAITING and not isinstance(request, FramingError):
+            self.refuse(connection, ProtocolError(
+                "rate_limited", f"{MAX_WAITING} requests of this connection are waiting for their replies; this "
+                f"{getattr(request, 'TYPE', 'message')} was not acted on: wait for replies before sending more",
+                getattr(request, "seq", None)))
+            return
+        connection.queue.append((now, request))
 
     @staticmethod
     def parse(payload: bytes) -> Message | ProtocolError:
@@ -257,22 +317,29 @@ class Server:
     # -- answering, in arrival order --------------------------------------------------------------
 
     def answer_all(self) -> None:
-        while True:
-            batch = []
-            for connection in list(self.connections.values()):
-                due = self.answer_until_control(connection)
-                if due:
-                    batch.append((connection, *due))
-            if not batch:
-                return
+        """One round: each connection's requests up to its next control, then those controls."""
+        batch = []
+        for connection in list(self.connections.values()):
+            turn = self.answer_until_control(connection)
+            if turn:
+                batch.append((connection, turn))
+        if batch:
             self.play(batch)
 
-    def answer_until_control(self, connection: Connection):
-        """Answers queued requests up to the next control of a session; returns that control."""
+    def answer_until_control(self, connection: Connection) -> Turn | None:
+        """Answers queued requests up to the next control of a session; returns its turn (the
+        one still being played first)."""
+        if connection.turn is not None:
+            connection.last_seen = time.monotonic()
+            return connection.turn
         while connection.open and connection.queue:
             arrival, request = connection.queue.popleft()
+            # The idle clock runs while nothing waits: a session whose controls are still being
+            # played in turn is not idle.
+            connection.last_seen = time.monotonic()
             if isinstance(request, Control) and connection.session is not None:
-                return arrival, request
+                connection.turn = Turn(arrival, request, request.frames)
+                return connection.turn
             self.answer(connection, request)
         if connection.open and connection.session is None and not self.connected(connection):
             # A ZeroMQ peer without a session holds nothing; it comes back with its next message.
@@ -300,7 +367,8 @@ class Server:
 
     def refuse(self, connection: Connection, error: ProtocolError) -> None:
         fatal = ERROR_CODES[error.code] or isinstance(error, FramingError)
-        log.warning("%s: %s%s: %s", connection.name, error.code, " (fatal)" if fatal else "", error.message)
+        if self.error_lines.take():
+            log.warning("%s: %s%s: %s", connection.name, error.code, " (fatal)" if fatal else "", error.message)
         self.stats.errors[error.code] += 1
         self.send(connection, Error.of(error, fatal))
         if fatal:
@@ -318,6 +386,9 @@ class Server:
     def abandon(self, connection: Connection) -> None:
         """A client that lets its replies pile up unread is ended: its last message, past the
         full queue, is the fatal error that says so, and its connection closes after it."""
+        if connection.session is None and not self.connected(connection):
+            self.forget(connection)   # a ZeroMQ peer with no session: its replies are dropped until it reads
+            return
         error = ProtocolError("not_reading", "the server ended this session: its replies went unread until its "
                               "send queue was full; read each reply as it comes (a client that stops reading "
                               "holds replies the server cannot send)")
@@ -342,37 +413,40 @@ class Server:
                                 "for its token")
         if connection.session is not None:
             raise ProtocolError("already_open", "this connection has a session already; send bye first")
-        session = self.take_over(hello.resume, connection) if hello.resume else None
+        session, resume_failed = self.take_over(hello.resume, connection) if hello.resume else (None, None)
         resumed = session is not None
         if session is None:
             if len(self.sessions) >= self.settings.max_sessions:
                 raise ProtocolError("server_full", f"all {self.settings.max_sessions} sessions are in use; "
                                     "try again later")
             feel = feel_change(lambda: ControlFeel().updated(hello.feel)) if hello.feel else None
-            session = Session(secrets.token_hex(16), hello.client, self.engine.new_controller(hello.seed, feel),
-                              time.monotonic())
+            session = Session(secrets.token_hex(16) + self.instance, hello.client,
+                              self.engine.new_controller(hello.seed, feel), time.monotonic())
             self.sessions[session.id] = session
             self.stats.sessions += 1
-        session.connection, connection.session = connection, session
+        session.connection, connection.session, session.detached = connection, session, None
         controller = session.controller
         self.send(connection, build_welcome(
             server=SERVER_NAME, model=ModelIds(**self.engine.model_ids), session=session.id, resumed=resumed,
-            seed=controller.seed, feel=controller.feel.to_dict(), limits=self.limits))
-        log.info("%s: %s for %r (seed %d)", connection.name, "resumed" if resumed else "opened", hello.client,
-                 controller.seed)
+            seed=controller.seed, feel=controller.feel.to_dict(), limits=self.limits, resume_failed=resume_failed))
+        log.info("%s: %s for %r (seed %d, frame %d)%s", connection.name, "resumed" if resumed else "opened",
+                 hello.client, controller.seed, controller.frame,
+                 f"; resume refused: {resume_failed}" if resume_failed else "")
 
-    def take_over(self, session_id: str, connection: Connection) -> Session | None:
-        """The session `session_id` for a reconnected client, unless it is gone or a live TCP or
-        WebSocket connection holds it. A ZeroMQ peer cannot be seen to go, so its session moves over."""
+    def take_over(self, session_id: str, connection: Connection) -> tuple[Session | None, str | None]:
+        """The session `session_id` for a reconnected client, or None and why not (RESUME_FAILURES):
+        it ended (or never was), a live TCP or WebSocket connection holds it, or it is from an
+        earlier run of the server. A ZeroMQ peer cannot be seen to go, so its session moves over."""
         session = self.sessions.get(session_id)
         if session is None:
-            return None
+            restarted = len(session_id) == 32 + len(self.instance) and not session_id.endswith(self.instance)
+            return None, "server_restarted" if restarted else "ended"
         holder = session.connection
         if holder is not None and holder.open:
             if self.connected(holder):
-                return None
+                return None, "in_use"
             holder.session = None
-        return session
+        return session, None
 
     def on_control(self, connection: Connection, control: Control) -> None:
         self.session_of(connection, control)   # controls of sessions go to play(); this refuses
@@ -397,15 +471,24 @@ class Server:
     # -- playing controls -----------------------------------------------------------------------
 
     def play(self, batch: list) -> None:
-        """One round: one control for each session in `batch`, through the engine at once."""
-        requests = [(connection.session.controller, Input(tuple(control.direction), control.intensity, control.skill),
-                     control.frames) for connection, _, control in batch]
+        """One round: each session's turn in `batch` through the engine at once, up to one
+        generation each; a turn whose frames are all played is answered."""
+        requests = [(connection.session.controller,
+                     Input(tuple(turn.control.direction), turn.control.intensity, turn.control.skill), turn.left)
+                    for connection, turn in batch]
         began = time.perf_counter()
         chunks = self.step(requests)
         self.stats.step_ms.append((time.perf_counter() - began) * 1000.0)
         self.stats.batches.append(len(batch))
-        for (connection, arrival, control), chunk in zip(batch, chunks):
-            self.guarded(connection, control, lambda: self.send_frames(connection, arrival, control, chunk))
+        for (connection, turn), chunk in zip(batch, chunks):
+            if not isinstance(chunk, Exception):
+                turn.chunks.append(chunk)
+                turn.left -= chunk.count
+                if turn.left > 0:
+                    continue   # its next round plays on
+                chunk = FrameChunk.joined(turn.chunks)
+            connection.turn = None
+            self.guarded(connection, turn.control, lambda: self.send_frames(connection, turn.arrival, turn.control, chunk))
 
     def send_frames(self, connection: Connection, arrival: float, control: Control, chunk) -> None:
         if isinstance(chunk, Exception):
@@ -428,7 +511,7 @@ class Server:
         """step_many for all; if that fails, each session alone, so a bad session fails alone
         (its exception takes the place of its chunk)."""
         try:
-            return self.engine.step_many(requests)
+            return self.engine.step_many(requests, GENERATIONS_PER_ROUND)
         except Exception as error:
             if len(requests) == 1:
                 return [error]
@@ -436,7 +519,7 @@ class Server:
         results = []
         for request in requests:
             try:
-                results.append(self.engine.step_many([request])[0])
+                results.append(self.engine.step_many([request], GENERATIONS_PER_ROUND)[0])
             except Exception as error:
                 results.append(error)
         return results
@@ -445,12 +528,15 @@ class Server:
 
     def end_session(self, connection: Connection, reason: str) -> None:
         session = connection.session
-        if session is None:
-            return
+        if session is not None:
+            connection.session = None
+            self.end(session, connection.name, reason)
+
+    def end(self, session: Session, name: str, reason: str) -> None:
         del self.sessions[session.id]
-        session.connection = connection.session = None
+        session.connection = None
         unplayable = session.controller.unplayable_generations
-        log.info("%s: session %s ended (%s) after %d controls, %.0f s%s", connection.name, session.id[:8], reason,
+        log.info("%s: session %s ended (%s) after %d controls, %.0f s%s", name, session.id[:8], reason,
                  session.controls, time.monotonic() - session.opened,
                  f"; {unplayable} of its generations were not finite and were not played" if unplayable else "")
 
@@ -464,6 +550,7 @@ class Server:
     def forget(self, connection: Connection) -> None:
         connection.open = False
         connection.queue.clear()
+        connection.turn = None
         self.connections.pop(connection.peer, None)
 
     def connected(self, connection: Connection) -> bool:
@@ -479,13 +566,20 @@ class Server:
             log.info("%s closed (%s)", connection.name, reason)
 
     def drop(self, connection: Connection, reason: str) -> None:
-        """The peer is gone, or must be treated as gone."""
-        self.end_session(connection, reason)
+        """The peer is gone: its session waits, resumable, for the idle timeout (a network blip
+        must not send the player back to the origin)."""
+        session = connection.session
         self.disconnect(connection)
-        log.info("%s dropped (%s)", connection.name, reason)
+        log.info("%s dropped (%s)%s", connection.name, reason, f"; session {session.id[:8]} resumable for "
+                 f"{self.settings.idle_timeout_s:g} s" if session else "")
+        if session is not None:
+            session.connection = connection.session = None
+            session.detached = time.monotonic()
 
     def expire_idle(self, now: float) -> None:
         limit = self.settings.idle_timeout_s
+        for session in [s for s in self.sessions.values() if s.detached is not None and now - s.detached > limit]:
+            self.end(session, f"{session.client!r}", f"not resumed within {limit:g} s of its connection closing")
         for connection in list(self.connections.values()):
             if now - connection.last_seen > limit and (connection.session or self.connected(connection)):
                 self.refuse(connection, ProtocolError("idle_timeout", f"no message for {limit:g} s; send ping "

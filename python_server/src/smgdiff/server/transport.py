@@ -30,7 +30,8 @@ log = logging.getLogger("smgdiff.server")
 # read, refused with `too_large`, and the connection goes on.
 ZMQ_HARD_LIMIT_FACTOR = 16
 SEND_QUEUE_MESSAGES = 1000      # per ZeroMQ peer; a client that lets more pile up is not reading
-SEND_BUFFER_BYTES = 4 << 20     # per TCP connection, beyond what the system buffers; likewise
+SEND_BUFFER_BYTES = 1 << 20     # per TCP connection, beyond the system's buffer; likewise
+SOCKET_SEND_BUFFER = 256 << 10  # the system's send buffer per TCP connection (fixed: no autotuning to MBs)
 CLOSE_LINGER_MS = 200           # at shutdown, time to flush the last replies
 CLOSE_GRACE_S = 30.0            # a closing connection's last replies wait this long to be read
 DRAIN_S = 2.0                   # after the last byte out, how long the client's own close is awaited
@@ -227,6 +228,7 @@ class TcpEndpoint:
                 break
             connection.setblocking(False)
             connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            connection.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SOCKET_SEND_BUFFER)
             number = next(self.numbers).to_bytes(8, "big")
             stream = self.streams[number] = _Stream(number, connection, f"{address[0]}:{address[1]}",
                                                     FrameReader(self.max_message_bytes))

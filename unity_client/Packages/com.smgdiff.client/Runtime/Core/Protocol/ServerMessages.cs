@@ -371,5 +371,6 @@ namespace SMGDiff.Core.Protocol
         public const string Internal = "internal";
         public const string NotReading = "not_reading";
         public const string ShuttingDown = "shutting_down";
+        public const string RateLimited = "rate_limited";
     }
 }
