@@ -1,4 +1,4 @@
-"""The physics checks on the ball (smgdiff.eval.ball_checks): each on constructed motion with a
+"""The physics checks on the ball (smgdiff.motion.ball_checks): each on constructed motion with a
 known answer, and on the built-in dataset, which must read (near) zero."""
 import math
 
@@ -8,7 +8,7 @@ import torch
 
 from smgdiff.data.soccerx import read_tree
 from smgdiff.data.synth.dataset import write_dataset
-from smgdiff.eval.ball_checks import (NEAR_FOOT_DISTANCE, ball_on_foot_share, free_flight_deviation,
+from smgdiff.motion.ball_checks import (NEAR_FOOT_DISTANCE, ball_on_foot_share, free_flight_deviation,
                                       ghost_touches, near_foot, strike_figures, touch_distance,
                                       unexplained_velocity_change)
 from smgdiff.motion.clip import BALL_RADIUS, FPS

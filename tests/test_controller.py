@@ -210,25 +210,56 @@ def test_a_loose_ball_moves_by_physics_and_the_past_carries_it(engine):
     assert torch.allclose(past[-1, Slices.BALL_WEIGHT], reach)
 
 
-def test_a_model_that_lets_the_ball_go_hands_it_to_physics(engine):
-    """From the frame the model lets go, physics moves the ball, starting with the velocity the
-    model gives it on that frame (a strike), from where the model last placed it."""
+def foot_at_the_ball(generation, ball, frames):
+    """Put the generation's right foot joint just behind `ball` on `frames`, and every foot joint
+    far from it elsewhere (the tiny model's poses are random)."""
+    from smgdiff.skeleton import FOOT_JOINTS, JOINT_INDEX
+    generation.joints[:, list(FOOT_JOINTS)] = np.asarray(ball, np.float32) + np.float32(5.0)
+    generation.joints[frames, JOINT_INDEX["r_foot"]] = np.asarray(ball) - [0.0, 0.0, BALL_RADIUS + 0.02]
+
+
+def test_a_foot_keeps_the_ball_then_strikes_it_and_physics_flies_it(engine):
+    """The model keeps the ball at a foot for three frames, then its ball leaves the foot with
+    14 m/s in its velocity rows: the played ball stays with the model while the foot is at it,
+    leaves the foot with the rows' velocity, and flies by physics; the model's past carries it."""
     controller = engine.new_controller(seed=0)
     controller.step(FORWARD, 1)
     generation = controller.generation
-    generation.ball_in_reach = True
-    generation.ball[:] = controller.ball_position            # the model holds the ball at the feet ...
+    controller.balls.has_ball[:] = True
+    ball = controller.ball_position.copy()
+    generation.ball[:] = ball
     generation.ball_weight[:] = 0.6
-    generation.ball_weight[3:] = 0.0                         # ... and lets go after frame 2,
-    generation.ball_velocity[3] = (1.0, 3.0, 14.0)           # kicking it
+    generation.ball[4:] += [0.0, 0.0, 0.3]                   # the model's ball leaves the foot ...
+    generation.ball_velocity[4] = (1.0, 3.0, 14.0)           # ... with a kick in its rows
+    foot_at_the_ball(generation, ball, slice(0, 4))
     chunk = controller.step(FORWARD, 6)
-    assert np.all(chunk.ball_control[:2] > 0) and np.all(chunk.ball_control[2:] == 0)
-    position, velocity = generation.ball[2].astype(np.float64), generation.ball_velocity[3].astype(np.float64)
-    position[1] = max(position[1], BALL_RADIUS)
-    for index in range(2, 6):
+    assert np.allclose(chunk.ball[:3], ball, atol=1e-5) and np.all(chunk.ball_control > 0)
+    position, velocity = ball, generation.ball_velocity[4].astype(np.float64)
+    for index in range(3, 6):
         position, velocity = advance_free_ball(position, velocity)
         assert np.allclose(chunk.ball[index], position, atol=1e-5)
-    assert float(np.linalg.norm(chunk.ball[5] - chunk.ball[1])) > 1.5     # 4 frames at about 14 m/s
+    assert float(np.linalg.norm(chunk.ball[5] - chunk.ball[2])) > 1.2     # 3 frames at about 14 m/s
+    past = decode_features(controller.history[-1:], engine.skeleton).ball[0].numpy()
+    assert np.allclose(past, chunk.ball[5], atol=1e-4)
+
+
+def test_a_ball_the_model_moves_with_no_foot_at_it_stays_where_it_lies(engine):
+    """The model sends its ball off at 6 m/s with no foot near: the played ball lies where it was,
+    and the past the next generation sees has it there."""
+    controller = engine.new_controller(seed=0)
+    controller.step(FORWARD, 1)
+    generation = controller.generation
+    controller.balls.has_ball[:] = True
+    ball = controller.ball_position.copy()
+    generation.ball[:] = ball + np.arange(45)[:, None] * [0.2, 0.0, 0.0]
+    generation.ball_weight[:] = 0.6
+    generation.ball_velocity[:] = (6.0, 0.0, 0.0)
+    foot_at_the_ball(generation, ball, slice(0, 0))
+    chunk = controller.step(FORWARD, 5)
+    assert np.allclose(chunk.ball, ball, atol=1e-6) and np.all(chunk.ball_control > 0)
+    past = decode_features(controller.history[-5:], engine.skeleton).ball.numpy()
+    known = np.isfinite(past).all(axis=-1)              # the tiny model's root may leave the ball's reach
+    assert known.sum() >= 3 and np.allclose(past[known], ball, atol=1e-4)
 
 
 def test_live_feel_changes_are_checked(engine):
@@ -268,10 +299,12 @@ def test_a_lofted_ball_rises_as_gravity_allows_bounces_lower_and_stays_above_the
 def test_the_ball_the_model_moves_never_sinks_into_the_pitch(engine):
     controller = engine.new_controller(seed=0)
     controller.step(FORWARD, 1)
-    controller.generation.ball_in_reach = True
-    controller.generation.ball[:] = controller.ball_position
+    controller.balls.has_ball[:] = True
+    ball = controller.ball_position.copy()
+    controller.generation.ball[:] = ball
     controller.generation.ball_weight[:] = 0.6
     controller.generation.ball[:, 1] = -0.3
+    foot_at_the_ball(controller.generation, ball, slice(None))
     chunk = controller.step(FORWARD, 5)
     assert np.all(chunk.ball_control > 0) and np.allclose(chunk.ball[:, 1], BALL_RADIUS)
 
@@ -313,7 +346,7 @@ def test_an_off_the_ball_move_leaves_the_ball_to_physics(engine):
     engine.pipeline.future_motion = spy
     try:
         chunk = controller.step(Control((0.0, 1.0), 1.0, "move"), 10)
-        assert not controller.generation.ball_in_reach
+        assert not controller.balls.has_ball.any()
         assert np.all(chunk.ball_control == 0)
         assert np.allclose(chunk.ball, start, atol=1e-6)            # at rest, untouched by the model
         past = shown[-1]
@@ -321,7 +354,7 @@ def test_an_off_the_ball_move_leaves_the_ball_to_physics(engine):
             assert torch.equal(past[..., rows], torch.zeros_like(past[..., rows]))
         controller.reset()
         controller.step(FORWARD, 1)
-        assert controller.generation.ball_in_reach
+        assert controller.balls.has_ball.all()
         assert float(shown[-1][0, -1, Slices.BALL_WEIGHT]) > 0      # a dribble sees the ball
     finally:
         engine.pipeline.future_motion = real

@@ -72,6 +72,33 @@ def test_guidance_brings_the_foot_to_a_missed_ball(missed_touch, wrt):
         assert torch.allclose(guided[..., untouched], plain[..., untouched], atol=1e-6)
 
 
+def test_guidance_pulls_the_foot_to_the_played_ball_where_one_is_given(missed_touch):
+    """The model's own ball is at the foot (the true window), the played ball lies 30 cm to the
+    side: the "played" target brings the foot towards the played ball at the model's contact
+    events; the paper's "model" target does not (it pulls to the model's ball)."""
+    from smgdiff.motion.features import decode_ball
+    stats, truth, missed = missed_touch
+    played_path = decode_ball(stats.denormalise(missed)[0])[0][None]
+    follow = lambda x_t, t, condition: truth + (x_t - truth) * (t == 0).float()[:, None, None]  # noqa: E731
+
+    def run(target):
+        sampler = Sampler(Schedule(8))
+        ContactGuidance(stats, config=GuidanceConfig(step_rule="polyak", target=target)).attach(sampler)
+        return sampler.sample(follow, tuple(truth.shape), None, generator=torch.Generator().manual_seed(0),
+                              ball_path=played_path)
+    plain = sample(truth, denoiser=follow)
+    played = ContactGuidance(stats, config=GuidanceConfig(target="played"))
+    events, _ = played.events_and_distance(truth)
+
+    def to_played(x0):
+        _, distance = played.events_and_distance(x0, played_path)
+        return float((distance * events).sum() / events.sum())
+    assert to_played(run("played")) < 0.75 * to_played(plain)
+    assert to_played(run("model")) > 0.95 * to_played(plain)
+    with pytest.raises(ValueError, match="target must be one of"):
+        GuidanceConfig(target="elsewhere")
+
+
 def test_the_dsg_step_keeps_the_length_of_the_noise_step(missed_touch):
     stats, _, missed = missed_touch
     guidance = ContactGuidance(stats, config=GuidanceConfig(step_rule="dsg"))

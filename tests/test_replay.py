@@ -122,6 +122,38 @@ def test_the_report_measures_how_fast_the_ball_flies_near_a_shot():
     assert check(figures) and not check(never)
 
 
+def test_the_report_reads_the_ball_physics_of_the_served_frames():
+    """A foot strikes a lying ball at frame 20 and it flies by free-ball physics: no ghost touch,
+    a straight flight, the strike's speed. The same ball turned sideways by 90 degrees in the air
+    with no foot near (as the model's own ball did): ghost touches, a bent flight, and the
+    assertions say so."""
+    from smgdiff.motion.physics import free_flight
+    from smgdiff.skeleton import JOINT_INDEX
+    frames = 60
+    joints = np.full((frames, 24, 3), 30.0)
+    ball = np.zeros((frames, 3))
+    ball[:, 1] = 0.11
+    ball[:21, 2] = 1.0
+    ball[21:] = free_flight(ball[20], np.array([0.0, 4.0, 20.0]), frames - 21)
+    joints[:21, JOINT_INDEX["r_foot"]] = ball[:21] - [0.0, 0.0, 0.13]      # the foot at the ball to the strike
+    joints[:, JOINT_INDEX["l_foot"]] = [0.2, 0.02, 0.9]                      # the support foot planted
+    straight = measure(frames_of(joints, ball, ["shoot"] * frames), budget_ms=33.3)
+    bent_ball = ball.copy()
+    bent_ball[31:] = free_flight(ball[30], np.array([15.0, 2.0, 0.0]), frames - 31)
+    bent = measure(frames_of(joints, bent_ball, ["shoot"] * frames), budget_ms=33.3)
+    assert straight["ghost_touches"] == 0 and straight["ghost_checked_frames"] > 30
+    assert straight["flight_deviation_m"] < 1e-4 and straight["flight_stretches"] == 1
+    assert straight["strike"]["release_speed_m_s"] == pytest.approx(20.4, abs=0.3)
+    assert straight["strike"]["flight_bend_deg"] < 0.01 and straight["strike"]["support_foot_m_s"] == 0.0
+    assert straight["ball_on_foot"] == pytest.approx(21 / 60, abs=0.02)
+    assert bent["ghost_touches"] >= 1 and bent["flight_deviation_m"] > 1.0 and bent["strike"]["flight_bend_deg"] > 45
+    wanted = Assertions(max_ghost_touches=0, max_flight_deviation_m=0.01, min_strike_speed_m_s=12.0,
+                        max_strike_bend_deg=1.0)
+    assert all(check["passed"] for check in check_assertions(wanted, straight))
+    failed = {check["assertion"] for check in check_assertions(wanted, bent) if not check["passed"]}
+    assert failed == {"max_ghost_touches", "max_flight_deviation_m", "max_strike_bend_deg"}
+
+
 def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     assert main(["bench", "server", "--model", str(tiny_model_dir), "--clients", "1", "3", "--seconds", "1"]) == 0
     printed = capsys.readouterr().out

@@ -6,7 +6,9 @@ section 8), one control per frame at 30 fps, as the Unity client's recorder writ
 Each script is a list of (seconds, direction, intensity, skill) held in turn, plus timed
 config, reset and ping events. The assertions are what `make test` checks on every replay; the
 thresholds leave room above what the shipped model gives (see the replay reports), so a model
-or server change that breaks the motion fails them.
+or server change that breaks the motion fails them. The ball's are the data's own figures (the
+evaluation's physics checks read them on the built-in set): no ghost touch, and no free flight
+off its ballistic path by a centimetre (the data's are off by 0.03 mm at most).
 """
 import math
 from pathlib import Path
@@ -39,6 +41,9 @@ SCRIPTS = {
         "extra": [],
         "skills": ["dribble", "trick", "shoot", "celebrate", "stand"], "travel": 3.0,
         "shot_speed": 8.0,     # the shot strikes: a dribbled ball moves at 2-5 m/s
+        # ... and strikes as the data does: the data's strikes leave at 15-30 m/s in a flight
+        # that does not turn (its bend is under 0.001 degrees); 12 m/s and 1 degree leave room
+        "strike_speed": 12.0, "strike_bend": 1.0,
     },
     "runs-and-stand": {
         "seed": 3,
@@ -66,7 +71,9 @@ def recording(name: str, script: dict) -> Recording:
         seed=script["seed"], expect=Expect(protocol="1.0", fps=FPS, skills=tuple(script["skills"])),
         assertions=Assertions(finite=True, min_height_m=-0.1, max_foot_slide=3.0, max_contact_distance_m=0.5,
                               skills_played=tuple(script["skills"]), min_travel_m=script["travel"],
-                              min_shot_ball_speed_m_s=script.get("shot_speed")))
+                              min_shot_ball_speed_m_s=script.get("shot_speed"), max_ghost_touches=0,
+                              max_flight_deviation_m=0.01, min_strike_speed_m_s=script.get("strike_speed"),
+                              max_strike_bend_deg=script.get("strike_bend")))
     return Recording(header, events)
 
 

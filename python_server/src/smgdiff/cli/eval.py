@@ -4,6 +4,7 @@ from pathlib import Path
 
 from ..data.splits import GROUPS
 from ..errors import UserError
+from ..eval.ball_rules import compare_ball_rules
 from ..eval.contacts import compare_contacts
 from ..eval.features import EVALUATOR_FILE
 from ..eval.harness import DEFAULT_SUBSET, EvalSettings, evaluate_true_trajectories, prepare
@@ -82,6 +83,21 @@ def register(commands):
     add_condition_options(contacts, DEFAULT_SUBSET)
     contacts.add_argument("--json", metavar="OUT", type=Path, help="also write the figures to this JSON file")
     contacts.set_defaults(run=run_contacts)
+    ball = subcommands.add_parser(
+        "ball", help="the ways of playing the ball (physics with the model's touches, or the model's carried ball)",
+        description="Run SMGDiff as the server runs it on the chosen split's segments once per ball rule "
+                    "(smgdiff.motion.played_ball: 'touches', the default: free-ball physics always moves the "
+                    "ball and the model only touches it where a foot is at it; 'carried': the model's own ball "
+                    "while it has it), with the same noise, and print the motion's headline figures and the ball "
+                    "physics checks (ghost touches, bent flights, ball on foot per skill, strikes), each with its "
+                    "95% interval and a mark where the paired difference from the default rule excludes 0, and "
+                    "the ms the rule adds per generation. Options go after `ball`.",
+        epilog="Example: smgdiff eval ball --split validation --subset 120")
+    add_condition_options(ball, DEFAULT_SUBSET)
+    ball.add_argument("--evaluator", metavar="DIR", type=Path, default=EVAL_DEFAULTS.evaluator,
+                      help=f"folder with {EVALUATOR_FILE} (default {EVAL_DEFAULTS.evaluator})")
+    ball.add_argument("--json", metavar="OUT", type=Path, help="also write the figures to this JSON file")
+    ball.set_defaults(run=run_ball)
 
 
 def settings_of(args) -> EvalSettings:
@@ -123,6 +139,13 @@ def run_eval(args) -> int:
 
 def run_contacts(args) -> int:
     figures = compare_contacts(settings_of(args))
+    if args.json:
+        print(f"wrote {write_json({**figures, 'machine': machine_info()}, args.json)}")
+    return 0
+
+
+def run_ball(args) -> int:
+    figures = compare_ball_rules(settings_of(args))
     if args.json:
         print(f"wrote {write_json({**figures, 'machine': machine_info()}, args.json)}")
     return 0

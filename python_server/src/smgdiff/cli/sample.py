@@ -14,6 +14,7 @@ from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
+from ..motion.played_ball import BALL_RULES, DEFAULT_BALL_RULE
 from ..motion.trajectory import trajectory_from_features
 from ..motion.window import FUTURE, PAST
 from ..render import Track, render_frames
@@ -54,8 +55,12 @@ def register(commands):
     add_contact_guidance(sample)
     add_skill_guidance(sample)
     sample.add_argument("--model-ball", action="store_true",
-                        help="draw the model's own ball rows instead of the ball as the server plays it (the model's "
-                             "while it has the ball, free-ball physics once it lets go; the default)")
+                        help="draw the model's own ball rows instead of the ball as the server plays it (the "
+                             "default: see --ball-rule)")
+    sample.add_argument("--ball-rule", choices=BALL_RULES, default=DEFAULT_BALL_RULE,
+                        help=f"how the ball is played (default {DEFAULT_BALL_RULE}: free-ball physics always moves it "
+                             "and the model touches it only where a foot is at it; carried: the model's own ball "
+                             "while it has it, physics once it lets go)")
     sample.add_argument("--no-cleanup", action="store_true",
                         help="show the model's raw frames, without the motion cleanup (seam inertialization, "
                              "pose and ball smoothing, foot lock) the server applies")
@@ -145,8 +150,9 @@ def run_sample(args) -> int:
                         torch.tensor([SKILL_INDEX[clip.skill]]), frames, args.keep, generator,
                         use_tgm=args.trajectory == "tgm", progress=True,
                         cleanup=None if args.no_cleanup else CleanupConfig(), skeleton=clip.skeleton,
-                        played_ball=not args.model_ball, ball_start=clip.ball_position[PAST - 1][None].float())[0]
-    ball_note = ", the model's own ball" if args.model_ball else ""
+                        played_ball=not args.model_ball, ball_start=clip.ball_position[PAST - 1][None].float(),
+                        ball_rule=args.ball_rule)[0]
+    ball_note = ", the model's own ball" if args.model_ball else f", {args.ball_rule} ball"
     title = (f"{clip.name}: {frames} frames, keep {args.keep} of {FUTURE}, {pipeline.sampler.schedule.steps} "
              f"steps, seed {args.seed}, {args.trajectory} trajectory, "
              f"CGM {'off' if guidance is None else 'on ' + guidance.describe_skills()}, "

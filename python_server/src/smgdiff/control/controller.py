@@ -17,13 +17,11 @@ brakes into the strike over `feel.shot_brake` seconds, from the frame the shot b
 the ball was out of reach then, from the first generation that has it in reach: the model
 strikes where the path it is given slows, as the data's shots do, and never on a steady run.
 
-The ball: while a generation started with the ball within reach (w_b > 0 at its anchor frame),
-the model moves it, until the model lets it go (w_b falls to 0, a shot or a long touch); from
-then on, and in generations that started without it, free-ball physics moves it: a shot flies
-on (leaving with the model's velocity on the frame it lets go, so a strike the model placed just
-after the frames shown of one generation still flies) and a loose ball rolls to rest where the
-player can reach it again. The frames kept as the
-model's past always carry the ball where it really is.
+The ball (smgdiff.motion.played_ball, the engine's `ball_rule`): by default free-ball physics
+always moves it, and a generation that started with the ball within reach (w_b > 0 at its anchor
+frame) touches it where a foot of the frames played is at it, sending it where the model puts it;
+a shot flies on from its strike and a loose ball rolls to rest where the player can reach it
+again. The frames kept as the model's past always carry the ball where it really is.
 """
 import hashlib
 import math
@@ -42,7 +40,7 @@ from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, Motion
 from ..motion.clip import FPS
 from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
-from ..motion.played_ball import foot_touches, next_ball, off_ball, with_ball, without_ball
+from ..motion.played_ball import DEFAULT_BALL_RULE, PlayedBalls, off_ball, touch_plan, with_ball, without_ball
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
@@ -141,7 +139,6 @@ class _Generation:
     ball_velocity: np.ndarray       # [45, 3]
     ball_weight: np.ndarray         # [45]
     contacts: np.ndarray
-    ball_in_reach: bool             # the ball was within reach when it was made
     trajectory: dict
     cleanup: CleanupResult | None   # its cleanup (the foot lock before and after each frame)
     played: int = 0
@@ -170,9 +167,8 @@ class Controller:
             self.seed = int(seed)
         self.generator = torch.Generator().manual_seed(self.seed)
         self.history = self.engine.start.clone()           # [10, 160] world, the model's past
-        self.ball_position = self.engine.start_ball.copy()
-        self.ball_velocity = np.zeros(3)
-        self.ball_still = True                             # it lies still until a foot touches it
+        self.balls = PlayedBalls(self.history[-1:], torch.from_numpy(self.engine.start_ball)[None],
+                                 self.engine.skeleton, self.engine.ball_rule)
         self.frame = 0
         self.generation: _Generation | None = None
         self.control = Control((0.0, 0.0), 0.0, "stand")
@@ -226,6 +222,23 @@ class Controller:
             return None
         return generation.features[generation.played:generation.played + 2]
 
+    @property
+    def ball_position(self) -> np.ndarray:
+        """[3] the played ball's world centre after the last frame played."""
+        return self.balls.position[0]
+
+    @ball_position.setter
+    def ball_position(self, position) -> None:
+        self.balls.position = np.array(position, np.float64).reshape(1, 3)
+
+    @property
+    def ball_velocity(self) -> np.ndarray:
+        return self.balls.velocity[0]
+
+    @ball_velocity.setter
+    def ball_velocity(self, velocity) -> None:
+        self.balls.velocity = np.array(velocity, np.float64).reshape(1, 3)
+
     def ball_in_reach(self) -> bool:
         """The ball, where it is now, is within reach of the last frame played."""
         ball = torch.from_numpy(self.ball_position)[None].to(self.history.dtype)
@@ -253,16 +266,11 @@ class Controller:
     def _play_next(self, output: _Output) -> None:
         generation = self.generation
         index = generation.played
-        # The model's ball while this generation has it, physics from when it lets go, a still
-        # ball still until a foot touches it (smgdiff.motion.played_ball); the past the model sees
-        # next carries the ball where it is.
-        touched = foot_touches(generation.joints[index], self.ball_position)
-        before = np.nan_to_num(generation.ball[index - 1]) if index > 0 else self.ball_position
-        position, velocity, control, in_reach, still = next_ball(
-            generation.ball_in_reach, generation.ball_weight[index], np.nan_to_num(generation.ball[index]),
-            generation.ball_velocity[index], self.ball_position, self.ball_velocity, self.ball_still, touched, before)
-        self.ball_position, self.ball_velocity, self.ball_still = position, velocity, bool(still)
-        generation.ball_in_reach, ball_control = bool(in_reach), float(control)
+        # The ball as played (smgdiff.motion.played_ball), the same step the offline rollouts
+        # take; the past the model sees next carries the ball where it is.
+        ball_control = float(self.balls.step(generation.joints[index][None], generation.ball[index][None],
+                                             generation.ball_weight[index][None],
+                                             generation.ball_velocity[index][None])[0])
         features = with_ball(generation.features[index], self.ball_position, self.ball_velocity)   # a copy
         self.history = torch.cat([self.history[1:], features[None]])
         output.frames.append((generation, index, self.ball_position.astype(np.float32), ball_control))
@@ -290,9 +298,11 @@ class Engine:
     """The models and the batched stepping of any number of controllers."""
 
     def __init__(self, pipeline: Pipeline, model_ids: dict | None = None,
-                 cleanup: CleanupConfig | None = CleanupConfig()):
-        """`cleanup`: the motion cleanup every generation goes through (None: the model's raw frames)."""
+                 cleanup: CleanupConfig | None = CleanupConfig(), ball_rule: str = DEFAULT_BALL_RULE):
+        """`cleanup`: the motion cleanup every generation goes through (None: the model's raw
+        frames); `ball_rule`: how the ball is played (smgdiff.motion.played_ball.BALL_RULES)."""
         self.pipeline = pipeline
+        self.ball_rule = ball_rule
         self.model_ids = model_ids or {"trajectory": "unnamed", "motion": "unnamed"}
         self.skeleton = Skeleton.default()
         self.cleanup = MotionCleanup(cleanup, self.skeleton) if cleanup is not None else None
@@ -301,16 +311,17 @@ class Engine:
 
     @staticmethod
     def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig(),
-             cleanup: CleanupConfig | None = CleanupConfig(), **sampling) -> "Engine":
+             cleanup: CleanupConfig | None = CleanupConfig(), ball_rule: str = DEFAULT_BALL_RULE,
+             **sampling) -> "Engine":
         """The engine of a model directory (trajectory.pt + motion.pt); contact guidance and motion
-        cleanup on by default, skill guidance as the model's config says (`sampling`: Pipeline
-        keywords that override it, e.g. skill_guidance=SkillGuidance(2.0))."""
+        cleanup on by default, the ball played by `ball_rule`, skill guidance as the model's config
+        says (`sampling`: Pipeline keywords that override it, e.g. skill_guidance=SkillGuidance(2.0))."""
         pipeline = Pipeline.load(model_dir, execution=execution, contact_guidance=guidance,
                                  **sampling)
         model_dir = Path(model_dir)
         ids = {kind: _model_id(model_dir / file, pipeline.meta[kind])
                for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}
-        return Engine(pipeline, ids, cleanup)
+        return Engine(pipeline, ids, cleanup, ball_rule)
 
     def new_controller(self, seed: int = 0, feel: ControlFeel | None = None) -> Controller:
         return Controller(self, seed, feel)
@@ -410,18 +421,19 @@ class Engine:
         root, joints, ball = decoded.root.numpy(), decoded.joints.numpy(), decoded.ball.numpy()
         ball_weight, ball_velocity = decoded.ball_weight.numpy(), future[..., Slices.BALL_VEL].numpy()
         contacts = future[..., Slices.CONTACTS].clamp(0, 1).numpy()
-        balls = torch.from_numpy(np.stack([c.ball_position for c in controllers])).to(future.dtype)
-        in_reach = ball_in_reach(balls, torch.stack([c.history[-1, Slices.ROOT_POS] for c in controllers])) & ~off \
-            & ~unplayable
         for i, controller in enumerate(controllers):
             held = bool(unplayable[i])
             controller.unplayable_generations += held
             controller.generation = _Generation(
                 features=future[i], root=root[i], rotations=rotations[i], joints=joints[i], ball=ball[i],
                 ball_velocity=ball_velocity[i], ball_weight=ball_weight[i], contacts=contacts[i],
-                ball_in_reach=bool(in_reach[i]),
                 trajectory={"frame": controller.frame, **{name: value[i] for name, value in world.items()}},
                 cleanup=cleaned.item(i) if cleaned is not None and not held else None)
+            generation = controller.generation
+            # a held generation leaves the ball to physics, as one played off the ball
+            controller.balls.start_generation(controller.history[-1:], (off | unplayable)[i:i + 1],
+                                              touch_plan(generation.joints[None], generation.ball[None],
+                                                         generation.ball_weight[None]))
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
 

@@ -4,7 +4,8 @@ features.py        the skill classifier whose features FID uses (`smgdiff train 
 training.py        training it, and its model card
 metrics.py         the metrics, plain functions with their definitions, units and sources
 fid.py             FID in a fixed whitened feature space, its resampling and real-against-real floors
-ball_checks.py     physics checks on the ball: ghost touches, free-flight deviation, strikes
+ball_rules.py      `smgdiff eval ball`: the ways of playing the ball side by side (motion/ball_checks.py has
+                   the physics checks: ghost touches, free-flight deviation, strikes)
 intervals.py       bootstrap intervals over items and paired differences
 scoring.py         every metric per item, then means with intervals and marks against SMGDiff
 motion_matching.py the motion matching baseline (database search, inertialized transitions)

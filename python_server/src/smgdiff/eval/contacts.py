@@ -6,7 +6,7 @@ through the denoiser with respect to x_t), step rule (DSG, Polyak) and event rul
 ball acceleration alone, or also the model's own foot-ball contact label); every variant draws
 the same noise. For each: the mean foot-ball distance at contact events and their number (the
 guidance's own objective), the foot slide (guidance moves legs, which can make them slide), the
-physical measures of contact that nothing optimises (smgdiff.eval.ball_checks: the distance at
+physical measures of contact that nothing optimises (smgdiff.motion.ball_checks: the distance at
 touches where the ball's velocity really changes, how often a foot is at the ball, ghost
 touches; each with its 95% interval over the segments) and the time of one generation for one
 player. Choose a variant on the validation players (`--split validation`).
@@ -22,7 +22,7 @@ from ..motion.window import PAST
 from ..models.pipeline import Pipeline
 from ..motion.features import decode_features
 from ..progress import Progress
-from . import ball_checks
+from ..motion import ball_checks
 from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
 from .intervals import mean_interval, resamples
 from .methods import NO_DRIBBLES, Method, sampling_view
@@ -59,7 +59,7 @@ def _interval(figure: dict, scale: float, form: str) -> str:
 
 def measure(motion: torch.Tensor, conditions: Conditions, ball_path: torch.Tensor) -> dict:
     """Contact error (m) and events, and foot slide, of the generated frames of `motion`, and the
-    physical measures of contact (smgdiff.eval.ball_checks, on the played ball `ball_path`
+    physical measures of contact (smgdiff.motion.ball_checks, on the played ball `ball_path`
     [N, F, 3]), each a mean over segments with its 95% interval: the distance from the nearest
     foot to the ball's surface where the ball's velocity changes beyond physics, the share of
     frames with a foot at the ball, and ghost touches. The contact error is the guidance's own

@@ -33,6 +33,7 @@ from ..models.guidance import GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
+from ..motion.played_ball import DEFAULT_BALL_RULE
 from ..motion.trajectory import WAYPOINT_FRAMES, TrajectorySlices
 from ..skills import SKILLS
 from .motion_matching import MotionDatabase, MotionMatching
@@ -117,6 +118,7 @@ class Method:
     # from its waypoints (what `smgdiff sample` shows); protocol 1 only, as the recorded inputs
     # have no true trajectory.
     true_trajectory: bool = False
+    ball_rule: str = DEFAULT_BALL_RULE   # how the ball is played (smgdiff.motion.played_ball.BALL_RULES)
 
     def generate(self, start: torch.Tensor, trajectory: torch.Tensor, skill: torch.Tensor, frames: int,
                  generator=None, skeleton=None, ball=None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -131,7 +133,7 @@ class Method:
         (smgdiff.motion.played_ball)."""
         return rollout(self.model, start, trajectory, skill, frames, KEEP, generator,
                        use_tgm=not self.true_trajectory, cleanup=self.cleanup, skeleton=skeleton, ball_start=ball,
-                       with_ball_path=True)
+                       with_ball_path=True, ball_rule=self.ball_rule)
 
 
 TRUE_TRAJECTORY = "on the true trajectory"

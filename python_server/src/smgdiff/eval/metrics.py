@@ -6,7 +6,7 @@ evaluator features as [N, D] (smgdiff.eval.features). Each function says what it
 which units and whose definition it follows; "pooled" means one mean over all items and frames.
 The evaluation applies each to one segment at a time and averages the segments
 (smgdiff.eval.scoring); FID lives in smgdiff.eval.fid, the ball's physics checks in
-smgdiff.eval.ball_checks, foot slide and the contact error in smgdiff.motion.contact (the guidance
+smgdiff.motion.ball_checks, foot slide and the contact error in smgdiff.motion.contact (the guidance
 and the replay report share their definitions).
 """
 import math

@@ -52,7 +52,7 @@ def play(method: Method, recording: Recording, seed: int,
     (the features hold none beyond the control radius), the wished root trajectory of each frame
     [T, 4] (the wish of the generation that made it), the skill asked for at each frame and the
     frames where a reset teleported the player."""
-    engine = Engine(method.model, cleanup=method.cleanup)
+    engine = Engine(method.model, cleanup=method.cleanup, ball_rule=method.ball_rule)
     controller = engine.new_controller(seed=controller_seed(seed, sample, recording.header.seed))
     if recording.header.feel:
         controller.configure(recording.header.feel)

@@ -44,7 +44,7 @@ bootstrap interval in brackets (1000 resamples of the items, smgdiff.eval.interv
 row whose paired difference from SMGDiff (the same items, the same noise, the same resamples) has
 an interval that excludes 0: only those differences are differences.
 
-Definitions (smgdiff.eval.metrics, smgdiff.eval.fid and smgdiff.eval.ball_checks have each in
+Definitions (smgdiff.eval.metrics, smgdiff.eval.fid and smgdiff.motion.ball_checks have each in
 full, with its source): FID = Frechet distance of the evaluator's penultimate features of 60-frame
 windows, projected on the principal components of the training players' real windows (each
 scaled to unit variance), generated against ground truth, per skill, divided by the dimensions,

@@ -2,7 +2,7 @@
 inputs), then its mean over the items with a 95% bootstrap interval, and each method's paired
 difference from SMGDiff under the same resamples (smgdiff.eval.intervals).
 
-An item's figure is the metric of smgdiff.eval.metrics (or smgdiff.eval.ball_checks) computed on
+An item's figure is the metric of smgdiff.eval.metrics (or smgdiff.motion.ball_checks) computed on
 that item alone, so a table's figure is the mean over items of the per-item figures: each
 segment counts once (segments have the same length, so for per-frame measures this is the
 pooled mean up to the frames a measure skips). FID is the exception: it is a statistic of all
@@ -19,7 +19,8 @@ from ..motion.layout import Slices
 from ..motion.trajectory import trajectory_from_features
 from ..skeleton import Skeleton
 from ..skills import SKILL_INDEX, SKILLS
-from . import ball_checks, fid as fid_metric, metrics
+from ..motion import ball_checks
+from . import fid as fid_metric, metrics
 from .intervals import mean_interval, paired_difference, percentile_interval, resamples, separable
 
 GROUND_TRUTH = "Ground truth"

@@ -88,6 +88,9 @@ class GuidanceContext:
     noise: torch.Tensor         # the standard normal draw the plain step would use
     condition: object
     denoise: Callable           # x_t -> x0 at this step (for gradients through the denoiser)
+    # [B, T, 3] where the played ball goes untouched from the last past frame (NaN where its
+    # position is not known), for guidance towards it; None when the caller gives none
+    ball_path: torch.Tensor | None = None
 
 
 # A hook returns x_{t-1} for its step in place of mean + sqrt(variance) * noise.
@@ -197,9 +200,11 @@ class Sampler:
         return {"past": self.guidance_weight, "skill": self.skill_guidance}
 
     def sample(self, denoiser, shape, condition, generator: Generators = None, device=None,
-               dtype=torch.float32, hooked: torch.Tensor | None = None) -> torch.Tensor:
+               dtype=torch.float32, hooked: torch.Tensor | None = None,
+               ball_path: torch.Tensor | None = None) -> torch.Tensor:
         """x0 [shape] from pure noise. `hooked`: [B] bool, the items the attached hooks may change
-        (None: every item); the others take the plain step, and a step with none runs no hook."""
+        (None: every item); the others take the plain step, and a step with none runs no hook.
+        `ball_path`: handed to the hooks (GuidanceContext.ball_path)."""
         x_t = standard_normal(shape, generator, device, dtype)
         if hooked is not None:
             hooked = hooked.to(x_t.device).reshape((-1,) + (1,) * (len(shape) - 1))
@@ -221,7 +226,8 @@ class Sampler:
             else:
                 with stage("guidance"):
                     x_t = hook(GuidanceContext(step, x_t, x0, mean, variance, noise, condition,
-                                               lambda x: self.predict(denoiser, x, t, condition, step))).detach()
+                                               lambda x: self.predict(denoiser, x, t, condition, step),
+                                               ball_path)).detach()
                 if hooked is not None:
                     x_t = torch.where(hooked, x_t, plain)
         return x_t.detach()

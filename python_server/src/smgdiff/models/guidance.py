@@ -45,6 +45,9 @@ from ..skills import SKILL_INDEX, SKILLS, skills_among
 from .diffusion import GuidanceContext, Sampler
 
 
+GUIDANCE_TARGETS = ("played", "model")
+
+
 @dataclass
 class GuidanceConfig:
     enabled: bool = True
@@ -79,6 +82,12 @@ class GuidanceConfig:
     # dribbles out (the evaluation's "CGM w/o dribbles" row) reads more dribbles as dribbles but
     # costs the tricks and shots that come out of a dribble in play, so every skill is guided.
     skills: tuple = SKILLS
+    # What the foot is pulled to at a contact event: "model", the paper's and the default, the
+    # model's own predicted ball; "played", the ball as it is played (its free roll from the last
+    # past frame; the model's own ball lies 10 cm to 1 m off it at a new generation). Pulling to
+    # the played ball keeps the ball longer in closed-loop play but makes the motion worse on the
+    # validation players (python_server/docs/ball-physics.md has both).
+    target: str = "model"
 
     def __post_init__(self):
         self.skills = tuple(self.skills)
@@ -86,6 +95,8 @@ class GuidanceConfig:
         if unknown:
             raise ValueError(f"unknown skill(s) {', '.join(map(str, unknown))} for contact guidance; "
                              f"skills are {', '.join(SKILLS)}")
+        if self.target not in GUIDANCE_TARGETS:
+            raise ValueError(f"contact guidance target must be one of {GUIDANCE_TARGETS}, got {self.target!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -180,9 +191,11 @@ class ContactGuidance:
             steps = range(min(self.config.last_steps, sampler.schedule.steps))
             sampler.attach(steps, self)
 
-    def _terms(self, x0_normalised: torch.Tensor) -> _ContactTerms:
+    def _terms(self, x0_normalised: torch.Tensor, ball_path: torch.Tensor | None = None) -> _ContactTerms:
         """The contact terms of a normalised prediction [B, T, 160]: the feet posed by the leg
-        chain alone (all the loss sees of the body), differentiable."""
+        chain alone (all the loss sees of the body), differentiable. With the config's "played"
+        target the distances are to `ball_path` [B, T, 3] where it is known (finite), else to the
+        predicted ball; the events are always the predicted ball's."""
         features = self.stats.denormalise(x0_normalised)
         root = features[..., Slices.ROOT_POS]
         six_d = features[..., Slices.ROTATIONS].unflatten(-1, (NUM_JOINTS, 6))[..., LEG_CHAIN, :]
@@ -195,6 +208,9 @@ class ContactGuidance:
         events = contact_events(ball, known, self.config.acceleration_threshold)
         if self.config.require_contact_label:
             events = events & (features[..., Slices.FOOT_BALL].max(dim=-1).values > 0.5)
+        if self.config.target == "played" and ball_path is not None:
+            played = torch.isfinite(ball_path).all(dim=-1, keepdim=True).to(ball.device)
+            ball = torch.where(played, torch.nan_to_num(ball_path).to(ball), ball)
         feet = positions[..., _FEET_IN_CHAIN, :]
         foot_ground = features[..., Slices.FOOT_GROUND]
         distance, nearest = feet_distances(feet, ball, foot_ground, self.config.planted_weight).min(dim=-1)
@@ -202,9 +218,10 @@ class ContactGuidance:
         return _ContactTerms(events.to(distance.dtype), distance, nearest, feet, ball, weight, six_d, positions,
                              rotations)
 
-    def events_and_distance(self, x0_normalised: torch.Tensor):
-        """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction."""
-        terms = self._terms(x0_normalised)
+    def events_and_distance(self, x0_normalised: torch.Tensor, ball_path: torch.Tensor | None = None):
+        """Contact events [B, T] (0/1) and contact distances [B, T] of a normalised prediction
+        (`ball_path`: see _terms)."""
+        terms = self._terms(x0_normalised, ball_path)
         return terms.events, terms.distance
 
     def _frame_weights(self, terms: _ContactTerms) -> torch.Tensor:
@@ -213,9 +230,9 @@ class ContactGuidance:
         far = (terms.distance > self.config.distance_threshold).to(terms.distance.dtype)
         return terms.events * far / (far + self.config.delta)
 
-    def loss(self, x0_normalised: torch.Tensor) -> torch.Tensor:
-        """Per-item guidance loss [B]."""
-        terms = self._terms(x0_normalised)
+    def loss(self, x0_normalised: torch.Tensor, ball_path: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-item guidance loss [B] (`ball_path`: see _terms)."""
+        terms = self._terms(x0_normalised, ball_path)
         return (terms.distance * self._frame_weights(terms)).sum(-1)
 
     def loss_and_descent(self, context: GuidanceContext):
@@ -223,7 +240,7 @@ class ContactGuidance:
         if self.config.wrt == "x_t":
             with torch.enable_grad():
                 x = context.x_t.detach().requires_grad_(True)
-                loss = self.loss(context.denoise(x))
+                loss = self.loss(context.denoise(x), context.ball_path)
                 (gradient,) = torch.autograd.grad(loss.sum(), x)
             # Only the joint rotations move: the leg reaches for the ball. Moving the root or the
             # relative ball at one frame would move the ball there too, a jolt in its path that
@@ -232,7 +249,7 @@ class ContactGuidance:
             descent[..., Slices.ROTATIONS] = -gradient[..., Slices.ROTATIONS]
             return loss.detach(), descent
         with torch.no_grad():
-            terms = self._terms(context.x0)
+            terms = self._terms(context.x0, context.ball_path)
             frame_weights = self._frame_weights(terms)
             return (terms.distance * frame_weights).sum(-1), self._rotation_descent(terms, frame_weights)
 

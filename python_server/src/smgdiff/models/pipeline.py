@@ -8,8 +8,10 @@ from pathlib import Path
 
 import torch
 
+from ..motion.features import decode_ball
 from ..motion.layout import Slices
 from ..motion.trajectory import TrajectorySlices, gaussian_smooth
+from ..motion.physics import on_the_ground, rolled_path
 from ..skills import SKILL_INDEX, SKILLS
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
 from .diffusion import GuidanceBatch, Generators, RescaledSteps, Sampler, Schedule
@@ -181,9 +183,29 @@ class Pipeline:
             else:
                 encoded = self.denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
+        guided = self.contact_guided(skill, past_features)
         x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device,
-                                 hooked=self.contact_guided(skill, past_features))
+                                 hooked=guided, ball_path=self.played_ball_path(past_features, shape[1], guided))
         return self.feature_stats.denormalise(x0)
+
+    def played_ball_path(self, past_features: torch.Tensor, frames: int,
+                         guided: torch.Tensor | None = None) -> torch.Tensor | None:
+        """[B, frames, 3] where the ball of the last past frame [B, 10, 160] rolls untouched, by
+        free-ball physics, in the past's frame; NaN where the features hold no ball position or
+        the ball is in the air (a flight would cost the 10-substep loop, tens of ms a generation;
+        guidance takes the model's own ball there). None unless contact guidance pulls the feet
+        to the played ball and guides an item (`guided`: [B] bool, None for all)."""
+        config = self.contact_guidance
+        if config is None or not config.enabled or config.target != "played":
+            return None
+        if guided is not None and not bool(guided.any()):
+            return None
+        last = past_features[:, -1].detach().cpu().double()
+        ball, known, _ = decode_ball(last)
+        position, velocity = torch.nan_to_num(ball).numpy(), last[:, Slices.BALL_VEL].numpy()
+        rolling = torch.from_numpy(on_the_ground(position, velocity)) & known
+        path = torch.from_numpy(rolled_path(position, velocity, frames)).float()
+        return torch.where(rolling[:, None, None], path, torch.full_like(path, float("nan"))).to(self.device)
 
     def contact_guided(self, skill: torch.Tensor, past_features: torch.Tensor) -> torch.Tensor | None:
         """[B] bool: the items contact guidance may change, those of a guided skill ([B] indices)

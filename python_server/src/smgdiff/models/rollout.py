@@ -13,8 +13,8 @@ import torch
 from ..motion.window import ANCHOR_FRAME, FUTURE, PAST
 from ..motion.canonical import to_canonical, to_world
 from ..motion.cleanup import CleanupConfig, MotionCleanup
-from ..motion.features import decode_ball
-from ..motion.played_ball import BALL_KNOWN, PlayedBalls, off_ball, without_ball
+from ..motion.features import decode_ball, decode_features
+from ..motion.played_ball import BALL_KNOWN, DEFAULT_BALL_RULE, PlayedBalls, off_ball, touch_plan, without_ball
 from ..motion.trajectory import (to_canonical_trajectory, to_world_trajectory, trajectory_from_features,
                                  waypoints_from_trajectory)
 from ..progress import Progress
@@ -38,7 +38,8 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
             keep: int = 15, generator: torch.Generator | None = None, use_tgm: bool = False,
             progress: bool = False, cleanup: CleanupConfig | None = None,
             skeleton: Skeleton | None = None, played_ball: bool = True,
-            ball_start: torch.Tensor | None = None, with_ball_path: bool = False):
+            ball_start: torch.Tensor | None = None, with_ball_path: bool = False,
+            ball_rule: str = DEFAULT_BALL_RULE):
     """World features [B, frames, 160], beginning with `start`; with `with_ball_path`, also the
     ball's world centre on every frame [B, frames, 3] (the features hold none beyond the control
     radius): the played ball's from the last start frame on, the features' before (NaN where they
@@ -50,18 +51,17 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
     motion cleanup each generation goes through before its frames are kept (None: the model's raw
     output), with the bodies `skeleton` (default: the default skeleton; [B, 24, 3] offsets for one
     body per item); played_ball: the kept frames carry the ball as the server plays it
-    (smgdiff.motion.played_ball: the model's while it has it, physics once it lets go, a still ball
-    still until a foot touches it, and skills played off the ball shown their past without it),
-    else the model's ball rows as they come; ball_start: [B, 3]
-    the ball's world centre at start's last frame (None: from its features, which hold no
-    position beyond the control radius).
+    (smgdiff.motion.played_ball, by `ball_rule`: physics always, the model touching it where a foot
+    is at it, by default; skills played off the ball shown their past without it), else the
+    model's ball rows as they come; ball_start: [B, 3] the ball's world centre at start's last
+    frame (None: from its features, which hold no position beyond the control radius).
     """
     if not 1 <= keep <= FUTURE:
         raise ValueError(f"keep must be in 1..{FUTURE}, got {keep}")
     motion = start
     cleaner = MotionCleanup(cleanup, skeleton) if cleanup is not None else None
     lock_state, continuation = None, None
-    balls = PlayedBalls(start[:, -1], ball_start, skeleton) if played_ball else None
+    balls = PlayedBalls(start[:, -1], ball_start, skeleton, ball_rule) if played_ball else None
     # skills played off the ball see their past without it, as the server's controller shows it
     off = off_ball(skill) if played_ball else torch.zeros(len(start), dtype=torch.bool)
     bar = Progress(generations_needed(frames, keep), "generating") if progress else None
@@ -83,7 +83,9 @@ def rollout(pipeline: Pipeline, start: torch.Tensor, trajectory: torch.Tensor, s
             continuation = future[:, kept:kept + 2] if kept + 2 <= FUTURE else None
         shown = future[:, :kept]
         if balls is not None:
-            balls.start_generation(motion[:, -1], off)
+            generated = decode_features(future.detach().cpu().double(), balls.skeleton, BALL_KNOWN)
+            balls.start_generation(motion[:, -1], off, touch_plan(generated.joints.numpy(), generated.ball.numpy(),
+                                                                  generated.ball_weight.numpy()))
             shown, positions = balls.play(shown, with_positions=True)
             shown = shown.to(motion)
         if path is not None:

@@ -22,6 +22,8 @@ def advance_free_ball(position: np.ndarray, velocity: np.ndarray, deceleration: 
     later."""
     dt = 1.0 / (FPS * SUBSTEPS)
     p, v = np.array(position, np.float64), np.array(velocity, np.float64)
+    if on_the_ground(p, v).all():
+        return _rolled(p, v, deceleration, frames * SUBSTEPS, dt)
     gravity = np.array([0.0, GRAVITY, 0.0])
     for _ in range(frames * SUBSTEPS):
         flying = ((p[..., 1] > BALL_RADIUS + 1e-6) | (v[..., 1] > 1e-6))[..., None]
@@ -41,6 +43,55 @@ def advance_free_ball(position: np.ndarray, velocity: np.ndarray, deceleration: 
         p_roll[..., 1] = BALL_RADIUS
         p, v = np.where(flying, p_air, p_roll), np.where(flying, v_air, v_roll)
     return p, v
+
+
+def on_the_ground(position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """[...] bool: balls at `position` moving at `velocity` ([..., 3]) roll or lie on the pitch
+    (neither above it nor rising), so no flight or bounce is ahead of them."""
+    return ~((np.asarray(position)[..., 1] > BALL_RADIUS + 1e-6) | (np.asarray(velocity)[..., 1] > 1e-6))
+
+
+def rolled_path(position: np.ndarray, velocity: np.ndarray, frames: int,
+                deceleration: float = ROLLING_DECELERATION) -> np.ndarray:
+    """[..., frames, 3]: where balls on the ground (`on_the_ground`) at `position` with
+    `velocity` ([..., 3]) lie 1 .. `frames` frames later, all frames at once (what
+    `advance_free_ball` gives frame by frame)."""
+    steps = (np.arange(1, frames + 1) * SUBSTEPS)[:, None]
+    p = np.asarray(position, np.float64)[..., None, :]
+    v = np.asarray(velocity, np.float64)[..., None, :]
+    return _rolled(p, v, deceleration, steps[..., 0], 1.0 / (FPS * SUBSTEPS))[0]
+
+
+def _rolled(p: np.ndarray, v: np.ndarray, deceleration: float, substeps, dt: float):
+    """What `substeps` steps (a number, or an array broadcast against the balls' [...]) of rolling
+    do to balls that are all on the ground, in closed form
+    (the same sums as the step loop, without the loop: the server plays one ball a frame, and the
+    loop's small numpy calls cost about 1 ms a frame): the speed falls by deceleration * dt a step
+    down to 0, and each step moves the ball by dt times its speed after the step."""
+    speed = np.hypot(v[..., 0], v[..., 2])
+    fall = deceleration * dt
+    moving = np.minimum(np.floor(speed / fall), substeps) if fall > 0 else np.full_like(speed, substeps)
+    distance = dt * (moving * speed - fall * moving * (moving + 1) / 2)
+    after = np.maximum(speed - substeps * fall, 0.0)
+    direction = v / np.where(speed > 0, speed, 1.0)[..., None]
+    direction[..., 1] = 0.0
+    p = p + distance[..., None] * direction
+    p[..., 1] = BALL_RADIUS
+    return p, after[..., None] * direction
+
+
+def roll_velocity(start: np.ndarray, end: np.ndarray, seconds, deceleration: float = ROLLING_DECELERATION) -> np.ndarray:
+    """The ground velocity [..., 3] that rolls a ball from `start` to `end` ([..., 3], their
+    heights ignored) in `seconds` ([...] or a number), or to rest there sooner when it could not
+    keep rolling that long."""
+    offset = np.array(end, np.float64) - np.asarray(start, np.float64)
+    offset[..., 1] = 0.0
+    distance = np.linalg.norm(offset, axis=-1)
+    seconds = np.asarray(seconds, np.float64)
+    slowing = 0.5 * deceleration * seconds ** 2
+    speed = np.where(distance >= slowing, (distance + slowing) / np.maximum(seconds, 1e-9),
+                     np.sqrt(2 * deceleration * distance))
+    return np.where((distance > 1e-6)[..., None], offset / np.maximum(distance, 1e-6)[..., None] * speed[..., None], 0.0)
 
 
 def free_flight(start: np.ndarray, velocity: np.ndarray, frames: int, deceleration: float = ROLLING_DECELERATION):

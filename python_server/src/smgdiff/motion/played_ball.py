@@ -1,13 +1,27 @@
-"""The ball as it is played: the model's while the generation that moves it began with the ball in
-reach and keeps it (w_b above BALL_KNOWN), free-ball physics from the moment it lets go (the
-ball leaving with the velocity the model gives it on that frame), or for a whole generation that
-began without it, or that plays a skill off the ball (OFF_BALL_SKILLS: the model is shown its
-past without the ball, `without_ball`, and physics moves the ball). One exception, the still ball: a ball lying on the pitch stays where it lies
-until a foot touches it, whatever the model does with it (the model, with a player standing near
-a ball, lets it creep to his feet; a ball in the data never moves untouched). The server's
-controller plays every frame this way, and offline rollouts (`smgdiff eval`, `smgdiff sample`)
-do the same, so they show what a player sees. The frames kept as the next generation's past
-carry the ball where it really is.
+"""The ball as it is played, one frame at a time, by one of two rules (BALL_RULES).
+
+"touches" (the default): free-ball physics (smgdiff.motion.physics) always moves the ball, and the model
+decides only where it touches it. On a frame where a foot of the pose shown is at the ball
+(TOUCH_REACH: a foot joint within that of the ball's surface, on the frame before with the ball
+where it lies, or on this frame with the ball where the touch puts it) and the model's own ball
+was at the played ball on the frame before (HANDOVER_DISTANCE), the ball leaves that frame for
+where the model puts it, with the velocity that takes it there (capped at MAX_RELEASE_SPEED);
+every other frame it flies, rolls or lies by physics alone, whatever the model does with its ball
+rows. So by construction the ball's velocity changes only with a foot at it (no ghost touches) and
+a flight is ballistic from the touch that began it (no bent flights); a ball the model carries
+in the air with no foot under it falls.
+
+"carried" (the rule before, kept to be measured against): the model's ball while the
+generation that moves it began with the ball in reach and keeps it (w_b above BALL_KNOWN),
+free-ball physics from the moment it lets go (the ball leaving with the velocity the model gives
+it on that frame), and the still ball: a ball lying on the pitch stays where it lies until a foot
+touches it (HANDOVER_DISTANCE).
+
+Under both, a generation that began without the ball in reach, or that plays a skill off the
+ball (OFF_BALL_SKILLS: the model is shown its past without the ball, `without_ball`), never moves
+it. The server's controller plays every frame through `PlayedBalls.step`, and offline rollouts
+(`smgdiff eval`, `smgdiff sample`) through `PlayedBalls.play`, so they show what a player sees.
+The frames kept as the next generation's past carry the ball where it really is.
 """
 import numpy as np
 import torch
@@ -16,25 +30,46 @@ from .clip import BALL_RADIUS, FPS
 from .features import (ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features,
                        feet_low, foot_ball_contacts)
 from .layout import Slices
-from .physics import advance_free_ball
-from ..skeleton import Skeleton
+from .physics import advance_free_ball, roll_velocity
+from ..skeleton import FOOT_JOINTS, Skeleton
 from ..skills import OFF_BALL_SKILLS, skills_among
 
+BALL_RULES = ("touches", "carried")
+DEFAULT_BALL_RULE = "touches"
 BALL_KNOWN = 1e-3      # w_b above this: the model places the ball
+# m from a foot joint (ankles, toes) to the ball's surface within which the foot is at the ball and
+# can touch it ("touches" rule): every touch of the built-in data has a foot joint this near, and it
+# is under the evaluation's 6 cm (python_server/docs/ball-physics.md has the figures).
+TOUCH_REACH = 0.055
 # Where a ball whose position the features do not hold (beyond the control radius) is put: far
 # enough that no player reaches it, so physics carries only its velocity.
 UNKNOWN_DISTANCE = 1000.0
 # m/s: the fastest a released ball leaves the foot (a hard shot is about 30).
 MAX_RELEASE_SPEED = 40.0
-# m/s: a ball on the pitch moving slower than this lies still until a foot touches it: above the
-# model's creep, below nearly every rolling frame of the data (python_server/docs/models.md, "The played ball"),
-# and the data played this way keeps its ball (tests/test_played_ball.py).
+# m/s: a foot at the ball kicks it only where the model's velocity rows differ from the ball's own
+# velocity by more than this: above the rows' creep by a standing player's ball, and a rolling
+# ball whose rows agree with physics rolls on by physics.
+KICK_CHANGE = 0.5
+# A kick rolls the ball to where the model's next touch will meet it (its ball at the first frame of
+# its next foot-ball contact) when that touch is at least NEXT_TOUCH_FRAMES frames ahead and the
+# roll is no faster than MAX_ROLL_SPEED m/s (faster than any dribble touch of the data); otherwise,
+# as for a shot or a long touch with no next one in the generation, with the model's velocity rows.
+NEXT_TOUCH_FRAMES = 3
+MAX_ROLL_SPEED = 8.0
+# m: a model ball at most this far above the radius height at its next touch lies on the pitch, so
+# the kick can roll the played ball there; a ball in the air there takes the rows.
+ROLLED_HEIGHT = 0.02
+# m/s ("carried" rule): a ball on the pitch moving slower than this lies still until a foot touches
+# it: above the model's creep, below nearly every rolling frame of the data
+# (python_server/docs/models.md, "The played ball"), and the data played this way keeps its ball
+# (tests/test_played_ball.py).
 REST_SPEED = 0.5
-# m: a touch hands a still ball back to the model only where the model's ball, on the frame before
-# the touch, was this near the ball as it lies (the ball then jumps by that much as the foot meets
-# it); a model whose ball crept further away waits for the next generation, which starts from the
-# ball where it lies, instead of jumping it. Measured against the model's ball after the touch,
-# a kick's first frame alone would be too far for any handover: no still ball could be shot.
+# m: a touch hands the ball to the model only where the model's ball, on the frame before the
+# touch, was this near the ball as it lies (the "touches" rule: any ball; "carried": a still
+# ball), so a foot cannot send the played ball to where the model's own ball has wandered (the
+# ball would jump by that much as the foot meets it); a model whose ball went further waits for
+# the next generation, which starts from the ball where it lies. Measured against the model's
+# ball after the touch, a kick's first frame alone would be too far for any handover.
 HANDOVER_DISTANCE = 0.1
 ON_PITCH = BALL_RADIUS + 1e-3   # m: a ball centre this low lies on the pitch
 
@@ -60,24 +95,70 @@ def _capped(velocity: np.ndarray) -> np.ndarray:
     return velocity * np.minimum(1.0, MAX_RELEASE_SPEED / np.maximum(speed, 1e-9))
 
 
-def next_ball(in_reach, weight, model_position, model_velocity, position, velocity, still=None, touched=None,
-              model_before=None):
-    """One frame. Arrays [..., 3] (float64) and [...] (`in_reach` bool, `weight` the model's w_b;
-    `still` bool: the ball lay still on the frame before, as the last call returned it; `touched`
-    bool: a foot touches the ball as it lies on this frame, `foot_touches`; `model_before`: the
-    model's ball on the frame before, or the ball as it lies on a generation's first frame) ->
-    (position, velocity, control: w_b where the model has the ball, moved or held still, else 0,
-    in_reach: False from the frame physics took over, still). Without `still`, `touched` and
-    `model_before` no ball is held (the rule before the still ball)."""
+def foot_gap(joints: np.ndarray, ball: np.ndarray) -> np.ndarray:
+    """[...] m from the nearest foot joint (FOOT_JOINTS) of joints [..., 24, 3] to the surface of
+    the ball centred at ball [..., 3]; negative inside the ball."""
+    feet = np.asarray(joints, np.float64)[..., FOOT_JOINTS, :]
+    return np.linalg.norm(feet - np.asarray(ball, np.float64)[..., None, :], axis=-1).min(axis=-1) - BALL_RADIUS
+
+
+def next_touched_ball(has_ball, weight, model_position, model_velocity, model_before, joints_before, joints,
+                      position, velocity, aimed=None):
+    """One frame of the "touches" rule. Arrays [..., 3] (float64), [...] and [..., 24, 3]:
+    `has_ball` bool, the generation was given the ball (PlayedBalls.start_generation); `weight`
+    the model's w_b, `model_position` its ball and `model_velocity` its ball velocity rows on this
+    frame; `model_before` its ball on the frame before (the played ball on a generation's first
+    frame); `joints_before` the pose shown on the frame before, `joints` this frame's; `position`,
+    `velocity` the played ball on the frame before; `aimed` [..., 3]: the velocity a kick takes
+    instead of the rows, NaN where none (`PlayedBalls` rolls the ball to the model's next touch)
+    -> (position, velocity, control: w_b where the model may touch the ball, else 0, touched: a
+    foot moved the ball on this frame).
+
+    Where the model's ball was with the played ball (HANDOVER_DISTANCE), a foot was at the played
+    ball and the model keeps its ball at that foot, the touch takes the ball where the model puts
+    it (a ball kept at the feet is a run of small touches). Where a foot is at the played ball
+    otherwise (on the frame before, or it reaches the ball now and goes on with it; the model's
+    ball left the foot, was let go, or has wandered from the played one) the foot kicks it: the
+    ball leaves with `aimed`, or else with the model's velocity rows (capped at
+    MAX_RELEASE_SPEED), if that differs from the ball's own velocity by more than KICK_CHANGE. A
+    ball never jumps to a foot that was not at it. The rows, not the positions: at a strike the
+    model's rows reach a shot's 15-30 m/s while its positions still move at a few m/s."""
+    position, velocity = np.asarray(position, np.float64), np.asarray(velocity, np.float64)
+    placed = np.array(model_position, np.float64)
+    placed[..., 1] = np.maximum(placed[..., 1], BALL_RADIUS)     # the model's ball may dip into the pitch
+    carry = _capped((placed - position) * FPS)
+    carried = position + carry / FPS
+    in_play = np.asarray(has_ball) & (np.asarray(weight) > BALL_KNOWN)
+    with_the_model = np.linalg.norm(np.asarray(model_before, np.float64) - position, axis=-1) <= HANDOVER_DISTANCE
+    was_at_foot = foot_gap(joints_before, position) <= TOUCH_REACH
+    keeps = in_play & with_the_model & was_at_foot & (foot_gap(joints, carried) <= TOUCH_REACH)
+    rows = _capped(np.asarray(model_velocity, np.float64))
+    if aimed is not None:
+        rows = np.where(np.isfinite(aimed), aimed, rows)
+    kicked_position, kicked_velocity = advance_free_ball(position, rows)
+    reaches = (foot_gap(joints, position) <= TOUCH_REACH) & (foot_gap(joints, kicked_position) <= TOUCH_REACH)
+    kicks = in_play & ~keeps & (was_at_foot | reaches) & (np.linalg.norm(rows - velocity, axis=-1) > KICK_CHANGE)
+    free_position, free_velocity = advance_free_ball(position, velocity)
+    position = np.where(keeps[..., None], carried, np.where(kicks[..., None], kicked_position, free_position))
+    velocity = np.where(keeps[..., None], carry, np.where(kicks[..., None], kicked_velocity, free_velocity))
+    return position, velocity, np.where(in_play, weight, 0.0), keeps | kicks
+
+
+def next_carried_ball(in_reach, weight, model_position, model_velocity, position, velocity, still, touched,
+                      model_before):
+    """One frame of the "carried" rule. Arrays [..., 3] (float64) and [...] (`in_reach` bool,
+    `weight` the model's w_b; `still` bool: the ball lay still on the frame before, as the last
+    call returned it; `touched` bool: a foot touches the ball as it lies on this frame,
+    `foot_touches`; `model_before`: the model's ball on the frame before, or the ball as it lies on
+    a generation's first frame) -> (position, velocity, control: w_b where the model has the ball,
+    moved or held still, else 0, in_reach: False from the frame physics took over, still)."""
     in_reach = np.asarray(in_reach)
     position, velocity = np.asarray(position, np.float64), np.asarray(velocity, np.float64)
     placed = np.array(model_position, np.float64)
     placed[..., 1] = np.maximum(placed[..., 1], BALL_RADIUS)     # the model's ball may dip into the pitch
     wanted = in_reach & (np.asarray(weight) > BALL_KNOWN)
-    held = np.zeros_like(wanted)
-    if still is not None and touched is not None and model_before is not None:
-        near = np.linalg.norm(np.asarray(model_before, np.float64) - position, axis=-1) <= HANDOVER_DISTANCE
-        held = wanted & np.asarray(still) & ~(np.asarray(touched) & near)
+    near = np.linalg.norm(np.asarray(model_before, np.float64) - position, axis=-1) <= HANDOVER_DISTANCE
+    held = wanted & np.asarray(still) & ~(np.asarray(touched) & near)
     model = wanted & ~held
     if model.all():     # physics is only worked out where it moves a ball
         free_position, free_velocity = position, velocity
@@ -127,52 +208,110 @@ def with_ball(features: torch.Tensor, position, velocity) -> torch.Tensor:
     return out
 
 
+def touch_plan(joints: np.ndarray, ball: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the model's ball [B, F, 3], NaN made 0; [B, F] bool: its ball is at one of its feet,
+    TOUCH_REACH, with w_b above BALL_KNOWN) of a whole generation: joints [B, F, 24, 3], the model's
+    ball [B, F, 3] (NaN where the features hold none) and w_b [B, F]."""
+    ball = np.nan_to_num(np.asarray(ball, np.float64))
+    return ball, (np.asarray(weight) > BALL_KNOWN) & (foot_gap(joints, ball) <= TOUCH_REACH)
+
+
 class PlayedBalls:
-    """The played ball of each item of a batch, for a rollout."""
+    """The played ball of each item of a batch (one for the server's controller), frame by frame."""
 
     def __init__(self, last_frame: torch.Tensor, position: torch.Tensor | None = None,
-                 skeleton: Skeleton | None = None):
+                 skeleton: Skeleton | None = None, rule: str = DEFAULT_BALL_RULE):
         """From the last frame shown [B, 160] and the ball's world centre there [B, 3]; without
         it, the centre the features hold, and a ball beyond the control radius is put
         UNKNOWN_DISTANCE ahead on the ground. `skeleton` (default: the default one) poses the
-        frames played, for the touches that free a still ball."""
+        frames played, for the touches; `rule`: one of BALL_RULES."""
+        if rule not in BALL_RULES:
+            raise ValueError(f"unknown ball rule {rule!r}; rules are {BALL_RULES}")
+        self.rule = rule
+        last_frame = last_frame.detach().cpu().double()
         if position is None:
-            ball, known, _ = decode_ball(last_frame.detach().cpu().double(), BALL_KNOWN)
-            far = last_frame[..., Slices.ROOT_POS].detach().cpu().double().clone()
+            ball, known, _ = decode_ball(last_frame, BALL_KNOWN)
+            far = last_frame[..., Slices.ROOT_POS].clone()
             far[..., 2] += UNKNOWN_DISTANCE
             far[..., 1] = BALL_RADIUS
             position = torch.where(known[..., None], ball, far)
-        self.position = torch.as_tensor(position).detach().cpu().double().numpy().copy()
-        self.velocity = last_frame[..., Slices.BALL_VEL].detach().cpu().double().numpy()
-        self.in_reach = np.zeros(len(self.position), bool)
-        self.still = lies_still(self.position, self.velocity)
         self.skeleton = skeleton or Skeleton.default()
+        self.position = torch.as_tensor(position).detach().cpu().double().numpy().copy()
+        self.velocity = last_frame[..., Slices.BALL_VEL].numpy().copy()
+        self.has_ball = np.zeros(len(self.position), bool)
+        self.still = lies_still(self.position, self.velocity)
+        self.joints = decode_features(last_frame[:, None], self.skeleton).joints[:, 0].numpy()
+        self.model_before = self.position.copy()
+        self.plan, self.frame = None, 0
 
-    def start_generation(self, last_frame: torch.Tensor, off: torch.Tensor | None = None) -> None:
+    def start_generation(self, last_frame: torch.Tensor, off: torch.Tensor | None = None,
+                         plan: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """A new generation from the frame [B, 160] last shown: the model moves the ball only
         where it is within reach now and the item's skill is not played off the ball (`off` [B]
-        bool, `off_ball`)."""
+        bool, `off_ball`). `plan`: the whole generation's `touch_plan`, for kicks that roll the
+        ball to the model's next touch (None: kicks take the model's velocity rows)."""
         root = last_frame[..., Slices.ROOT_POS].detach().cpu().double()
-        self.in_reach = ball_in_reach(torch.from_numpy(self.position), root).numpy()
+        self.has_ball = ball_in_reach(torch.from_numpy(self.position), root).numpy()
         if off is not None:
-            self.in_reach &= ~off.cpu().numpy()
+            self.has_ball &= ~off.cpu().numpy()
+        self.model_before = self.position.copy()
+        self.plan, self.frame = plan, 0
+
+    def _aimed(self) -> np.ndarray | None:
+        """[B, 3] the velocity that rolls the ball from where it lies to the model's ball at the
+        first frame of its next touch (NEXT_TOUCH_FRAMES or more ahead), NaN where there is none
+        or the roll would be too fast or the model's ball there is in the air."""
+        if self.plan is None:
+            return None
+        ball, touching = self.plan
+        ahead = np.zeros_like(touching)
+        ahead[:, self.frame + NEXT_TOUCH_FRAMES:] = True
+        begins = touching & ~np.pad(touching, ((0, 0), (1, 0)))[:, :-1] & ahead
+        aimed = np.full(self.position.shape, np.nan)
+        items = np.flatnonzero(begins.any(axis=1))
+        if len(items) == 0:
+            return aimed
+        frames = begins[items].argmax(axis=1)
+        target = ball[items, frames]
+        # the ball lies at `position` on the frame before this one: frames - frame + 1 frames to go
+        velocity = roll_velocity(self.position[items], target, (frames - self.frame + 1) / FPS)
+        fine = (target[:, 1] <= BALL_RADIUS + ROLLED_HEIGHT) & (np.linalg.norm(velocity, axis=-1) <= MAX_ROLL_SPEED)
+        aimed[items[fine]] = velocity[fine]
+        return aimed
+
+    def step(self, joints: np.ndarray, model_ball: np.ndarray, weight: np.ndarray, model_velocity: np.ndarray):
+        """One frame shown: its pose joints [B, 24, 3] and the model's ball on it [B, 3] (NaN
+        where the features hold none), w_b [B] and ball velocity rows [B, 3] -> the ball's
+        control [B] (w_b where the model moves or may touch the ball, else 0); the played ball is
+        then `position`, `velocity`."""
+        joints = np.asarray(joints, np.float64)
+        model_ball = np.nan_to_num(np.asarray(model_ball, np.float64))
+        if self.rule == "touches":
+            self.position, self.velocity, control, _ = next_touched_ball(
+                self.has_ball, weight, model_ball, model_velocity, self.model_before, self.joints, joints,
+                self.position, self.velocity, self._aimed())
+        else:
+            touched = foot_touches(joints, self.position)
+            self.position, self.velocity, control, self.has_ball, self.still = next_carried_ball(
+                self.has_ball, weight, model_ball, model_velocity, self.position, self.velocity, self.still,
+                touched, self.model_before)
+        self.joints, self.model_before = joints, model_ball
+        self.frame += 1
+        return control
 
     def play(self, frames: torch.Tensor, with_positions: bool = False):
         """The generated frames [B, K, 160] about to be shown, in order, with the played ball's
         rows; with `with_positions`, also the ball's world centre on each [B, K, 3] (float64
         numpy; the features hold none beyond the control radius)."""
         decoded = decode_features(frames.detach().cpu().double(), self.skeleton, BALL_KNOWN)
-        joints = decoded.joints.double().numpy()
-        ball, weight = decoded.ball.double().numpy(), decoded.ball_weight.double().numpy()
+        joints = decoded.joints.numpy()
+        ball, weight = decoded.ball.numpy(), decoded.ball_weight.numpy()
         velocity = frames[..., Slices.BALL_VEL].detach().cpu().double().numpy()
-        out, positions = [], []
+        positions, velocities = [], []
         for k in range(frames.shape[1]):
-            touched = foot_touches(joints[:, k], self.position)
-            before = np.nan_to_num(ball[:, k - 1]) if k > 0 else self.position
-            self.position, self.velocity, _, self.in_reach, self.still = next_ball(
-                self.in_reach, weight[:, k], np.nan_to_num(ball[:, k]), velocity[:, k],
-                self.position, self.velocity, self.still, touched, before)
-            out.append(with_ball(frames[:, k], self.position, self.velocity))
+            self.step(joints[:, k], ball[:, k], weight[:, k], velocity[:, k])
             positions.append(self.position)
-        played = torch.stack(out, dim=1)
-        return (played, np.stack(positions, axis=1)) if with_positions else played
+            velocities.append(self.velocity)
+        positions = np.stack(positions, axis=1)
+        played = with_ball(frames, positions, np.stack(velocities, axis=1))
+        return (played, positions) if with_positions else played

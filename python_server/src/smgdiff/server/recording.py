@@ -42,6 +42,13 @@ class Assertions:
     min_travel_m: float | None = wire(Float(0.0), default=None)
     # the fastest the ball flies while a shot is played or within a second after: a shot strikes
     min_shot_ball_speed_m_s: float | None = wire(Float(0.0), default=None)
+    # the evaluation's ball physics checks (smgdiff.motion.ball_checks) on the served ball: frames
+    # whose ball velocity changes with no foot at it, the largest distance of a free flight from
+    # its ballistic path, and the strongest strike's release speed and the bend of its flight
+    max_ghost_touches: int | None = wire(Int(0, 1_000_000), default=None)
+    max_flight_deviation_m: float | None = wire(Float(0.0), default=None)
+    min_strike_speed_m_s: float | None = wire(Float(0.0), default=None)
+    max_strike_bend_deg: float | None = wire(Float(0.0), default=None)
 
 
 @dataclass(kw_only=True)

@@ -4,8 +4,10 @@ The report: control round trips (p50, p99, max) and the server's own tick and mo
 budget misses, non-finite values, the lowest joint and ball, foot slide and foot-ball distance
 at contact events (the evaluation's own metrics), the skills played, how far the player went,
 the fastest the ball flew while a shot was played or within a second after (a shot that never
-strikes leaves it at dribbling pace), and each of the recording's assertions with what was
-measured. `passed` is false when an assertion fails.
+strikes leaves it at dribbling pace), the evaluation's ball physics checks on the served ball
+(smgdiff.motion.ball_checks: ghost touches, free-flight deviation, ball on a foot, the strongest
+strike's speed and flight bend), and each of the recording's assertions with what was measured.
+`passed` is false when an assertion fails.
 """
 import time
 from dataclasses import dataclass, field
@@ -16,6 +18,7 @@ import torch
 from .. import __version__
 from ..timing import summarise
 from ..errors import UserError
+from ..motion import ball_checks
 from ..motion.contact import contact_error, foot_slide
 from ..motion.clip import BALL_RADIUS, FPS
 from .protocol import Config, Control, Frames, Ping, Reset
@@ -92,7 +95,7 @@ def measure(played: Played, budget_ms: float) -> dict:
     """The report's figures from what was played."""
     joints, ball, ball_control, contacts = (played.array(name) for name in ("joints", "ball", "ball_control", "contacts"))
     finite = all(bool(np.isfinite(a).all()) for a in (joints, ball, ball_control, contacts))
-    slides, contact_sum, contact_events, travel = [], 0.0, 0, 0.0
+    slides, contact_sum, contact_events, travel, physics = [], 0.0, 0, 0.0, []
     shot = _near_a_shot(played.skills)
     shot_speed = None
     for segment in played.segments():
@@ -110,6 +113,7 @@ def measure(played: Played, budget_ms: float) -> dict:
         near = shot[segment][1:]
         if near.any():
             shot_speed = max(shot_speed or 0.0, float(speeds[near].max()))
+        physics.append(_ball_physics(segment_joints, torch.from_numpy(ball[segment]).double()))
     return {
         "frames": played.frames, "controls": len(played.round_trip_ms), "generations": played.seams,
         "round_trip_ms": summarise(played.round_trip_ms),
@@ -126,6 +130,45 @@ def measure(played: Played, budget_ms: float) -> dict:
         "skills_played": sorted(set(played.skills)),
         "travel_m": round(travel, 3),
         "shot_ball_speed_m_s": None if shot_speed is None else round(shot_speed, 2),
+        **_pooled_physics(physics),
+    }
+
+
+def _ball_physics(joints: torch.Tensor, ball: torch.Tensor) -> dict:
+    """The evaluation's ball checks on one stretch of served frames (joints [T, 24, 3], ball
+    [T, 3]: the served ball is known on every frame)."""
+    joints, ball = joints[None], ball[None]
+    known = torch.ones(ball.shape[:2], dtype=torch.bool)
+    ghosts, checked = ball_checks.ghost_touches(joints, ball, known)
+    flight = ball_checks.free_flight_deviation(joints, ball, known)
+    strike = {name: float(value[0]) for name, value in ball_checks.strike_figures(joints, ball, known).items()}
+    return {"ghosts": float(ghosts[0].nan_to_num()), "checked": float(checked[0]),
+            "deviation": float(flight["max_deviation"][0]), "stretches": float(flight["stretches"][0]),
+            "on_foot": float(ball_checks.near_foot(joints, ball)[0].sum()), "frames": ball.shape[1], "strike": strike}
+
+
+def _rounded(value: float, digits: int):
+    return None if not np.isfinite(value) else round(float(value), digits)
+
+
+def _pooled_physics(stretches: list[dict]) -> dict:
+    """The report's ball physics figures over the stretches between resets: ghost touches and the
+    frames where one could be seen, the largest free-flight deviation, the share of frames with a
+    foot at the ball, and the strike with the fastest release (None without one)."""
+    frames = sum(s["frames"] for s in stretches)
+    deviations = [s["deviation"] for s in stretches if np.isfinite(s["deviation"])]
+    strikes = [s["strike"] for s in stretches if np.isfinite(s["strike"]["release_speed"])]
+    strike = max(strikes, key=lambda figures: figures["release_speed"]) if strikes else None
+    return {
+        "ghost_touches": int(sum(s["ghosts"] for s in stretches)),
+        "ghost_checked_frames": int(sum(s["checked"] for s in stretches)),
+        "flight_deviation_m": round(max(deviations), 4) if deviations else None,
+        "flight_stretches": int(sum(s["stretches"] for s in stretches)),
+        "ball_on_foot": round(sum(s["on_foot"] for s in stretches) / frames, 4) if frames else None,
+        "strike": None if strike is None else {
+            "release_speed_m_s": _rounded(strike["release_speed"], 2), "flight_bend_deg": _rounded(strike["flight_bend"], 3),
+            "contact_frames": _rounded(strike["contact_frames"], 0),
+            "support_foot_m_s": _rounded(strike["support_foot_speed"], 2)},
     }
 
 
@@ -143,6 +186,7 @@ def check_assertions(assertions, figures: dict) -> list[dict]:
     if assertions is None:
         return []
     lowest = min(v for v in (figures["lowest_joint_m"], figures["lowest_ball_bottom_m"]) if v is not None)
+    strike = figures["strike"] or {}
     checks = {
         "finite": (figures["finite"], lambda want, got: got or not want),
         "min_height_m": (lowest, lambda want, got: got >= want),
@@ -152,6 +196,10 @@ def check_assertions(assertions, figures: dict) -> list[dict]:
         "skills_played": (figures["skills_played"], lambda want, got: set(want) <= set(got)),
         "min_travel_m": (figures["travel_m"], lambda want, got: got >= want),
         "min_shot_ball_speed_m_s": (figures["shot_ball_speed_m_s"], lambda want, got: got is not None and got >= want),
+        "max_ghost_touches": (figures["ghost_touches"], lambda want, got: got <= want),
+        "max_flight_deviation_m": (figures["flight_deviation_m"], lambda want, got: got is None or got <= want),
+        "min_strike_speed_m_s": (strike.get("release_speed_m_s"), lambda want, got: got is not None and got >= want),
+        "max_strike_bend_deg": (strike.get("flight_bend_deg"), lambda want, got: got is not None and got <= want),
     }
     results = []
     for name, (measured, holds) in checks.items():
@@ -185,6 +233,7 @@ def replay_recording(recording: Recording, client, realtime: bool = False, budge
 def summary_lines(report: dict) -> list[str]:
     """The report in a few lines for a terminal."""
     trip, model = report["round_trip_ms"], report["model_ms"]
+    strike = report["strike"] and ", ".join(f"{name} {value}" for name, value in report["strike"].items())
     lines = [f"{report['recording']}: {report['frames']} frames, {report['generations']} generations, "
              f"server {report['server']}, model {report['model']['motion']}",
              f"  round trip ms p50 {trip['p50']} p99 {trip['p99']} max {trip['max']}; model ms p50 {model['p50']} "
@@ -193,7 +242,10 @@ def summary_lines(report: dict) -> list[str]:
              f"{report['lowest_ball_bottom_m']} m, foot slide {report['foot_slide']}, contact distance "
              f"{report['contact_distance_m']} m over {report['contact_events']} events, travelled {report['travel_m']} m, "
              f"skills {', '.join(report['skills_played'])}, fastest ball near a shot "
-             f"{report['shot_ball_speed_m_s']} m/s"]
+             f"{report['shot_ball_speed_m_s']} m/s",
+             f"  ball physics: {report['ghost_touches']} ghost touches in {report['ghost_checked_frames']} frames "
+             f"checked, largest free-flight deviation {report['flight_deviation_m']} m over "
+             f"{report['flight_stretches']} flights, ball on a foot {report['ball_on_foot']}, strike {strike}"]
     for check in report["assertions"]:
         verdict = "ok  " if check["passed"] else "FAIL"
         lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")

@@ -37,12 +37,11 @@ KNOWN_LIMITS = """\
   on the generated ball's jitter: a foot is at the ball far more often than in the data ("Ball on
   foot" under "What it does" above). Leaving dribbles out brings that down but costs the recorded
   plays, where tricks and shots follow a dribble.
-- The ball obeys physics only once the model lets it go: while the model has it, its velocity
-  changes with no foot at it (ghost touches, under "What it does" above; the data has none) and an
-  airborne ball may be carried off its ballistic path (python_server/docs/evaluation.md, "Ball physics").
-- With the player standing and the ball in reach, the model lets the ball creep to his feet with
-  no touch; the played ball (smgdiff.motion.played_ball) keeps a still ball still until a foot
-  touches it, so what is shown is right, but the model's own ball rows still creep.
+- The model's own ball does not obey physics: while it has the ball its velocity changes with no
+  foot at it and an airborne ball is carried off its ballistic path, and at each new generation it
+  places the ball 10 cm to 1 m from where its past has it. The served ball is free-ball physics that
+  the model only touches where a foot is at it (smgdiff.motion.played_ball,
+  python_server/docs/ball-physics.md), so what is shown obeys physics; the model's ball rows do not.
 - The denoiser is not told the body it is posed on: a short player's standing pelvis drifts up to
   the usual height and his feet float. The cleanup grounds stands only (CleanupConfig.ground_skills).
 """

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ...motion.clip import BALL_RADIUS, FPS
-from ...motion.physics import free_flight
+from ...motion.physics import free_flight, roll_velocity
 from ...rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
 
@@ -40,20 +40,6 @@ def _roll(start: np.ndarray, velocity: np.ndarray, seconds: np.ndarray, decelera
     t = np.minimum(seconds, stop)
     distance = speed * t - 0.5 * deceleration * t * t
     return start[None] + distance[:, None] * direction[None]
-
-
-def roll_velocity(start: np.ndarray, end: np.ndarray, seconds: float, deceleration: float) -> np.ndarray:
-    """Velocity that rolls the ball from `start` to `end` in `seconds` (or to rest there sooner)."""
-    offset = end - start
-    offset[1] = 0.0
-    distance = np.linalg.norm(offset)
-    if distance < 1e-6:
-        return np.zeros(3)
-    if distance >= 0.5 * deceleration * seconds**2:
-        speed = (distance + 0.5 * deceleration * seconds**2) / seconds
-    else:  # too slow to keep rolling that long: it comes to rest on the spot
-        speed = np.sqrt(2 * deceleration * distance)
-    return offset / distance * speed
 
 
 def simulate_ball(frames: int, touches: list[Touch], deceleration: float,

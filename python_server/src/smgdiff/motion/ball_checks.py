@@ -18,10 +18,10 @@ import math
 import numpy as np
 import torch
 
-from ..motion.clip import BALL_RADIUS, FPS
-from ..motion.physics import advance_free_ball
+from .clip import BALL_RADIUS, FPS
+from .physics import advance_free_ball
 from ..skeleton import FOOT_JOINTS
-from .metrics import TOE_JOINTS
+from .contact import TOE_JOINTS
 
 # A foot joint this far from the ball's surface (m) is at the ball: it counts every touch of the
 # built-in data. Feet only, since nothing else touches the ball in the data, so a ball changing
