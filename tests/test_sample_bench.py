@@ -53,8 +53,11 @@ class TruthPipeline:
 
 
 def test_rollout_of_the_true_future_gives_back_the_clip(tiny_clips):
+    """The rollout's windows and frames, on the model's own ball rows: the played ball rolls at
+    the mid-range deceleration, not at the clip's own (tests/test_played_ball.py plays the data)."""
     features, trajectory, skill = clip_inputs(tiny_clips[TEST_CLIP])
-    generated = rollout(TruthPipeline(features, keep=15), features[:, :PAST], trajectory, skill, frames=100)
+    generated = rollout(TruthPipeline(features, keep=15), features[:, :PAST], trajectory, skill, frames=100,
+                        played_ball=False)
     assert generated.shape == (1, 100, 160)
     torch.testing.assert_close(generated, features[:, :100], atol=1e-3, rtol=0)
 
