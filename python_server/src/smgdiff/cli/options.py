@@ -11,6 +11,7 @@ import torch
 from ..errors import UserError
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import SkillGuidance, check_skill_guidance
+from ..motion.played_ball import BALL_RULES, DEFAULT_BALL_RULE
 from ..skills import SKILLS
 
 DEFAULT_MODEL = Path("models/demo")
@@ -51,6 +52,14 @@ def apply_threads(args) -> int:
             raise UserError(f"--threads must be at least 1, got {args.threads}")
         torch.set_num_threads(args.threads)
     return torch.get_num_threads()
+
+
+def add_ball_rule(parser) -> None:
+    parser.add_argument("--ball-rule", choices=BALL_RULES, default=DEFAULT_BALL_RULE,
+                        help=f"how the ball is played (default {DEFAULT_BALL_RULE}: free-ball physics always moves it "
+                             "and the model touches it only where a foot is at it; carried: the model's own ball "
+                             "while it has it, physics once it lets go; python_server/docs/ball-physics.md has the "
+                             "measurements)")
 
 
 def add_no_guidance(parser) -> None:

@@ -14,14 +14,13 @@ from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
 from ..motion.clip import Clip
 from ..motion.features import decode_features, encode_clip, foot_ball_contacts, foot_ground_contacts
-from ..motion.played_ball import BALL_RULES, DEFAULT_BALL_RULE
 from ..motion.trajectory import trajectory_from_features
 from ..motion.window import FUTURE, PAST
 from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
-from .options import add_contact_guidance, add_data, add_model, add_seed, add_skill_guidance, contact_guidance, \
-    skill_guidance
+from .options import add_ball_rule, add_contact_guidance, add_data, add_model, add_seed, add_skill_guidance, \
+    contact_guidance, skill_guidance
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
 DEFAULT_EVALUATOR = Path("models/eval")
@@ -57,10 +56,7 @@ def register(commands):
     sample.add_argument("--model-ball", action="store_true",
                         help="draw the model's own ball rows instead of the ball as the server plays it (the "
                              "default: see --ball-rule)")
-    sample.add_argument("--ball-rule", choices=BALL_RULES, default=DEFAULT_BALL_RULE,
-                        help=f"how the ball is played (default {DEFAULT_BALL_RULE}: free-ball physics always moves it "
-                             "and the model touches it only where a foot is at it; carried: the model's own ball "
-                             "while it has it, physics once it lets go)")
+    add_ball_rule(sample)
     sample.add_argument("--no-cleanup", action="store_true",
                         help="show the model's raw frames, without the motion cleanup (seam inertialization, "
                              "pose and ball smoothing, foot lock) the server applies")

@@ -7,10 +7,9 @@ import webbrowser
 
 from ..models.fastpath import EXECUTION_PATHS
 from ..motion.cleanup import CleanupConfig
-from ..motion.played_ball import BALL_RULES, DEFAULT_BALL_RULE
 from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_SESSIONS
 from ..skills import SKILLS
-from .options import add_contact_guidance, add_model, add_skill_guidance, add_threads, apply_threads, \
+from .options import add_ball_rule, add_contact_guidance, add_model, add_skill_guidance, add_threads, apply_threads, \
     contact_guidance, skill_guidance
 
 
@@ -67,11 +66,7 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
     parser.add_argument("--no-cleanup", action="store_true",
                         help="send the model's raw frames, without the motion cleanup (seam inertialization, "
                              "pose and ball smoothing, foot lock)")
-    parser.add_argument("--ball-rule", choices=BALL_RULES, default=DEFAULT_BALL_RULE,
-                        help=f"how the ball is played (default {DEFAULT_BALL_RULE}: free-ball physics always moves it "
-                             "and the model touches it only where a foot is at it; carried: the model's own ball "
-                             "while it has it, the rule before; python_server/docs/ball-physics.md has the "
-                             "measurements)")
+    add_ball_rule(parser)
     add_threads(parser)
     parser.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
                         help="seconds between tick statistics log lines (default 10)")
