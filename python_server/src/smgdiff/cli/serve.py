@@ -112,7 +112,5 @@ def run_serve(args, announce=None) -> int:
     log.info("model %s loaded and warmed up (one generation of each skill, %s) in %.1f s", args.model,
              args.execution, time.perf_counter() - began)
     server = Server(engine, settings)
-    if announce is not None:
-        announce(server)   # `play` prints the page's address once the ports are bound
-    server.run()
+    server.run(on_ready=announce)   # `play` prints the page's address once the server can be stopped
     return 0

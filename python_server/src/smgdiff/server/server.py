@@ -229,12 +229,15 @@ class Server:
 
     # -- the loop -------------------------------------------------------------------------------
 
-    def run(self) -> None:
-        """Serves until SIGINT or SIGTERM, then closes the sockets."""
+    def run(self, on_ready=None) -> None:
+        """Serves until SIGINT or SIGTERM, then closes the sockets. `on_ready(server)` is called once
+        the stop signals are handled, so whoever it tells of the server can stop it cleanly at once."""
         previous = {}
         if threading.current_thread() is threading.main_thread():
             for number in (signal.SIGINT, signal.SIGTERM):
                 previous[number] = signal.signal(number, self._on_signal)
+        if on_ready is not None:
+            on_ready(self)
         log.info("serving on zeromq port %d and tcp port %d and websocket port %d (host %s, protocol %s, "
                  "model %s, %s)", self.ports["zmq"], self.ports["tcp"], self.ports["ws"], self.settings.host, VERSION,
                  ", ".join(self.engine.model_ids.values()), "token required" if self.settings.token else "no token")
