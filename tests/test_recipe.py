@@ -121,8 +121,12 @@ def test_a_recipe_cut_short_goes_on_where_it_stopped(dataset, tmp_path, capsys):
                    .replace("config = \"tiny\"\nsteps = 4", "config = \"tiny\"\nsteps = 150", 1))
     out = tmp_path / "out"
     base = out / "base" / TRAJECTORY_FILE
+    # A shell without job control starts background commands with SIGINT ignored, and an ignored
+    # signal stays ignored across exec: a suite run as `make test &` would hand that on, and the run
+    # would never see the Ctrl-C. The child gets the default disposition, as a terminal gives it.
     process = subprocess.Popen([sys.executable, "-m", "smgdiff", "train", "recipe", str(recipe), "--data", str(dataset),
-                                "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 300
     while not base.exists() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
