@@ -154,10 +154,37 @@ namespace SMGDiff.Tests
             Assert.IsTrue(connection.InSession);
             Assert.AreEqual(first.Seed, second.Seed, "the seed is sent again");
             Assert.AreEqual(12, second.Feel["apply_frames"].AsLong(), "the feel is sent again");
-            if (!second.Resumed) Assert.AreNotEqual(first.Session, second.Session);
+            Assert.IsFalse(second.Resumed, "a restarted server holds none of its earlier run's sessions");
+            Assert.AreEqual("server_restarted", second.ResumeFailed);
+            StringAssert.Contains("server_restarted", connection.LastProblem, "the client says why the player starts over");
+            Assert.AreNotEqual(first.Session, second.Session);
             connection.SendControl(Dribble(1));
-            var frames = Next<Frames>();
-            Assert.AreEqual(second.Resumed ? 2 : 0, frames.StartFrame);
+            Assert.AreEqual(0, Next<Frames>().StartFrame, "a new session starts at frame 0");
+        }
+
+        [Test]
+        public void ADroppedConnectionResumesTheSamePlayerFromTheNextFrame()
+        {
+            using (var relay = new TcpRelay(server.TcpPort))
+            {
+                Connect(settings => settings.Port = relay.Port);
+                var first = Next<Welcome>();
+                Assert.IsNull(first.ResumeFailed, "no resume was asked for");
+                connection.SendControl(Dribble(3));
+                Assert.AreEqual(0, Next<Frames>().StartFrame);
+
+                relay.DropAll();   // a network blip: the server keeps the session for limits.idle_timeout_s
+                var second = Next<Welcome>();
+                Assert.AreEqual(2, relay.Accepted, "the client came back by itself");
+                Assert.AreEqual(1, connection.Reconnects);
+                Assert.IsTrue(second.Resumed, "resumed: " + second.ResumeFailed + "\n" + server.Output);
+                Assert.IsNull(second.ResumeFailed);
+                Assert.AreEqual(first.Session, second.Session, "the same session");
+                connection.SendControl(Dribble(2));
+                var frames = Next<Frames>();
+                Assert.AreEqual(3, frames.StartFrame, "the same player, from the frame after the last one it played");
+                Assert.AreEqual(2, frames.Count);
+            }
         }
     }
 }

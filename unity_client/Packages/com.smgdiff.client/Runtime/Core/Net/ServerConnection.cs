@@ -428,6 +428,10 @@ namespace SMGDiff.Core.Net
                 sessionId = opened.Session;
                 seed = opened.Seed;
             }
+            if (opened.ResumeFailed != null)
+            {
+                lastProblem = "the server could not resume the session (" + opened.ResumeFailed + "): a new session started";
+            }
             welcome = opened;
             current.Welcome = opened;
         }

@@ -27,6 +27,12 @@ namespace SMGDiff.Core.Protocol
         /// maps (PROTOCOL.md, "The feel's schema"); null from a 1.0 server. Control.FeelSchema reads it.
         /// </summary>
         public MsgValue FeelSchema;
+        /// <summary>
+        /// Since 1.1: why hello.resume did not resume (`ended`, `in_use`, `server_restarted`:
+        /// PROTOCOL.md section 5), so this is a new session and a new player; null when it resumed
+        /// or when no resume was asked for.
+        /// </summary>
+        public string ResumeFailed;
 
         public int JointCount => JointNames.Length;
 
@@ -38,7 +44,7 @@ namespace SMGDiff.Core.Protocol
                 .Add("joint_names", MsgValue.Strings(JointNames)).Add("parents", MsgValue.Integers(Parents))
                 .Add("rest_offsets", RestOffsets.ToValue()).Add("skills", MsgValue.Strings(Skills))
                 .Add("ball_radius", BallRadius).Add("feel", Feel).Add("limits", Limits.ToValue())
-                .AddIfPresent("feel_schema", FeelSchema).Build();
+                .AddIfPresent("feel_schema", FeelSchema).AddIfPresent("resume_failed", ResumeFailed).Build();
         }
 
         public static Welcome FromValue(MsgValue value)
@@ -63,6 +69,7 @@ namespace SMGDiff.Core.Protocol
                 Feel = fields.Map("feel"),
                 Limits = ServerLimits.FromValue(fields.Map("limits")),
                 FeelSchema = fields.Optional("feel_schema"),
+                ResumeFailed = fields.OptionalString("resume_failed"),
             };
             int joints = welcome.JointNames.Length;
             if (welcome.Parents.Length != joints || !welcome.RestOffsets.HasShape(joints, 3))
