@@ -64,7 +64,11 @@ namespace SMGDiff.Unity
         {
             Controls = GetComponent<ControlInputReader>();
             Session = new ClientSession(Mapping);
-            Session.SessionStarted += _ => feelEdited = true;
+            Session.SessionStarted += started =>
+            {
+                feelEdited = true;
+                if (started.Welcome.ResumeFailed != null) Debug.LogWarning("SMGDiff: " + Connection.LastProblem + "; the player starts over.", this);
+            };
         }
 
         // Start, not Awake or OnEnable: a SessionClient added from code gets its fields set first.
