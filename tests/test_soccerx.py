@@ -146,7 +146,7 @@ def test_pickled_code_is_refused_and_never_run(tmp_path, wrap):
     report = read_tree(tmp_path, progress=False)
     assert not marker.exists()
     [(broken_path, reason)] = report.broken
-    assert broken_path == path and reason.startswith("refused: the file holds pickled objects")
+    assert broken_path == path and reason.startswith("refused: the file holds code")
 
 
 def test_manifest_attaches_player_and_scales_skeleton(tmp_path):

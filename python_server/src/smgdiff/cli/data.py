@@ -105,18 +105,14 @@ def run_check(args) -> int:
     print(f"{args.folder}: {len(report.clips)} usable clips, {len(report.skipped)} skipped, "
           f"{len(report.broken)} broken\n")
     print_skill_counts(counts)
-    unusable = {"skipped": report.skipped, "broken": report.broken}
-    for title, files in unusable.items():
-        if files:
-            print(f"\n{title} ({len(files)}):")
-            for path, reason in files:
-                print(f"  {path.relative_to(args.folder)}: {reason}")
+    for line in report.unusable_lines(args.folder):
+        print(("\n" if not line.startswith(" ") else "") + line)
     figures = sanity_figures(report.clips) if report.clips else None
     if figures is not None:
         _print_figures(figures)
     if args.json:
-        listed = {title: [{"file": str(path.relative_to(args.folder)), "reason": reason}
-                          for path, reason in files] for title, files in unusable.items()}
+        listed = {title: [{"file": str(path.relative_to(args.folder)), "reason": reason} for path, reason in files]
+                  for title, files in (("skipped", report.skipped), ("broken", report.broken))}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"skills": counts, **listed, "figures": figures}, indent=2) + "\n")
     if not report.clips:

@@ -114,7 +114,7 @@ def run_train(args) -> int:
 def report(meta: dict, path: Path) -> None:
     """A run's line: what it wrote, its steps and losses (under torchrun the first process's)."""
     if "train_loss" in meta and not meta.get("unchanged"):
-        val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ""
+        val = f", val loss {meta['val_loss']:.4f}" if meta["val_loss"] is not None else ", no validation loss (no validation windows)"
         print(f"wrote {path}: {meta['steps']} steps, train loss {meta['train_loss']:.4f}{val}, "
               f"{meta['wall_seconds']:.0f} s")
 

@@ -2,8 +2,8 @@
 
 A clip file is a `torch.save`d dict (see the anchors: human_poses [N, 72], human_trans [N, 3],
 soccer_pos [N, 3], soccer_ori [N, 3], motion_label, frames). Files come from outside, so they
-are loaded with torch's weights-only unpickler: a file that holds anything but tensors, numpy
-arrays and plain values is refused before any of its code can run.
+are loaded with torch's weights-only unpickler (smgdiff.safe_load): a file that holds anything
+but tensors, numpy arrays and plain values is refused before any of its code can run.
 
 Two ways a file can be unusable:
 - broken (`BrokenClip`): it is not a readable clip at all: not a torch file, not a dict, a key
@@ -15,6 +15,7 @@ Two ways a file can be unusable:
 """
 import json
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from ..atomic import atomic_torch_save
 from ..errors import UserError
 from ..motion.clip import Clip
 from ..progress import Progress
+from ..safe_load import UnreadableFile, load_torch_file
 from ..skeleton import NUM_JOINTS, Skeleton
 from ..skills import SKILL_TO_SOCCERX_LABEL, SOCCERX_LABEL_TO_SKILL
 
@@ -60,27 +62,11 @@ def _numpy_globals() -> list:
     return [np.ndarray, np.dtype, *dtype_classes, *rebuild]
 
 
-def _load_failure(error: Exception) -> str:
-    message = str(error)
-    # torch's weights-only errors bury the cause in a page of advice: keep the line that names it.
-    marker = "WeightsUnpickler error:"
-    if marker in message:
-        after = message.split(marker, 1)[1]
-        detail = next((line.strip() for line in after.splitlines() if line.strip()), after)
-        detail = detail.split(". Please")[0]
-    else:
-        detail = f"{type(error).__name__}: {message}"
-    if "Unsupported global" in detail or "Can only build" in detail:
-        return f"refused: the file holds pickled objects, not only arrays ({detail}); nothing in it was run"
-    return f"not a torch file or unreadable ({detail})"
-
-
 def _load(path: Path):
     try:
-        with torch.serialization.safe_globals(_numpy_globals()):
-            return torch.load(path, weights_only=True, map_location="cpu")
-    except Exception as error:  # torch.load signals a bad file with many error types
-        raise BrokenClip(path, _load_failure(error)) from None
+        return load_torch_file(path, allowed_globals=_numpy_globals())
+    except UnreadableFile as unreadable:
+        raise BrokenClip(path, unreadable.reason) from None
 
 
 def _float_array(path: Path, record: dict, key: str) -> torch.Tensor:
@@ -156,6 +142,28 @@ class LoadReport:
     clips: list[Clip] = field(default_factory=list)
     skipped: list[tuple[Path, str]] = field(default_factory=list)
     broken: list[tuple[Path, str]] = field(default_factory=list)
+
+    def unusable_lines(self, root, limit: int | None = None) -> list[str]:
+        """The skipped and the broken files, each group under its title with every file's path
+        (relative to `root`) and reason; at most `limit` files a group, then how many more."""
+        lines = []
+        for title, files in (("skipped", self.skipped), ("broken", self.broken)):
+            if not files:
+                continue
+            lines.append(f"{title} ({len(files)}):")
+            shown = files if limit is None else files[:limit]
+            lines += [f"  {path.relative_to(root)}: {reason}" for path, reason in shown]
+            if len(shown) < len(files):
+                lines.append(f"  ... and {len(files) - len(shown)} more (`smgdiff data check {root}` lists them all)")
+        return lines
+
+    def print_left_out(self, root, use: str, limit: int = 20) -> None:
+        """On stderr: which files `use` (training, say) goes without, at most `limit` of each kind."""
+        if self.skipped or self.broken:
+            print(f"{root}: {len(self.skipped)} skipped and {len(self.broken)} broken files are left out of {use}:",
+                  file=sys.stderr)
+            for line in self.unusable_lines(root, limit):
+                print(line, file=sys.stderr)
 
 
 def _part_folders(root: Path) -> list[Path]:

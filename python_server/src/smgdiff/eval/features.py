@@ -19,6 +19,7 @@ from torch import nn
 
 from ..atomic import atomic_torch_save
 from ..errors import UserError
+from ..safe_load import UnreadableFile, load_torch_file
 from ..motion.canonical import to_canonical
 from ..motion.features import decode_features
 from ..motion.layout import Slices
@@ -96,9 +97,9 @@ class Evaluator:
             raise UserError(f"no evaluator at {path}; train one with `smgdiff train evaluator --data DIR "
                             f"--out {folder}` or use the shipped models/eval")
         try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:
-            raise UserError(f"{path} is not a readable evaluator ({type(error).__name__}: {error})") from None
+            payload = load_torch_file(path)
+        except UnreadableFile as unreadable:
+            raise UserError(f"{path} is not a readable evaluator: {unreadable.reason}") from None
         if not isinstance(payload, dict) or payload.get("kind") != KIND:
             raise UserError(f"{path} is not an evaluator checkpoint (no kind '{KIND}')")
         config = EvaluatorConfig(**{**payload["config"], "channels": tuple(payload["config"]["channels"])})

@@ -79,6 +79,8 @@ def train_evaluator(settings: EvaluatorSettings) -> dict:
         if value < 1:
             raise UserError(f"{option} must be at least 1, got {value}")
     report = read_tree(settings.data, progress=settings.progress)
+    if settings.progress:
+        report.print_left_out(settings.data, "the evaluator's training")
     if not report.clips:
         raise UserError(f"no usable clips in {settings.data}; `smgdiff data check {settings.data}` says why")
     split = load_split(Path(settings.data), report.clips)

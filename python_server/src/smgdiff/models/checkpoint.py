@@ -19,6 +19,7 @@ import torch
 from ..atomic import atomic_torch_save
 from ..motion.stats import FeatureStats
 from ..errors import UserError
+from ..safe_load import UnreadableFile, load_torch_file
 from .motion import MotionConfig, build_motion_denoiser
 from .trajectory import TrajectoryConfig, TrajectoryModel
 
@@ -37,9 +38,9 @@ def load_checkpoint(path, kind: str | None = None) -> dict:
         raise UserError(f"no checkpoint at {path}; train one with `smgdiff train {kind or 'motion'} "
                         "--data DIR --out DIR` or use the shipped models/demo")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:
-        raise UserError(f"{path} is not a readable checkpoint ({type(error).__name__}: {error})") from None
+        payload = load_torch_file(path)
+    except UnreadableFile as unreadable:
+        raise UserError(f"{path} is not a readable checkpoint: {unreadable.reason}") from None
     if not isinstance(payload, dict) or payload.get("kind") not in KINDS:
         raise UserError(f"{path} is not an SMGDiff checkpoint (no 'kind' of {KINDS})")
     if kind is not None and payload["kind"] != kind:

@@ -3,13 +3,13 @@
 Computed from training windows (smgdiff.data.windows.compute_stats) and stored in each
 checkpoint, so a checkpoint alone is enough to serve.
 """
-import pickle
 from dataclasses import dataclass
 
 import torch
 
 from ..atomic import atomic_torch_save
 from ..errors import UserError
+from ..safe_load import UnreadableFile, load_torch_file
 
 
 @dataclass
@@ -31,8 +31,10 @@ class FeatureStats:
     @staticmethod
     def load(path) -> "FeatureStats":
         try:
-            state = torch.load(path, weights_only=True)
+            state = load_torch_file(path)
             return FeatureStats(state["mean"], state["std"])
-        except (OSError, EOFError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as error:
-            raise UserError(f"cannot read statistics from {path} ({error}); "
-                            "recompute them from the training data") from error
+        except UnreadableFile as unreadable:
+            reason = unreadable.reason
+        except (KeyError, TypeError, IndexError) as error:
+            reason = f"not a statistics file ({type(error).__name__}: {error})"
+        raise UserError(f"cannot read statistics from {path}: {reason}; recompute them from the training data")

@@ -1,6 +1,7 @@
 """How a run draws its training windows and holds out its validation windows: the data's own
 mix, or weighted by skill and by kicks, split between processes under torchrun."""
 import math
+import sys
 from pathlib import Path
 
 import torch
@@ -23,18 +24,32 @@ VALIDATION_SEED = 0
 
 def load_windows(data: Path, stride: int, progress: bool) -> tuple[WindowDataset, WindowDataset]:
     """(training windows, validation windows): the validation players' (data.splits), never the
-    test players'."""
+    test players'. With `progress`, lists on stderr the files it leaves out and warns when there
+    is nothing to validate on; an empty training split is an error."""
     report = read_tree(data, progress=progress)
+    if progress:
+        report.print_left_out(data, "training")
     if not report.clips:
         raise UserError(f"no usable clips in {data}; `smgdiff data check {data}` says why")
     split = load_split(data, report.clips)
     if progress:
         print(f"{len(split.train)} training clips, {len(split.validation)} validation clips "
               f"(split by {split.rule}; the {len(split.test)} test clips are left out): cutting windows")
+    if not split.train:
+        raise UserError(f"the training split of {data} is empty: its {len(report.clips)} usable clips are all "
+                        f"validation or test players' (split by {split.rule}); add clips of training players "
+                        "or name them in the manifest's split")
     train_set = WindowDataset(split.train, stride=stride)
     if len(train_set) == 0:
         raise UserError(f"no training windows in {data}: the training clips need at least {WINDOW} frames each")
-    return train_set, WindowDataset(split.validation, stride=VALIDATION_STRIDE)
+    val_set = WindowDataset(split.validation, stride=VALIDATION_STRIDE)
+    if progress and len(val_set) == 0:
+        held = (f"its {len(split.validation)} validation clips are shorter than {WINDOW} frames"
+                if split.validation else "it has no validation clips")
+        print(f"WARNING: nothing to validate on in {data}: {held} (split by {split.rule}), so this run reports "
+              "no validation loss and nothing shows overfitting; add validation players (the manifest's "
+              "split.validation, or more performers)", file=sys.stderr)
+    return train_set, val_set
 
 
 def skill_weights(dataset: WindowDataset, balance: float) -> torch.Tensor:
