@@ -5,6 +5,7 @@ import torch
 
 from ..bench.model import run_model_bench
 from ..bench.server import FLOOD_KINDS, run_server_bench
+from ..bench.soak import BAD_EVERY_S, RECONNECT_S, run_soak_bench, write_report
 from ..bench.train import STAGES, run_train_bench
 from ..bench.transports import run_transport_bench
 from ..errors import UserError
@@ -22,6 +23,7 @@ def register(commands):
                                "running beside them shows in the p99.")
     register_model(bench_commands)
     register_server(bench_commands)
+    register_soak(bench_commands)
     register_transports(bench_commands)
     register_train(bench_commands)
     register_compare(bench_commands)
@@ -102,6 +104,45 @@ def run_server(args) -> int:
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
                      execution=args.execution, flood_kind=args.flood)
+    return 0
+
+
+def register_soak(bench_commands):
+    soak = bench_commands.add_parser(
+        "soak", help="a real server under many clients for minutes: round trips, errors, memory, descriptors",
+        description="Start `smgdiff serve` on free ports and drive it with N clients (threads, one session "
+                    "each, on ZeroMQ, TCP and WebSocket in turn) for M minutes: 30 one-frame controls a second, "
+                    "skill switches, a dropped connection resumed and a bad message now and then. Prints progress, then the round trip p50/p99/max, "
+                    "errors by code (those the bad messages asked for and any other), resumes, and the server "
+                    "process's resident memory and open descriptors at the start and the end. A benchmark, "
+                    "not a test: on a busy machine the round trips show the load.",
+        epilog="Example: smgdiff bench soak --clients 8 --minutes 2 --threads 1")
+    add_model(soak)
+    soak.add_argument("--clients", metavar="N", type=int, default=32, help="concurrent clients (default 32)")
+    soak.add_argument("--minutes", metavar="M", type=float, default=10.0, help="how long they play (default 10)")
+    soak.add_argument("--report-every", metavar="S", type=float, default=30.0,
+                      help="seconds between progress lines (default 30)")
+    soak.add_argument("--reconnect-every", metavar="S", type=float, default=RECONNECT_S,
+                      help=f"mean seconds between a client's dropped and resumed connections (default {RECONNECT_S:g})")
+    soak.add_argument("--bad-every", metavar="S", type=float, default=BAD_EVERY_S,
+                      help=f"mean seconds between a client's bad messages (default {BAD_EVERY_S:g})")
+    soak.add_argument("--seed", type=int, default=0, help="seed of the clients' choices (default 0)")
+    soak.add_argument("--json", metavar="OUT", type=Path, help="also write the report to this JSON file")
+    add_threads(soak)   # the server's
+    soak.set_defaults(run=run_soak)
+
+
+def run_soak(args) -> int:
+    if args.clients < 1 or min(args.minutes, args.report_every, args.reconnect_every, args.bad_every) <= 0:
+        raise UserError("--clients must be at least 1, and --minutes, --report-every, --reconnect-every and "
+                        "--bad-every positive")
+    threads = apply_threads(args)
+    if not (args.model / "motion.pt").is_file():
+        raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
+    report = run_soak_bench(args.model, args.clients, args.minutes, threads, args.report_every, args.seed,
+                            args.reconnect_every, args.bad_every)
+    if args.json:
+        write_report(report, args.json)
     return 0
 
 

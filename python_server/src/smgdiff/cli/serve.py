@@ -7,7 +7,7 @@ import webbrowser
 
 from ..models.fastpath import EXECUTION_PATHS
 from ..motion.cleanup import CleanupConfig
-from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_SESSIONS
+from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS
 from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_model, add_skill_guidance, add_threads, apply_threads, \
     contact_guidance, skill_guidance
@@ -55,6 +55,9 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
                              "off loopback")
     parser.add_argument("--max-sessions", type=int, default=MAX_SESSIONS,
                         help=f"sessions at once; the next hello gets server_full (default {MAX_SESSIONS})")
+    parser.add_argument("--max-pending", type=int, default=MAX_PENDING, metavar="N",
+                        help=f"TCP and WebSocket connections open without a session (before hello); one more "
+                             f"closes the one that has waited longest (default {MAX_PENDING})")
     parser.add_argument("--idle-timeout", type=float, default=IDLE_TIMEOUT_S, metavar="SECONDS",
                         help=f"drop a session after this long without a message (default {IDLE_TIMEOUT_S:g})")
     parser.add_argument("--max-message-bytes", type=int, default=MAX_MESSAGE_BYTES,
@@ -94,7 +97,7 @@ def run_serve(args, announce=None) -> int:
     apply_threads(args)
     settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
                               origins=tuple(args.origin), page=PAGE, token=args.token,
-                              max_sessions=args.max_sessions, idle_timeout_s=args.idle_timeout,
+                              max_sessions=args.max_sessions, max_pending=args.max_pending, idle_timeout_s=args.idle_timeout,
                               max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every)
     settings.validate()   # before the model loads: a mistake in the options shows at once
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,

@@ -3,12 +3,14 @@
     with Client.connect("zmq://127.0.0.1:5555") as client:     # or tcp://127.0.0.1:5556, ws://127.0.0.1:5557
         welcome = client.hello(seed=7)
         frames = client.control((0.0, 1.0), 0.8, "dribble")   # numpy arrays: frames.root, ...
+        client.reconnect()        # after a dropped connection: a new one, the same session
         client.bye()
 
 Requests wait for their reply; an `error` reply raises ClientError. `send` and `receive` are
 there for pipelining and for sending what a well-behaved client would not.
 """
 import socket
+import time
 from collections import deque
 from contextlib import ExitStack
 
@@ -128,15 +130,20 @@ def open_transport(address: str, timeout_s: float):
     return WebSocketTransport(host, int(port), timeout_s)
 
 
+RECONNECT_ATTEMPTS = 5
+RECONNECT_WAIT_S = 0.2     # between attempts, while the server has not yet seen the old connection go
+
+
 class Client:
-    def __init__(self, transport, timeout_s: float = 10.0):
-        self.transport, self.timeout_s = transport, timeout_s
+    def __init__(self, transport, timeout_s: float = 10.0, address: str | None = None):
+        self.transport, self.timeout_s, self.address = transport, timeout_s, address
         self.welcome: Welcome | None = None
+        self._hello: dict = {}
         self._seq = 0
 
     @staticmethod
     def connect(address: str, timeout_s: float = 10.0) -> "Client":
-        return Client(open_transport(address, timeout_s), timeout_s)
+        return Client(open_transport(address, timeout_s), timeout_s, address)
 
     def next_seq(self, seq: int | None = None) -> int:
         """`seq` if given (a replay numbers its own), else the next of this client's count."""
@@ -166,7 +173,30 @@ class Client:
               client: str = CLIENT_NAME, version: str = VERSION) -> Welcome:
         self.welcome = self.request(Hello(version=version, client=client, token=token, seed=seed, feel=feel,
                                           resume=resume))
+        self._hello = {"seed": seed, "feel": feel, "token": token, "client": client, "version": version}
         return self.welcome
+
+    def reconnect(self, address: str | None = None, attempts: int = RECONNECT_ATTEMPTS,
+                  wait_s: float = RECONNECT_WAIT_S) -> Welcome:
+        """After a dropped connection (or to move to another transport, `address`): closes this
+        connection without bye, opens a new one and resumes the session with `hello.resume`
+        (PROTOCOL.md section 5). When the server has not yet seen the old connection close
+        (`resume_failed` "in_use"), the new session it opened instead is ended and the resume
+        tried again, up to `attempts` times. Returns the welcome: `resumed` says whether the
+        player goes on where it was; if not, `resume_failed` says why and this is a new session."""
+        if self.welcome is None:
+            raise ValueError("reconnect resumes a session: say hello first")
+        if attempts < 1 or not (address or self.address):
+            raise ValueError("reconnect needs attempts >= 1 and the server's address (Client.connect keeps it)")
+        session, self.address = self.welcome.session, address or self.address
+        for attempt in range(attempts):
+            self.transport.close()
+            self.transport = open_transport(self.address, self.timeout_s)
+            welcome = self.hello(**self._hello, resume=session)
+            if welcome.resumed or welcome.resume_failed != "in_use" or attempt == attempts - 1:
+                return welcome
+            self.bye()
+            time.sleep(wait_s)
 
     def control_message(self, direction, intensity: float, skill: str, frames: int = 1, time: float = 0.0,
                         seq: int | None = None) -> Control:

@@ -24,6 +24,7 @@ from ..skills import SKILLS
 VERSION = "1.1"                     # 1.1: welcome.feel_schema
 MAX_MESSAGE_BYTES = 1 << 20         # client to server, per message
 MAX_SESSIONS = 64
+MAX_PENDING = 64                    # TCP and WebSocket connections open without a session (no hello yet)
 IDLE_TIMEOUT_S = 30.0
 MAX_FRAMES_PER_CONTROL = 45         # one generation; fixed by the model, not an option
 MAX_CLIENT_NAME_BYTES = 128

@@ -10,7 +10,12 @@ is all played). One round per tick, so a session that sent many controls, or lon
 one generation's worth per tick, as every other session does, and the loop reads again between
 rounds: a flood waits its turn instead of holding everyone's.
 A connection keeps at most MAX_WAITING requests waiting; one more is answered at once with
-`rate_limited` and not played (protocol/PROTOCOL.md section 7).
+`rate_limited` and not played (protocol/PROTOCOL.md section 7). At most `max_pending` TCP and
+WebSocket connections may be open without a session: one more closes the one that has waited
+longest. An address that sent wrong tokens is refused for a while (TokenFailures). Lines the log
+writes per message (errors) and per connection or session (connected, opened, ended, dropped)
+go through a LineBudget each, so no flood fills the disk, and a flood of bad messages does not
+hide the sessions' lines.
 Nothing a client sends can stop the loop: each request is answered (or refused) on its own.
 """
 import hmac
@@ -31,8 +36,8 @@ from ..control.controller import Control as Input
 from ..control.controller import Controller, Engine, FrameChunk
 from ..control.feel import ControlFeel
 from ..errors import UserError
-from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_MESSAGE_BYTES, MAX_SESSIONS,
-                       VERSION, Bye, Config, Configured, Control, Error, Frames, FramingError, Hello, Limits,
+from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_MESSAGE_BYTES, MAX_PENDING,
+                       MAX_SESSIONS, VERSION, Bye, Config, Configured, Control, Error, Frames, FramingError, Hello, Limits,
                        Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
                        build_welcome, encode_message, major, parse_client)
 from .transport import QUEUE_FULL, Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
@@ -45,6 +50,8 @@ READ_BUDGET = 4096       # reads per socket per tick, so a flood cannot hold bac
 MAX_WAITING = 64         # requests a connection may have waiting for their replies
 GENERATIONS_PER_ROUND = 1   # a session's share of a round: a longer control goes on next round
 MAX_WAIT_S = 0.25        # the loop wakes at least this often (stop signals, idle timeouts)
+TOKEN_BURST = 10         # wrong tokens an address may send at once ...
+TOKEN_RETRY_S = 2.0      # ... then one per this many seconds
 
 
 @dataclass
@@ -57,7 +64,9 @@ class ServerSettings:
     page: Path | None = None         # folder served over HTTP on the WebSocket port
     token: str | None = None
     max_sessions: int = MAX_SESSIONS
+    max_pending: int = MAX_PENDING
     idle_timeout_s: float = IDLE_TIMEOUT_S
+    token_retry_s: float = TOKEN_RETRY_S
     max_message_bytes: int = MAX_MESSAGE_BYTES
     stats_every_s: float = 10.0
 
@@ -65,7 +74,7 @@ class ServerSettings:
         if not is_loopback(self.host) and not self.token:
             raise UserError(f"--host {self.host} listens beyond this machine: give --token SECRET (or set "
                             "SMGDIFF_TOKEN) so only clients that send it in hello get a session")
-        for name in ("max_sessions", "max_message_bytes"):
+        for name in ("max_sessions", "max_pending", "max_message_bytes"):
             if getattr(self, name) < 1:
                 raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
         if not self.idle_timeout_s > 0:
@@ -98,6 +107,11 @@ class Connection:
     queue: deque = field(default_factory=deque)     # (arrival time, Message or ProtocolError)
     turn: "Turn | None" = None                      # the control being played, round by round
     open: bool = True
+
+    @property
+    def host(self) -> str:
+        """The client's address without its port (a ZeroMQ peer's address has none)."""
+        return self.address if self.peer.transport == "zmq" else self.address.rsplit(":", 1)[0]
 
     @property
     def name(self) -> str:
@@ -154,8 +168,8 @@ class Stats:
 
 class LineBudget:
     """At most `per_second` log lines a second on average (bursts of `burst`): a flood of bad
-    messages is answered in full but cannot fill the disk with its log; what was left out is
-    counted in the periodic statistics line."""
+    messages or of connections is answered in full but cannot fill the disk with its log; what
+    was left out is counted in the periodic statistics line."""
 
     def __init__(self, per_second: float = 20.0, burst: float = 100.0):
         self.per_second, self.burst = per_second, burst
@@ -170,6 +184,37 @@ class LineBudget:
             return True
         self.suppressed += 1
         return False
+
+
+class TokenFailures:
+    """Wrong tokens per client address, as a token bucket: an address may send TOKEN_BURST wrong
+    ones at once, then one per `retry_s` seconds; a hello from it meanwhile is answered with
+    `rate_limited` without its token being looked at. Addresses whose bucket has filled again
+    are forgotten, and at most `max_addresses` are kept (the oldest go first)."""
+
+    def __init__(self, retry_s: float, burst: int = TOKEN_BURST, max_addresses: int = 4096):
+        self.retry_s, self.burst, self.max_addresses = retry_s, burst, max_addresses
+        self.left: dict[str, tuple[float, float]] = {}     # address -> (attempts left, as of when)
+
+    def _now_left(self, address: str, now: float) -> float:
+        left, then = self.left.get(address, (self.burst, now))
+        return min(self.burst, left + (now - then) / self.retry_s)
+
+    def wait_s(self, address: str) -> float:
+        """Seconds until `address` may try a token again (0: now)."""
+        left = self._now_left(address, time.monotonic())
+        return 0.0 if left >= 1.0 else (1.0 - left) * self.retry_s
+
+    def failed(self, address: str) -> None:
+        now = time.monotonic()
+        left = self._now_left(address, now) - 1.0
+        self.left.pop(address, None)          # re-inserted last: the dict stays oldest first
+        self.left[address] = (max(left, 0.0), now)
+        if len(self.left) > self.max_addresses:
+            for known in [a for a in self.left if self._now_left(a, now) >= self.burst]:
+                del self.left[known]
+            while len(self.left) > self.max_addresses:
+                del self.left[next(iter(self.left))]
 
 
 def frames_message(control: Control, chunk: FrameChunk, arrival: float) -> Frames:
@@ -219,7 +264,8 @@ class Server:
         # Every session id ends with this run's own mark, so a resume after a restart is told
         # apart from one of a session that ended.
         self.instance = secrets.token_hex(4)
-        self.error_lines = LineBudget()
+        self.error_lines, self.connection_lines = LineBudget(), LineBudget()
+        self.token_failures = TokenFailures(settings.token_retry_s)
         self.handlers = {Hello: self.on_hello, Control: self.on_control, Config: self.on_config,
                          Reset: self.on_reset, Ping: self.on_ping, Bye: self.on_bye}
 
@@ -281,10 +327,12 @@ class Server:
         self.expire_idle(now)
         if now - self.stats.last_log >= self.settings.stats_every_s:
             self.stats.log_period(now, len(self.sessions), len(self.connections))
-            if self.error_lines.suppressed:
-                log.warning("%d more error lines left out of the log in the last %.0f s (errors so far: %s)",
-                            self.error_lines.suppressed, self.settings.stats_every_s, self.stats.error_counts())
-                self.error_lines.suppressed = 0
+            left_out = self.error_lines.suppressed + self.connection_lines.suppressed
+            if left_out:
+                log.warning("%d more lines left out of the log in the last %.0f s (%d of errors, %d of connections "
+                            "and sessions; errors so far: %s)", left_out, self.settings.stats_every_s,
+                            self.error_lines.suppressed, self.connection_lines.suppressed, self.stats.error_counts())
+                self.error_lines.suppressed = self.connection_lines.suppressed = 0
 
     # -- input ----------------------------------------------------------------------------------
 
@@ -297,7 +345,8 @@ class Server:
         if connection is None:
             connection = self.connections[event.peer] = Connection(event.peer, event.address, now)
         if event.kind == "opened":   # a ZeroMQ peer shows itself in its hello's log line instead
-            log.info("%s connected", connection.name)
+            self.note("%s connected", connection.name)
+            self.cap_pending()
         connection.last_seen = now
         if event.kind not in ("message", "refused"):
             return
@@ -368,10 +417,31 @@ class Server:
                 "internal", f"the server failed on this {request.TYPE} (a bug; it is logged); the session goes on",
                 getattr(request, "seq", None)))
 
+    def note(self, message: str, *args) -> None:
+        """A log line about one connection or session, within their line budget."""
+        if self.connection_lines.take():
+            log.info(message, *args)
+
+    def warn(self, message: str, *args) -> None:
+        """A log line about an error answering one message, within the errors' line budget."""
+        if self.error_lines.take():
+            log.warning(message, *args)
+
+    def cap_pending(self) -> None:
+        """At most max_pending TCP and WebSocket connections without a session: beyond that, the
+        one that has waited longest is closed (a client sends hello as soon as it connects, so
+        the oldest is the likeliest to be one that never will)."""
+        pending = [c for c in self.connections.values() if c.session is None and c.open and self.connected(c)]
+        for connection in pending[:max(0, len(pending) - self.settings.max_pending)]:
+            self.refuse(connection, ProtocolError(
+                "server_full", f"{self.settings.max_pending} connections were open without a session; this one "
+                "had waited longest for its hello and was closed: send hello as soon as the connection opens"))
+
     def refuse(self, connection: Connection, error: ProtocolError) -> None:
         fatal = ERROR_CODES[error.code] or isinstance(error, FramingError)
-        if self.error_lines.take():
-            log.warning("%s: %s%s: %s", connection.name, error.code, " (fatal)" if fatal else "", error.message)
+        self.warn("%s: %s%s: %s", connection.name, error.code, " (fatal)" if fatal else "", error.message)
+        if error.code == "unauthorized" and self.settings.token:
+            self.token_failures.failed(connection.host)
         self.stats.errors[error.code] += 1
         self.send(connection, Error.of(error, fatal))
         if fatal:
@@ -395,7 +465,7 @@ class Server:
         error = ProtocolError("not_reading", "the server ended this session: its replies went unread until its "
                               "send queue was full; read each reply as it comes (a client that stops reading "
                               "holds replies the server cannot send)")
-        log.warning("%s: not_reading (fatal): %s", connection.name, error.message)
+        self.warn("%s: not_reading (fatal): %s", connection.name, error.message)
         self.stats.errors[error.code] += 1
         self.end_session(connection, "its replies went unread until its send queue was full")
         self.forget(connection)
@@ -411,6 +481,10 @@ class Server:
             raise ProtocolError("version_mismatch", f"the client speaks protocol {hello.version}, this server "
                                 f"{VERSION}; use a client for protocol {major(VERSION)}.x")
         token = self.settings.token
+        wait = self.token_failures.wait_s(connection.host) if token else 0.0
+        if wait:
+            raise ProtocolError("rate_limited", f"too many wrong tokens from {connection.host}; this hello was "
+                                f"not acted on: try again in {wait:.1f} s")
         if token and not hmac.compare_digest((hello.token or "").encode(), token.encode()):
             raise ProtocolError("unauthorized", "hello.token is missing or wrong; ask whoever runs the server "
                                 "for its token")
@@ -432,7 +506,7 @@ class Server:
         self.send(connection, build_welcome(
             server=SERVER_NAME, model=ModelIds(**self.engine.model_ids), session=session.id, resumed=resumed,
             seed=controller.seed, feel=controller.feel.to_dict(), limits=self.limits, resume_failed=resume_failed))
-        log.info("%s: %s for %r (seed %d, frame %d)%s", connection.name, "resumed" if resumed else "opened",
+        self.note("%s: %s for %r (seed %d, frame %d)%s", connection.name, "resumed" if resumed else "opened",
                  hello.client, controller.seed, controller.frame,
                  f"; resume refused: {resume_failed}" if resume_failed else "")
 
@@ -539,7 +613,7 @@ class Server:
         del self.sessions[session.id]
         session.connection = None
         unplayable = session.controller.unplayable_generations
-        log.info("%s: session %s ended (%s) after %d controls, %.0f s%s", name, session.id[:8], reason,
+        self.note("%s: session %s ended (%s) after %d controls, %.0f s%s", name, session.id[:8], reason,
                  session.controls, time.monotonic() - session.opened,
                  f"; {unplayable} of its generations were not finite and were not played" if unplayable else "")
 
@@ -566,14 +640,14 @@ class Server:
         self.end_session(connection, reason)
         if self.connected(connection):
             self.disconnect(connection)
-            log.info("%s closed (%s)", connection.name, reason)
+            self.note("%s closed (%s)", connection.name, reason)
 
     def drop(self, connection: Connection, reason: str) -> None:
         """The peer is gone: its session waits, resumable, for the idle timeout (a network blip
         must not send the player back to the origin)."""
         session = connection.session
         self.disconnect(connection)
-        log.info("%s dropped (%s)%s", connection.name, reason, f"; session {session.id[:8]} resumable for "
+        self.note("%s dropped (%s)%s", connection.name, reason, f"; session {session.id[:8]} resumable for "
                  f"{self.settings.idle_timeout_s:g} s" if session else "")
         if session is not None:
             session.connection = connection.session = None
