@@ -110,13 +110,14 @@ EVAL_SPLIT ?= test
 eval: data
 	OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff eval --model models/demo --data $(DATA) --split $(EVAL_SPLIT) --out $(EVAL_OUT)
 
-# One held-out player's clip of every skill, generated along its trajectory beside the ground
-# truth: out/samples/<skill>.gif (about 5 s each). RAW=1 shows the model's frames without the
-# motion cleanup.
+# One held-out player's clip of every skill (the skill table's, `smgdiff skills --names`),
+# generated along its trajectory beside the ground truth: out/samples/<skill>.gif (about 5 s
+# each). RAW=1 shows the model's frames without the motion cleanup.
 SAMPLES_OUT ?= out/samples
 samples: data
 	@mkdir -p $(SAMPLES_OUT)
-	for skill in dribble trick shoot stand celebrate move; do \
+	skills=$$($(VENV)/bin/smgdiff skills --names) || exit 1; \
+	for skill in $$skills; do \
 		OMP_NUM_THREADS=1 $(VENV)/bin/smgdiff sample --model models/demo --data $(DATA) --skill $$skill \
 			--out $(SAMPLES_OUT)/$$skill$(if $(RAW),-raw).gif $(if $(RAW),--no-cleanup) || exit 1; \
 	done

@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .render import register as register_render
     from .sample import register as register_sample
     from .serve import register as register_serve
+    from .skills import register as register_skills
     from .train import register as register_train
 
     parser = argparse.ArgumentParser(
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_serve(commands)
     register_replay(commands)
     register_protocol(commands)
+    register_skills(commands)
     return parser
 
 

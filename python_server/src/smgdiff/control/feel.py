@@ -4,7 +4,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from ..errors import UserError
-from ..skills import SKILLS
+from ..skills import SKILL_TABLE, SKILLS
 
 
 _SHOT_SETTLE = 0.5   # seconds after the strike the run takes to settle to its last speed
@@ -12,10 +12,8 @@ MAX_SPEED = 12.0     # m/s, the fastest any skill's run may be asked to go
 
 
 def _default_speeds() -> dict:
-    # (speed at the lightest press, speed at full press), m/s. Dribbling and tricks are slower
-    # than free running; standing never moves the root.
-    return {"dribble": (1.0, 5.5), "trick": (0.8, 3.0), "shoot": (1.5, 4.0),
-            "stand": (0.0, 0.0), "celebrate": (1.5, 5.0), "move": (1.2, 7.0)}
+    # (speed at the lightest press, speed at full press), m/s: each skill's, from the skill table.
+    return {skill.name: skill.speeds for skill in SKILL_TABLE}
 
 
 def tunable(default, low, high, unit: str, help: str):

@@ -20,6 +20,7 @@ from ..atomic import atomic_torch_save
 from ..motion.stats import FeatureStats
 from ..errors import UserError
 from ..safe_load import UnreadableFile, load_torch_file
+from ..skills import SKILLS
 from .motion import MotionConfig, build_motion_denoiser
 from .trajectory import TrajectoryConfig, TrajectoryModel
 
@@ -86,10 +87,14 @@ def load_weights(model: torch.nn.Module, state: dict, kind: str) -> tuple[str, .
 def model_from_checkpoint(payload: dict, weights: str = "ema") -> torch.nn.Module:
     """The model of a checkpoint, with its EMA (default) or raw weights, in eval mode (a CM
     checkpoint's is a motion denoiser too, its config says which condition it takes)."""
-    if payload["kind"] == "trajectory":
-        model = TrajectoryModel(TrajectoryConfig(**payload["config"]))
-    else:
-        model = build_motion_denoiser(MotionConfig(**payload["config"]))
+    config = (TrajectoryConfig if payload["kind"] == "trajectory" else MotionConfig)(**payload["config"])
+    if config.skills != len(SKILLS):
+        # A skill's index is its row in the skill embedding: a model of another skill table
+        # would play some skill as another, or fail on the first index it lacks.
+        raise UserError(f"the checkpoint's {payload['kind']} model knows {config.skills} skills and the skill "
+                        f"table has {len(SKILLS)} ({', '.join(SKILLS)}); train models for this table "
+                        "(python_server/docs/extending.md, 'Add a skill')")
+    model = TrajectoryModel(config) if payload["kind"] == "trajectory" else build_motion_denoiser(config)
     state = payload["ema"] if weights == "ema" else payload["model"]["weights"]
     load_weights(model, state, payload["kind"])
     return model.eval()

@@ -60,10 +60,13 @@ import torch
 
 from ..rotations import matrix_to_6d, rotation_6d_to_matrix, rotation_about
 from ..skeleton import JOINT_INDEX, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
-from ..skills import SKILL_INDEX, SKILLS, skills_among
+from ..skills import SKILL_INDEX, SKILL_TABLE, SKILLS, skills_among
 from .layout import Slices
 from .trajectory import gaussian_kernel
 
+# The skill table's own pose sigmas and grounded skills: CleanupConfig's defaults.
+SKILL_POSE_SIGMA = tuple((skill.name, skill.pose_sigma) for skill in SKILL_TABLE if skill.pose_sigma is not None)
+GROUND_SKILLS = tuple(skill.name for skill in SKILL_TABLE if skill.grounded)
 # The planted height of the foot joint (ball of the foot) in the built-in data.
 PLANTED_TOE_HEIGHT = 0.025
 # (hip, knee, ankle, toe) of the left and the right leg.
@@ -81,10 +84,10 @@ class CleanupConfig:
     seam_halflife: float = 3.0       # frames; 0 turns seam inertialization off
     pose_sigma: float = 1.0          # frames; Gaussian smoothing of root and joint rotations (0: off)
     # (skill, sigma) pairs: these skills' generations are smoothed with their own pose sigma
-    # (the skill a generation was asked for; without skills every item gets pose_sigma). Each
-    # sigma is the one at which the skill's joint acceleration matches the data's, so no skill is
-    # shakier than the data (python_server/docs/cleanup.md, "Measurements behind the defaults").
-    skill_pose_sigma: tuple = (("trick", 0.75), ("move", 0.75), ("celebrate", 0.75))
+    # (the skill a generation was asked for; without skills every item gets pose_sigma). The
+    # defaults are the skill table's pose_sigma (smgdiff/skills.py): each is the sigma at which the
+    # skill's joint acceleration matches the data's, so no skill is shakier than the data.
+    skill_pose_sigma: tuple = SKILL_POSE_SIGMA
     ball_sigma: float = 2.0          # frames; 0 turns ball smoothing off
     ball_min_weight: float = 0.1     # w_b under this: the model's ball is not trusted (physics moves it)
     # m/s: frames whose ball velocities differ by a few times this hardly average into each other,
@@ -92,9 +95,10 @@ class CleanupConfig:
     ball_edge_speed: float = 3.0
     # follow_trajectory is off by default: the TGM's trajectories for keyboard-like input zigzag,
     # and a root pinned to them drifts from the wished path (python_server/docs/cleanup.md, "Measurements behind the defaults").
-    # Skills whose generations are grounded (stage 5; () turns it off) and the smoothing of the
-    # correction: stands only, since grounding the others cost tricks and moves (same section).
-    ground_skills: tuple = ("stand",)
+    # Skills whose generations are grounded (stage 5; () turns it off; by default the skill
+    # table's grounded skills: stands only, since grounding the others cost tricks and moves,
+    # python_server/docs/cleanup.md) and the smoothing of the correction.
+    ground_skills: tuple = GROUND_SKILLS
     ground_sigma: float = 3.0        # frames
     foot_lock: bool = True
     contact_on: float = 0.55         # a toe locks when its label rises above this ...

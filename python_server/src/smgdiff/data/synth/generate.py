@@ -7,6 +7,7 @@ import torch
 from ...motion.clip import FPS, Clip
 from ...rotations import matrix_to_axis_angle
 from ...skeleton import JOINT_INDEX, Skeleton
+from ...skills import SKILL_TABLE
 from . import scripts
 from .ball import simulate_ball
 from .body import solve_pose
@@ -19,13 +20,13 @@ ROLLING_DECELERATION = (0.5, 1.0)   # m/s^2 on grass, drawn per clip
 PREROLL = FPS
 FOOT_JOINT = (JOINT_INDEX["l_foot"], JOINT_INDEX["r_foot"])
 
-# What a clip can be: a single skill, or a transition (the clip is labelled with the skill it
-# ends in, and the manifest keeps the per-frame segments). Weights give the default mix.
-CLIP_KINDS = {
-    "dribble": 0.19, "trick": 0.15, "shoot": 0.15, "stand": 0.1, "celebrate": 0.1, "move": 0.15,
+# What a clip can be: a single skill (its weight in the skill table), or a transition (the clip
+# is labelled with the skill it ends in, and the manifest keeps the per-frame segments). Weights
+# give the default mix; their order is the order the plan draws from.
+TRANSITION_WEIGHTS = {
     "stand>dribble": 0.04, "dribble>stand": 0.03, "move>stand": 0.03, "stand>move": 0.02, "shoot>celebrate": 0.04,
 }
-BALL_SKILLS = {"dribble", "trick", "shoot", "stand"}
+CLIP_KINDS = {**{skill.name: skill.clip_weight for skill in SKILL_TABLE}, **TRANSITION_WEIGHTS}
 
 
 @dataclass
