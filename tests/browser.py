@@ -23,7 +23,7 @@ FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 LISTENING = re.compile(r"DevTools listening on (ws://[^\s]+)")
 START_S = 60.0
 KEY_CODES = {"KeyW": ("w", 87), "KeyA": ("a", 65), "KeyS": ("s", 83), "KeyD": ("d", 68), "KeyJ": ("j", 74),
-             "KeyK": ("k", 75), "KeyL": ("l", 76), "KeyM": ("m", 77), "Space": (" ", 32),
+             "KeyK": ("k", 75), "KeyL": ("l", 76), "KeyM": ("m", 77), "KeyB": ("b", 66), "Space": (" ", 32),
              "ArrowUp": ("ArrowUp", 38), "ShiftLeft": ("Shift", 16)}
 
 

@@ -95,7 +95,8 @@ def test_the_page_builds_every_client_message_as_its_vector(page):
     client = [{"name": name, "message": vector["message"], "msgpack_hex": vector["msgpack_hex"].replace(" ", "")}
               for name, vector in vectors() if vector["from"] in ("client", "either")]
     results = check(page, "builders", client)
-    assert {r["name"] for r in results} == {"hello", "hello-minimal", "control", "config", "reset", "ping", "bye"}
+    assert {r["name"] for r in results} == {"hello", "hello-minimal", "control", "control-new_ball", "config", "reset",
+                                            "ping", "bye"}
     assert [r["name"] for r in results if not r["encoded"]] == []
 
 
@@ -167,6 +168,25 @@ def test_holding_forward_runs_forward_and_a_skill_key_changes_the_skill(page):
     page.wait_for("window.smgdiff.state.pose.skill === 'shoot'", timeout_s=SETTLE_S, what="the shot to play")
     page.key("KeyW", False)
     assert page.evaluate("window.smgdiff.state.input.skill") in ("shoot", "stand")
+
+
+def test_the_new_ball_key_asks_once_a_press_and_a_new_ball_is_played_where_it_lies(page):
+    result = check(page, "newBall")
+    assert result["presses"] == [True, False, False, False, True, False]
+    assert result["atNewBall"] == pytest.approx(result["lies"], abs=1e-5)
+    assert result["halfBefore"] == pytest.approx(result["oldBallBefore"], abs=1e-4), "no ball gliding between the two"
+    assert abs(result["atSeamWithoutFlag"] - result["lies"]) > 10, "a plain seam would have blended it from the old ball"
+
+
+def test_pressing_b_puts_a_new_ball_at_the_players_feet(page):
+    assert page.evaluate("window.smgdiff.state.feel.ball_return") == "auto", "the page asks for the automatic return"
+    page.hold("KeyB", 0.2)
+    frame = page.wait_for("[...window.smgdiff.state.playback.frames.values()].find((f) => f.newBall) || null",
+                          timeout_s=SETTLE_S, what="a frame with the new ball")
+    before = page.evaluate(f"window.smgdiff.state.playback.frames.get({frame['index'] - 1})")
+    ahead = math.hypot(frame["ball"][0] - before["root"][0], frame["ball"][2] - before["root"][2])
+    assert ahead == pytest.approx(0.57, abs=0.05) and frame["ball"][1] == pytest.approx(0.11, abs=1e-4)
+    assert page.evaluate("window.smgdiff.state.newBallWanted") is False, "sent once"
 
 
 GAMEPAD = """(() => {

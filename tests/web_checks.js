@@ -38,6 +38,7 @@ const CHECKS = {
     const hex = (bytes) => Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
     const built = {
       "hello": protocol.hello, "hello-minimal": protocol.hello, "control": protocol.control,
+      "control-new_ball": protocol.control,
       "config": protocol.config, "reset": protocol.reset, "ping": protocol.ping, "bye": protocol.bye,
     };
     return vectors.map(({ name, message, msgpack_hex }) => (
@@ -136,6 +137,46 @@ const CHECKS = {
       shootTap: run((t) => ({ keys: { x: 0, y: 1 }, shoot: t < 0.1 }), 0.5).skill,
       shootOver: run((t) => ({ keys: { x: 0, y: 1 }, shoot: t < 0.1 }), 2).skill,
       offBall: run((t) => ({ keys: { x: 0, y: 1 }, offBall: t < 0.1 })).skill,
+    };
+  },
+
+  // The new-ball key: one request per press, and a frame that shows a new ball is played where
+  // the ball lies (no inertialization or interpolation from the old ball, which a seam would give).
+  async newBall() {
+    const { InputMapper, emptyDevice } = await import("/js/input.js");
+    const { Playback } = await import("/js/playback.js");
+    const mapper = new InputMapper(["dribble", "stand"]);
+    const presses = [];
+    for (const held of [true, true, true, false, true, true]) presses.push(mapper.update({ ...emptyDevice(), newBall: held }, 1 / 60, [0, 1]).newBall);
+    const fps = 30, seam = 10;
+    const message = (newBalls) => {
+      const floats = (width, fill) => ({ shape: [30, width], data: new Float32Array(30 * width).map((_, k) => fill(Math.floor(k / width), k % width)) });
+      return {
+        type: "frames", start_frame: 0, count: 30, skill: "dribble", seams: [0, seam], new_balls: newBalls,
+        root: floats(3, (i, axis) => (axis === 2 ? 0.1 * i : axis === 1 ? 0.9 : 0)),
+        rotations: { shape: [30, 24, 4], data: new Float32Array(30 * 96).map((_, k) => (k % 4 === 0 ? 1 : 0)) },
+        // the old ball rolls away far ahead; from the seam on a ball lies at the feet
+        ball: floats(3, (i, axis) => (axis === 2 ? (i < seam ? 20 + 0.3 * i : 0.1 * seam + 0.57) : axis === 1 ? 0.11 : 0)),
+        ball_control: { shape: [30], data: new Float32Array(30).map((_, i) => (i < seam ? 0 : 0.7)) },
+        contacts: floats(6, () => 0),
+      };
+    };
+    const shownBall = (newBalls, at) => {
+      const playback = new Playback(fps, { halflife: 0.1 });
+      playback.push(message(newBalls));
+      const seen = [];
+      for (let k = 0; k < 2 * at; k++) {
+        playback.advance(1 / (2 * fps), 3);
+        seen.push([playback.playhead, playback.sample().ball[2]]);
+      }
+      return seen;
+    };
+    const near = (seen, frame) => seen.find(([playhead]) => playhead >= frame - 1e-6)[1];
+    const withFlag = shownBall([seam], seam + 3), withoutFlag = shownBall(undefined, seam + 3);
+    return {
+      presses,
+      atNewBall: near(withFlag, seam), halfBefore: near(withFlag, seam - 0.5), oldBallBefore: 20 + 0.3 * (seam - 1),
+      lies: 0.1 * seam + 0.57, atSeamWithoutFlag: near(withoutFlag, seam),
     };
   },
 };

@@ -4,7 +4,9 @@ section 8), one control per frame at 30 fps, as the Unity client's recorder writ
     .venv/bin/python tests/recordings/make_recordings.py
 
 Each script is a list of (seconds, direction, intensity, skill) held in turn, plus timed
-config, reset and ping events. The assertions are what `make test` checks on every replay; the
+config, reset and ping events; `new_ball` names the holds whose first control asks for a new
+ball at the feet (protocol 1.2; such a recording is format 1.1, the others stay 1.0, as written
+before it). The assertions are what `make test` checks on every replay; the
 thresholds leave room above what the shipped model gives (see the replay reports), so a model
 or server change that breaks the motion fails them. The ball's are the data's own figures (the
 evaluation's physics checks read them on the built-in set): no ghost touch, and no free flight
@@ -45,6 +47,17 @@ SCRIPTS = {
         # that does not turn (its bend is under 0.001 degrees); 12 m/s and 1 degree leave room
         "strike_speed": 12.0, "strike_bend": 1.0,
     },
+    # the game loop of issue 25: a shot, a new ball at the feet, a dribble with it and a second shot
+    # that strikes too (without the new ball it finds no ball: 5.9 m/s, the first ball rolling away)
+    "shoot-new-ball-shoot": {
+        "seed": 0,
+        "holds": [(2.0, FORWARD, 0.6, "dribble"), (1.5, FORWARD, 0.8, "shoot"), (1.0, diagonal(30), 0.0, "stand"),
+                  (2.0, diagonal(30), 0.6, "dribble"), (1.5, diagonal(30), 0.8, "shoot"), (1.0, diagonal(30), 0.0, "stand")],
+        "new_ball": [3],
+        "extra": [],
+        "skills": ["dribble", "shoot", "stand"], "travel": 3.0,
+        "shot_speed": 8.0, "strike_speed": 12.0, "strike_bend": 1.0, "strikes": 2,
+    },
     "runs-and-stand": {
         "seed": 3,
         "holds": [(1.5, FORWARD, 0.4, "move"), (1.5, LEFT, 1.0, "move"), (1.0, BACK, 0.7, "move"),
@@ -58,22 +71,25 @@ SCRIPTS = {
 
 def recording(name: str, script: dict) -> Recording:
     events, frame = [], 0
-    for seconds, direction, intensity, skill in script["holds"]:
-        for _ in range(int(round(seconds * FPS))):
+    for hold, (seconds, direction, intensity, skill) in enumerate(script["holds"]):
+        for index in range(int(round(seconds * FPS))):
             frame += 1
             t = round(frame / FPS, 6)
-            events.append(Event(t, Control(seq=0, time=t, direction=direction, intensity=intensity, skill=skill)))
+            new_ball = True if index == 0 and hold in script.get("new_ball", ()) else None
+            events.append(Event(t, Control(seq=0, time=t, direction=direction, intensity=intensity, skill=skill,
+                                           new_ball=new_ball)))
     for at, message in script["extra"]:
         events.append(Event(at, message))
     events.sort(key=lambda event: event.t)
     header = Header(
-        format="smgdiff-recording", version=RECORDING_VERSION, name=name, client="tests/recordings/make_recordings.py",
-        seed=script["seed"], expect=Expect(protocol="1.0", fps=FPS, skills=tuple(script["skills"])),
+        format="smgdiff-recording", version=RECORDING_VERSION if "new_ball" in script else "1.0", name=name,
+        client="tests/recordings/make_recordings.py", seed=script["seed"],
+        expect=Expect(protocol="1.2" if "new_ball" in script else "1.0", fps=FPS, skills=tuple(script["skills"])),
         assertions=Assertions(finite=True, min_height_m=-0.1, max_foot_slide=3.0, max_contact_distance_m=0.5,
                               skills_played=tuple(script["skills"]), min_travel_m=script["travel"],
                               min_shot_ball_speed_m_s=script.get("shot_speed"), max_ghost_touches=0,
                               max_flight_deviation_m=0.01, min_strike_speed_m_s=script.get("strike_speed"),
-                              max_strike_bend_deg=script.get("strike_bend")))
+                              max_strike_bend_deg=script.get("strike_bend"), min_strikes=script.get("strikes")))
     return Recording(header, events)
 
 

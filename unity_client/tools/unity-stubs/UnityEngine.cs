@@ -169,7 +169,7 @@ namespace UnityEngine
     public enum KeyCode
     {
         Backspace = 8, Space = 32,
-        A = 97, C = 99, D = 100, E = 101, Q = 113, S = 115, W = 119,
+        A = 97, B = 98, C = 99, D = 100, E = 101, Q = 113, S = 115, W = 119,
         UpArrow = 273, DownArrow = 274, RightArrow = 275, LeftArrow = 276,
         F1 = 282, F9 = 290, RightShift = 303, LeftShift = 304,
     }

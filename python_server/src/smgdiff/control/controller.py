@@ -22,6 +22,12 @@ always moves it, and a generation that started with the ball within reach (w_b >
 frame) touches it where a foot of the frames played is at it, sending it where the model puts it;
 a shot flies on from its strike and a loose ball rolls to rest where the player can reach it
 again. The frames kept as the model's past always carry the ball where it really is.
+
+A new ball (`Controller.new_ball`: the protocol's `control.new_ball`, or the feel's automatic
+`ball_return` once the ball has lain at rest out of reach for `ball_return_delay`) replaces the
+ball: it lies still at the feet of the last frame played (played_ball.ball_at_feet), the past the
+model sees shows it lying there (played_ball.with_still_ball), and a new generation starts at
+once, so the model plays with it from the next frame.
 """
 import hashlib
 import math
@@ -40,7 +46,8 @@ from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, Motion
 from ..motion.clip import FPS
 from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
-from ..motion.played_ball import DEFAULT_BALL_RULE, PlayedBalls, off_ball, touch_plan, with_ball, without_ball
+from ..motion.played_ball import (DEFAULT_BALL_RULE, PlayedBalls, ball_at_feet, lies_still, off_ball, touch_plan,
+                                  with_ball, with_still_ball, without_ball)
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
 from ..rotations import matrix_to_quaternion, yaw_matrix
 from ..skeleton import NUM_JOINTS, Skeleton
@@ -105,6 +112,7 @@ class FrameChunk:
     ball_control: np.ndarray    # [n] w_b where the model moves the ball, 0 where physics does
     contacts: np.ndarray        # [n, 6] foot-ground (4) then foot-ball (2), 0..1
     seams: list[int]            # indices of frames that begin a new generation
+    new_balls: list[int]        # indices of frames that show a new ball
     trajectory: dict | None     # {"frame", "wished", "predicted", "blended" ([45, 4] world)}
     model_ms: float = 0.0       # time of the generations this step needed (their whole batch)
     batch: int = 0              # sessions that shared the largest of those batches
@@ -123,6 +131,8 @@ class FrameChunk:
                   for name in ("root", "rotations", "joints", "ball", "ball_control", "contacts")}
         return FrameChunk(start_frame=chunks[0].start_frame, skill=chunks[-1].skill, **arrays,
                           seams=[int(offset) + seam for chunk, offset in zip(chunks, offsets) for seam in chunk.seams],
+                          new_balls=[int(offset) + frame for chunk, offset in zip(chunks, offsets)
+                                     for frame in chunk.new_balls],
                           trajectory=chunks[-1].trajectory, model_ms=sum(chunk.model_ms for chunk in chunks),
                           batch=max(chunk.batch for chunk in chunks))
 
@@ -148,6 +158,7 @@ class _Generation:
 class _Output:
     frames: list = field(default_factory=list)   # (generation, index, ball, ball_control)
     seams: list = field(default_factory=list)
+    new_balls: list = field(default_factory=list)
     model_ms: float = 0.0
     batch: int = 0
 
@@ -175,6 +186,9 @@ class Controller:
         self.playing_skill = "stand"       # the skill of the newest generation
         self.shot_brake_from: int | None = None   # the frame the shot being played began to brake
         self._generated_for: Control | None = None   # the input the newest generation answers
+        self._ball_changed = False     # a new ball since the newest generation: generate again
+        self._shows_new_ball = False   # the next frame played is the first with a new ball
+        self.resting_frames = 0        # frames the ball has lain at rest out of reach (ball_return)
 
     def configure(self, changes: dict) -> ControlFeel:
         """Apply a live `config` change (raises UserError, leaving the feel as it was)."""
@@ -187,8 +201,33 @@ class Controller:
 
     # -- what the engine asks ------------------------------------------------------------------
 
+    def new_ball(self) -> None:
+        """A new ball lying still at the feet of the last frame played, in place of the ball; the
+        model's past shows it lying there through all its frames, and the next frame played
+        begins a new generation that has it. A shot being played brakes anew for it."""
+        position = ball_at_feet(self.history[-1:])
+        self.history = with_still_ball(self.history, position[0], self.engine.skeleton)
+        self.balls.put(position)
+        self.shot_brake_from = None
+        self._ball_changed = self._shows_new_ball = True
+        self.resting_frames = 0
+
+    def _return_the_ball(self) -> None:
+        """After a frame played, with the feel's ball_return "auto": a ball that has lain at rest
+        (played_ball.lies_still) out of reach (beyond the control radius, where the model cannot
+        touch it) for ball_return_delay seconds of frames is replaced by a new one at the feet."""
+        if self.feel.ball_return != "auto":
+            self.resting_frames = 0
+            return
+        resting = bool(lies_still(self.ball_position, self.ball_velocity)) and not self.ball_in_reach()
+        self.resting_frames = self.resting_frames + 1 if resting else 0
+        if resting and self.resting_frames >= round(self.feel.ball_return_delay * FPS):
+            self.new_ball()
+
     def needs_generation(self) -> bool:
         generation = self.generation
+        if self._ball_changed:
+            return True
         if generation is None or generation.played >= min(self.feel.apply_frames, FUTURE):
             return True
         return generation.played > 0 and self._sharp_change()
@@ -273,9 +312,13 @@ class Controller:
                                              generation.ball_velocity[index][None])[0])
         features = with_ball(generation.features[index], self.ball_position, self.ball_velocity)   # a copy
         self.history = torch.cat([self.history[1:], features[None]])
+        if self._shows_new_ball:
+            output.new_balls.append(len(output.frames))
+            self._shows_new_ball = False
         output.frames.append((generation, index, self.ball_position.astype(np.float32), ball_control))
         generation.played += 1
         self.frame += 1
+        self._return_the_ball()
 
     def _chunk(self, start_frame: int, output: _Output) -> FrameChunk:
         def stack(name, shape):
@@ -289,7 +332,7 @@ class Controller:
             joints=stack("joints", (NUM_JOINTS, 3)),
             ball=np.array([b for _, _, b, _ in frames], np.float32).reshape(-1, 3),
             ball_control=np.array([c for _, _, _, c in frames], np.float32),
-            contacts=stack("contacts", (6,)), seams=output.seams,
+            contacts=stack("contacts", (6,)), seams=output.seams, new_balls=output.new_balls,
             trajectory=self.generation.trajectory if self.generation else None,
             model_ms=output.model_ms, batch=output.batch)
 
@@ -436,6 +479,7 @@ class Engine:
                                                          generation.ball_weight[None]))
             controller.playing_skill = skills[i]
             controller._generated_for = controller.control
+            controller._ball_changed = False
 
     def _hold(self, histories: torch.Tensor, future: torch.Tensor, trajectories: dict, unplayable: torch.Tensor):
         """`future` (and its decoding and trajectories) with each unplayable item replaced by its

@@ -60,6 +60,14 @@ class ControlFeel:
     shot_strike_speed: float = tunable(0.35, 0.0, 1.0, "", (
         "The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases "
         "to two thirds of that over the next half second and holds while shoot stays pressed."))
+    # "off" by default so that a session, a client or a recording made before the field existed
+    # plays exactly as it did; the interactive clients (web page, Unity) ask for "auto".
+    ball_return: str = field(default="off", metadata={"options": ("off", "auto"), "help": (
+        '"auto": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put '
+        'at the feet; "off": a new ball only when the client asks (control.new_ball).')})
+    ball_return_delay: float = tunable(1.0, 0.0, 10.0, "s", (
+        'With ball_return "auto": how long the ball must lie at rest out of reach before a new one '
+        "is put at the feet."))
 
     def __post_init__(self):
         self.validate()

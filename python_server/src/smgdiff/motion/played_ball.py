@@ -26,6 +26,7 @@ The frames kept as the next generation's past carry the ball where it really is.
 import numpy as np
 import torch
 
+from .canonical import anchor_of
 from .clip import BALL_RADIUS, FPS
 from .features import (ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features,
                        feet_low, foot_ball_contacts)
@@ -72,6 +73,12 @@ REST_SPEED = 0.5
 # ball after the touch, a kick's first frame alone would be too far for any handover.
 HANDOVER_DISTANCE = 0.1
 ON_PITCH = BALL_RADIUS + 1e-3   # m: a ball centre this low lies on the pitch
+# m ahead of the pelvis on the ground, along its heading, where a new ball is put (`ball_at_feet`):
+# where the built-in data's dribblers have the ball when a foot is at it (the median of the
+# validation players' 5491 dribble frames with a foot-ball contact and the ball on the pitch:
+# 0.57 m ahead and 0.02 m to the right, which is the mid-line within the data's spread;
+# python_server/docs/ball-physics.md, "A new ball").
+NEW_BALL_AHEAD = 0.57
 
 
 def foot_touches(joints: np.ndarray, ball: np.ndarray, params: ContactParams = ContactParams()) -> np.ndarray:
@@ -208,6 +215,30 @@ def with_ball(features: torch.Tensor, position, velocity) -> torch.Tensor:
     return out
 
 
+def ball_at_feet(last_frame: torch.Tensor) -> np.ndarray:
+    """[B, 3] where a new ball lies at the feet of the frames [B, 160]: NEW_BALL_AHEAD ahead of the
+    pelvis along its heading, on the pitch."""
+    anchor = anchor_of(last_frame.detach().cpu().double()[:, None], 0)
+    yaw = anchor.yaw.numpy()
+    position = anchor.origin.numpy() + NEW_BALL_AHEAD * np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], -1)
+    position[..., 1] = BALL_RADIUS
+    return position
+
+
+def with_still_ball(frames: torch.Tensor, position, skeleton: Skeleton | None = None) -> torch.Tensor:
+    """Frames [..., T, 160] shown as the data shows a ball lying still at `position` ([..., 3],
+    world) through all of them: w_b, the relative ball and its zero velocity from that ball, and
+    the foot-ball contacts labelled as the dataset labels them (the frames' own foot-ground
+    contacts and poses)."""
+    ball = torch.as_tensor(np.asarray(position, np.float64)).to(frames)[..., None, :].expand(
+        frames.shape[:-1] + (3,))
+    out = with_ball(frames, ball, torch.zeros_like(ball))
+    joints = decode_features(frames, skeleton or Skeleton.default()).joints
+    ground = (frames[..., Slices.FOOT_GROUND] > 0.5).to(frames.dtype)
+    out[..., Slices.FOOT_BALL] = foot_ball_contacts(joints, ball, ground)
+    return out
+
+
 def touch_plan(joints: np.ndarray, ball: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(the model's ball [B, F, 3], NaN made 0; [B, F] bool: its ball is at one of its feet,
     TOUCH_REACH, with w_b above BALL_KNOWN) of a whole generation: joints [B, F, 24, 3], the model's
@@ -256,6 +287,16 @@ class PlayedBalls:
             self.has_ball &= ~off.cpu().numpy()
         self.model_before = self.position.copy()
         self.plan, self.frame = plan, 0
+
+    def put(self, position: np.ndarray) -> None:
+        """A new ball lying still at `position` [B, 3]; the model may touch it from its next
+        generation (`start_generation`)."""
+        self.position = np.array(position, np.float64).reshape(self.position.shape)
+        self.velocity = np.zeros_like(self.position)
+        self.still = np.ones(len(self.position), bool)
+        self.has_ball = np.zeros(len(self.position), bool)
+        self.model_before = self.position.copy()
+        self.plan, self.frame = None, 0
 
     def _aimed(self) -> np.ndarray | None:
         """[B, 3] the velocity that rolls the ball from where it lies to the model's ball at the

@@ -199,13 +199,14 @@ class Client:
             time.sleep(wait_s)
 
     def control_message(self, direction, intensity: float, skill: str, frames: int = 1, time: float = 0.0,
-                        seq: int | None = None) -> Control:
+                        seq: int | None = None, new_ball: bool = False) -> Control:
+        """`new_ball`: a new ball at the player's feet before these frames (protocol 1.2)."""
         return Control(seq=self.next_seq(seq), time=time, direction=tuple(direction), intensity=intensity,
-                       skill=skill, frames=frames)
+                       skill=skill, frames=frames, new_ball=True if new_ball else None)
 
     def control(self, direction, intensity: float, skill: str, frames: int = 1, time: float = 0.0,
-                seq: int | None = None) -> Frames:
-        return self.request(self.control_message(direction, intensity, skill, frames, time, seq))
+                seq: int | None = None, new_ball: bool = False) -> Frames:
+        return self.request(self.control_message(direction, intensity, skill, frames, time, seq, new_ball))
 
     def config(self, changes: dict, seq: int | None = None) -> dict:
         """Changes the session's ControlFeel; returns the whole new feel."""

@@ -21,7 +21,7 @@ from ..motion.clip import BALL_RADIUS, FPS
 from ..skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS
 from ..skills import SKILLS
 
-VERSION = "1.1"                     # 1.1: welcome.feel_schema
+VERSION = "1.2"                     # 1.1: welcome.feel_schema; 1.2: control.new_ball, frames.new_balls
 MAX_MESSAGE_BYTES = 1 << 20         # client to server, per message
 MAX_SESSIONS = 64
 MAX_PENDING = 64                    # TCP and WebSocket connections open without a session (no hello yet)
@@ -430,6 +430,8 @@ class Control(Message):
     intensity: float = wire(Float(0.0, 1.0))
     skill: str = wire(SKILL)
     frames: int = wire(Int(0, MAX_FRAMES_PER_CONTROL), default=1)
+    # true: a new ball at rest at the player's feet before these frames (since 1.2)
+    new_ball: bool | None = wire(Bool(), default=None)
 
 
 @dataclass(kw_only=True)
@@ -544,6 +546,9 @@ class Frames(Message):
     seams: tuple[int, ...] = wire(ListOf(Int(0, MAX_FRAMES_PER_CONTROL - 1)))
     trajectory: Trajectory | None = wire(Nullable(Nested(Trajectory)))
     timings: Timings = wire(Nested(Timings))
+    # indices of frames here that show a new ball (since 1.2): a client plays the ball there as
+    # it is, not blended from the ball before; absent when none
+    new_balls: tuple[int, ...] | None = wire(ListOf(Int(0, MAX_FRAMES_PER_CONTROL - 1)), default=None)
 
     def __post_init__(self):
         for name in PER_FRAME_ARRAYS:

@@ -14,7 +14,7 @@ from .protocol import (CLIENT_MESSAGES, SEED, VERSION_FORM, Bool, Config, Contro
                        parse, to_fields, wire)
 
 FORMAT = "smgdiff-recording"
-RECORDING_VERSION = "1.0"
+RECORDING_VERSION = "1.1"          # 1.1: a control event may carry new_ball (protocol 1.2)
 EVENT_KINDS = ("control", "config", "reset", "ping")
 
 
@@ -49,6 +49,8 @@ class Assertions:
     max_flight_deviation_m: float | None = wire(Float(0.0), default=None)
     min_strike_speed_m_s: float | None = wire(Float(0.0), default=None)
     max_strike_bend_deg: float | None = wire(Float(0.0), default=None)
+    # balls (between resets and new balls) struck at min_strike_speed_m_s or faster (any strike without it)
+    min_strikes: int | None = wire(Int(0, 1_000_000), default=None)
 
 
 @dataclass(kw_only=True)

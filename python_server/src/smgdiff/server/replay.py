@@ -7,7 +7,8 @@ the fastest the ball flew while a shot was played or within a second after (a sh
 strikes leaves it at dribbling pace), the evaluation's ball physics checks on the served ball
 (smgdiff.motion.ball_checks: ghost touches, free-flight deviation, ball on a foot, the strongest
 strike's speed and flight bend), and each of the recording's assertions with what was measured.
-`passed` is false when an assertion fails.
+`passed` is false when an assertion fails. The ball's figures are read between resets and new
+balls (`control.new_ball`, the feel's ball_return): a new ball is a new ball, not a touch.
 """
 import time
 from dataclasses import dataclass, field
@@ -39,6 +40,7 @@ class Played:
     model_ms: list = field(default_factory=list)      # controls whose tick ran a generation
     seams: int = 0
     resets: list = field(default_factory=list)        # frame counts at which the player was reset
+    new_balls: list = field(default_factory=list)     # frames that show a new ball
 
     def add(self, frames: Frames, round_trip_ms: float) -> None:
         self.joints.append(frames.joints)
@@ -51,6 +53,7 @@ class Played:
         if frames.timings.model_ms > 0:
             self.model_ms.append(frames.timings.model_ms)
         self.seams += len(frames.seams)
+        self.new_balls += [self.frames - frames.count + index for index in frames.new_balls or ()]
 
     def array(self, name: str) -> np.ndarray:
         parts = getattr(self, name)
@@ -60,10 +63,15 @@ class Played:
     def frames(self) -> int:
         return len(self.skills)
 
-    def segments(self) -> list[slice]:
-        """Frame ranges between resets (a reset teleports the player home: no slide across it)."""
-        bounds = [0] + self.resets + [self.frames]
+    def segments(self, breaks: tuple = ()) -> list[slice]:
+        """Frame ranges between resets (a reset teleports the player home: no slide across it)
+        and the frames `breaks`."""
+        bounds = sorted({0, *self.resets, *breaks, self.frames})
         return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b - a > 1]
+
+    def ball_segments(self) -> list[slice]:
+        """Frame ranges of one ball: between resets and new balls."""
+        return self.segments(tuple(self.new_balls))
 
 
 def play(recording: Recording, client, realtime: bool = False, progress=None) -> Played:
@@ -77,7 +85,7 @@ def play(recording: Recording, client, realtime: bool = False, progress=None) ->
         if isinstance(message, Control):
             sent = time.perf_counter()
             frames = client.control(message.direction, message.intensity, message.skill, frames=message.frames,
-                                    time=event.t, seq=seq)
+                                    time=event.t, seq=seq, new_ball=bool(message.new_ball))
             played.add(frames, (time.perf_counter() - sent) * 1000.0)
         elif isinstance(message, Config):
             client.config(message.feel, seq=seq)
@@ -103,12 +111,14 @@ def measure(played: Played, budget_ms: float) -> dict:
         slide = foot_slide(segment_joints)
         if np.isfinite(slide):
             slides.append((slide, segment.stop - segment.start))
+        root = joints[segment, 0, :]
+        travel = max(travel, float(np.linalg.norm((root - root[0])[:, [0, 2]], axis=-1).max()))
+    for segment in played.ball_segments():
+        segment_joints = torch.from_numpy(joints[segment]).double()
         known = torch.from_numpy(ball_control[segment] > 0)
         distance, events = contact_error(segment_joints, torch.from_numpy(ball[segment]).double(), known)
         if events:
             contact_sum, contact_events = contact_sum + distance * events, contact_events + events
-        root = joints[segment, 0, :]
-        travel = max(travel, float(np.linalg.norm((root - root[0])[:, [0, 2]], axis=-1).max()))
         speeds = np.linalg.norm(np.diff(ball[segment], axis=0), axis=-1) * FPS   # frame i -> i + 1
         near = shot[segment][1:]
         if near.any():
@@ -130,6 +140,7 @@ def measure(played: Played, budget_ms: float) -> dict:
         "skills_played": sorted(set(played.skills)),
         "travel_m": round(travel, 3),
         "shot_ball_speed_m_s": None if shot_speed is None else round(shot_speed, 2),
+        "new_balls": list(played.new_balls),
         **_pooled_physics(physics),
     }
 
@@ -165,6 +176,8 @@ def _pooled_physics(stretches: list[dict]) -> dict:
         "flight_deviation_m": round(max(deviations), 4) if deviations else None,
         "flight_stretches": int(sum(s["stretches"] for s in stretches)),
         "ball_on_foot": round(sum(s["on_foot"] for s in stretches) / frames, 4) if frames else None,
+        # each ball's strongest strike (between resets and new balls), in the order played
+        "strikes_m_s": [_rounded(s["release_speed"], 2) for s in strikes],
         "strike": None if strike is None else {
             "release_speed_m_s": _rounded(strike["release_speed"], 2), "flight_bend_deg": _rounded(strike["flight_bend"], 3),
             "contact_frames": _rounded(strike["contact_frames"], 0),
@@ -187,6 +200,7 @@ def check_assertions(assertions, figures: dict) -> list[dict]:
         return []
     lowest = min(v for v in (figures["lowest_joint_m"], figures["lowest_ball_bottom_m"]) if v is not None)
     strike = figures["strike"] or {}
+    struck = sum(speed >= (assertions.min_strike_speed_m_s or 0.0) for speed in figures["strikes_m_s"])
     checks = {
         "finite": (figures["finite"], lambda want, got: got or not want),
         "min_height_m": (lowest, lambda want, got: got >= want),
@@ -200,6 +214,7 @@ def check_assertions(assertions, figures: dict) -> list[dict]:
         "max_flight_deviation_m": (figures["flight_deviation_m"], lambda want, got: got is None or got <= want),
         "min_strike_speed_m_s": (strike.get("release_speed_m_s"), lambda want, got: got is not None and got >= want),
         "max_strike_bend_deg": (strike.get("flight_bend_deg"), lambda want, got: got is not None and got <= want),
+        "min_strikes": (struck, lambda want, got: got >= want),
     }
     results = []
     for name, (measured, holds) in checks.items():
@@ -242,10 +257,11 @@ def summary_lines(report: dict) -> list[str]:
              f"{report['lowest_ball_bottom_m']} m, foot slide {report['foot_slide']}, contact distance "
              f"{report['contact_distance_m']} m over {report['contact_events']} events, travelled {report['travel_m']} m, "
              f"skills {', '.join(report['skills_played'])}, fastest ball near a shot "
-             f"{report['shot_ball_speed_m_s']} m/s",
+             f"{report['shot_ball_speed_m_s']} m/s, new balls at frames {report['new_balls'] or 'none'}",
              f"  ball physics: {report['ghost_touches']} ghost touches in {report['ghost_checked_frames']} frames "
              f"checked, largest free-flight deviation {report['flight_deviation_m']} m over "
-             f"{report['flight_stretches']} flights, ball on a foot {report['ball_on_foot']}, strike {strike}"]
+             f"{report['flight_stretches']} flights, ball on a foot {report['ball_on_foot']}, strike {strike}, each "
+             f"ball's strike {report['strikes_m_s']} m/s"]
     for check in report["assertions"]:
         verdict = "ok  " if check["passed"] else "FAIL"
         lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")

@@ -223,7 +223,8 @@ def frames_message(control: Control, chunk: FrameChunk, arrival: float) -> Frame
         skill=chunk.skill, root=chunk.root, rotations=chunk.rotations, joints=chunk.joints, ball=chunk.ball,
         ball_control=chunk.ball_control, contacts=chunk.contacts, seams=tuple(chunk.seams),
         trajectory=Trajectory(**chunk.trajectory) if chunk.trajectory is not None else None,
-        timings=Timings(tick_ms=(time.monotonic() - arrival) * 1000.0, model_ms=chunk.model_ms, batch=chunk.batch))
+        timings=Timings(tick_ms=(time.monotonic() - arrival) * 1000.0, model_ms=chunk.model_ms, batch=chunk.batch),
+        new_balls=tuple(chunk.new_balls) or None)
 
 
 def feel_change(change, seq: int | None = None):
@@ -390,6 +391,8 @@ class Server:
             # played in turn is not idle.
             connection.last_seen = time.monotonic()
             if isinstance(request, Control) and connection.session is not None:
+                if request.new_ball:   # once, before the control's first frame
+                    connection.session.controller.new_ball()
                 connection.turn = Turn(arrival, request, request.frames)
                 return connection.turn
             self.answer(connection, request)

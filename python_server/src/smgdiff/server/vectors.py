@@ -1,5 +1,6 @@
 """The shared test vectors (protocol/vectors/, PROTOCOL.md section 9), built from the message
 definitions themselves; `smgdiff protocol vectors` writes them and `--check` finds drift."""
+import dataclasses
 import json
 from pathlib import Path
 
@@ -103,6 +104,8 @@ def examples() -> list:
          Hello(version=VERSION, client="smgdiff-headless 0.1.0")),
         ("control", "client", "asks for one frame, dribbling forward at 80%",
          Control(seq=41, time=1.375, direction=(0.0, 1.0), intensity=0.8, skill="dribble", frames=1)),
+        ("control-new_ball", "client", "asks for a new ball at the feet, then one frame, standing (since 1.2)",
+         Control(seq=46, time=3.5, direction=(0.0, 0.0), intensity=0.0, skill="stand", frames=1, new_ball=True)),
         ("config", "client", "changes two ControlFeel fields live",
          Config(seq=42, feel={"hfte_bias": 0.6, "speeds": {"move": [1.5, 7.5]}})),
         ("reset", "client", "puts the player back at frame 0 with a new seed", Reset(seq=43, seed=3)),
@@ -110,6 +113,8 @@ def examples() -> list:
         ("bye", "either", "the client ends its session; the server answers the same message", Bye()),
         ("welcome", "server", "answers hello: skeleton, skills, feel, limits", example_welcome()),
         ("frames", "server", "answers control with 2 frames (a generation starts at the first)", example_frames()),
+        ("frames-new_ball", "server", "answers control-new_ball: 2 frames, the first showing the new ball (since 1.2)",
+         dataclasses.replace(example_frames(), seq=46, time=3.5, new_balls=(0,))),
         ("frames-empty", "server", "answers a control with frames = 0 before the first generation", empty_frames()),
         ("configured", "server", "answers config with the whole new feel",
          Configured(seq=42, feel=ControlFeel().updated({"hfte_bias": 0.6}).to_dict())),

@@ -21,7 +21,8 @@ namespace SMGDiff.Unity
         public InputActionAsset Actions;
 
 #if ENABLE_INPUT_SYSTEM
-        InputAction moveKeys, moveStick, sprint, shoot, trick, celebrate, offBall, lookStick, lookMouse, resetButton, toggleDebug, record;
+        InputAction moveKeys, moveStick, sprint, shoot, trick, celebrate, offBall, newBall, lookStick, lookMouse, resetButton,
+            toggleDebug, record;
 
         void OnEnable()
         {
@@ -38,6 +39,7 @@ namespace SMGDiff.Unity
             trick = map.FindAction("Trick", true);
             celebrate = map.FindAction("Celebrate", true);
             offBall = map.FindAction("OffBall", true);
+            newBall = map.FindAction("NewBall", true);
             lookStick = map.FindAction("LookStick", true);
             lookMouse = map.FindAction("LookMouse", true);
             resetButton = map.FindAction("Reset", true);
@@ -67,6 +69,7 @@ namespace SMGDiff.Unity
                 Trick = trick.IsPressed(),
                 Celebrate = celebrate.IsPressed(),
                 OffBallToggle = offBall.IsPressed(),
+                NewBall = newBall.IsPressed(),
                 CameraYawDegrees = cameraYawDegrees,
             };
         }
@@ -95,6 +98,7 @@ namespace SMGDiff.Unity
                 Trick = Input.GetKey(KeyCode.E),
                 Celebrate = Input.GetKey(KeyCode.C),
                 OffBallToggle = Input.GetKey(KeyCode.Q),
+                NewBall = Input.GetKey(KeyCode.B),
                 CameraYawDegrees = cameraYawDegrees,
             };
         }

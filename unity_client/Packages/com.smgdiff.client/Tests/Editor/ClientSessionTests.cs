@@ -99,6 +99,40 @@ namespace SMGDiff.Tests
         }
 
         [Test]
+        public void ANewBallPressRidesOnTheNextControlSentAndOnlyOnThat()
+        {
+            session.Receive(Welcome());
+            session.Sent(session.Tick(new DeviceState(), 0));
+            session.Receive(FramesFrom(0, 3));
+            Assert.IsNull(session.Tick(new DeviceState { NewBall = true }, 0.2 / 30), "the lead is queued: nothing sent yet");
+            ControlMessage carrying = session.Tick(new DeviceState { NewBall = true }, 1.0 / 30);
+            Assert.AreEqual(true, carrying.NewBall, "the press made while nothing was sent is not lost");
+            session.Sent(carrying);
+            session.Receive(FramesFrom(3, 1));
+            ControlMessage next = session.Tick(new DeviceState { NewBall = true }, 1.0 / 30);
+            Assert.IsNull(next.NewBall, "holding the button asks once");
+            Assert.IsFalse(next.ToValue().TryGet("new_ball", out _), "and the field is left out on the wire");
+        }
+
+        [Test]
+        public void ANewBallFrameShowsTheBallWhereItLies()
+        {
+            session.Receive(Welcome());
+            session.Sent(session.Tick(new DeviceState(), 0));
+            Frames frames = FramesFrom(0, 4, 2);
+            var ball = new float[4 * 3];
+            for (int n = 0; n < 4; n++) ball[n * 3] = n < 2 ? 20f + n : 0.5f;   // far off, then a new ball at x 0.5
+            frames.Ball = new FloatArray(new[] { 4, 3 }, ball);
+            frames.BallControl = new FloatArray(new[] { 4 }, new[] { 0f, 0f, 0.7f, 0.7f });
+            frames.NewBalls = new[] { 2 };
+            session.Receive(frames);
+            session.Tick(new DeviceState(), 1.5 / 30);
+            Assert.AreEqual(-21f, session.Pose.Ball.X, 1e-5f, "between the old ball's last frame and the new ball: the old one");
+            session.Tick(new DeviceState(), 1.0 / 30);
+            Assert.AreEqual(-0.5f, session.Pose.Ball.X, 1e-5f, "the new ball where it lies, not inertialized from the old one");
+        }
+
+        [Test]
         public void ResetStartsAgainFromFrameZero()
         {
             session.Receive(Welcome());

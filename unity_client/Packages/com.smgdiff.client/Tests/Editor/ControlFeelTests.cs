@@ -13,7 +13,7 @@ namespace SMGDiff.Tests
         {
             "speeds", "intensity_curve", "intensity_deadzone", "acceleration", "deceleration", "turn_rate",
             "waypoint_horizon", "hfte_bias", "hfte_heading_exponent", "apply_frames", "regenerate_angle",
-            "regenerate_intensity", "skill_switch", "shot_brake", "shot_strike_speed",
+            "regenerate_intensity", "skill_switch", "shot_brake", "shot_strike_speed", "ball_return", "ball_return_delay",
         };
 
         static string[] Keys(MsgValue map) => map.Entries.Select(entry => entry.Key.AsString()).ToArray();

@@ -224,6 +224,16 @@ namespace SMGDiff.Tests
         }
 
         [Test]
+        public void TheNewBallButtonAsksOncePerPress()
+        {
+            var pressed = new DeviceState { NewBall = true };
+            Assert.IsTrue(mapper.Update(pressed, 1f / 60).NewBall);
+            Assert.IsFalse(mapper.Update(pressed, 1f / 60).NewBall, "held: no second ball");
+            Assert.IsFalse(mapper.Update(new DeviceState(), 1f / 60).NewBall);
+            Assert.IsTrue(mapper.Update(pressed, 1f / 60).NewBall, "pressed again: another");
+        }
+
+        [Test]
         public void SkillsTheServerDoesNotOfferAreNeverSent()
         {
             var few = new ControlMapper(settings, new[] { "move", "shoot" });

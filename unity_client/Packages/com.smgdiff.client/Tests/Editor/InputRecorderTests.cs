@@ -37,7 +37,7 @@ namespace SMGDiff.Tests
             var lines = Record(recorder => { }, Header());
             Assert.AreEqual(1, lines.Length);
             Assert.AreEqual(
-                "{\"format\": \"smgdiff-recording\", \"version\": \"1.0\", \"name\": \"dribble-then-shoot\", " +
+                "{\"format\": \"smgdiff-recording\", \"version\": \"1.1\", \"name\": \"dribble-then-shoot\", " +
                 "\"created\": \"2026-12-13T17:00:00Z\", \"client\": \"smgdiff-unity 0.1.0\", \"seed\": 7, " +
                 "\"feel\": {\"apply_frames\": 15}, \"expect\": {\"protocol\": \"1.0\", \"fps\": 30, \"skills\": [\"dribble\", \"shoot\"]}, " +
                 "\"assertions\": {\"finite\": true, \"min_height_m\": -0.05}}",
@@ -48,7 +48,7 @@ namespace SMGDiff.Tests
         public void AMinimalHeaderHasOnlyTheRequiredFields()
         {
             var lines = Record(recorder => { }, new RecordingHeader { Seed = 3 });
-            Assert.AreEqual("{\"format\": \"smgdiff-recording\", \"version\": \"1.0\", \"seed\": 3}", lines[0]);
+            Assert.AreEqual("{\"format\": \"smgdiff-recording\", \"version\": \"1.1\", \"seed\": 3}", lines[0]);
         }
 
         [Test]
@@ -61,7 +61,9 @@ namespace SMGDiff.Tests
                 recorder.Record(2.5, new Config { Seq = 10, Feel = Json.Parse("{\"hfte_bias\": 0.6}") }.ToValue());
                 recorder.Record(4.0, new Reset { Seq = 11, Seed = 3 }.ToValue());
                 recorder.Record(4.1, new Ping { Seq = 12, Time = 4.1 }.ToValue());
-                Assert.AreEqual(4, recorder.Events);
+                control.NewBall = true;
+                recorder.Record(4.2, control.ToValue());
+                Assert.AreEqual(5, recorder.Events);
             }, Header());
             CollectionAssert.AreEqual(new[]
             {
@@ -69,6 +71,7 @@ namespace SMGDiff.Tests
                 "{\"t\": 2.5, \"config\": {\"hfte_bias\": 0.6}}",
                 "{\"t\": 4.0, \"reset\": {\"seed\": 3}}",
                 "{\"t\": 4.1, \"ping\": {}}",
+                "{\"t\": 4.2, \"control\": {\"direction\": [0.0, 1.0], \"intensity\": 0.8, \"skill\": \"dribble\", \"frames\": 1, \"new_ball\": true}}",
             }, lines.Skip(1).ToArray());
         }
 

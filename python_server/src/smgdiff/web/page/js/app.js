@@ -3,7 +3,7 @@
 // this one only decides what happens when. `window.smgdiff` exposes the state (the browser
 // tests read it, and it helps when debugging by hand).
 import { FollowCamera } from "./camera.js";
-import { FeelPanel } from "./feel.js";
+import { FeelPanel, PAGE_FEEL } from "./feel.js";
 import { Hud } from "./hud.js";
 import { Devices, InputMapper } from "./input.js";
 import { Playback, Skeleton, leadFrames } from "./playback.js";
@@ -29,14 +29,14 @@ const state = {
   input: { direction: [0, 0], intensity: 0, skill: "stand" }, recorder: null, recording: null,
   replay: null, replayClock: 0, acknowledged: [], errors: [], restarts: 0, sessions: 0, status: "connecting",
   timings: { tick_ms: 0, model_ms: 0, batch: 0 }, generation: { model_ms: 0, batch: 0 },
-  renderFps: 0, ticks: 0, lastPing: 0, frameError: null,
+  renderFps: 0, ticks: 0, lastPing: 0, frameError: null, newBallWanted: false,
 };
 window.smgdiff = { state, camera, devices };
 
 function start() {
   const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/`;
   state.link = new ServerLink(url, {
-    seed: Number(params.get("seed") || 0), token: params.get("token") || undefined,
+    seed: Number(params.get("seed") || 0), token: params.get("token") || undefined, feel: PAGE_FEEL,
     handlers: { status: onStatus, message: onMessage },
   });
   state.link.connect();
@@ -191,12 +191,14 @@ function replayStep(seconds) {
   }
 }
 
+// Sends a control; false when the link could not take it.
 function sendControl(input) {
   const seq = state.link.request((seq) => control({ seq, time: performance.now() / 1000, ...input }));
-  if (seq === null) return;
+  if (seq === null) return false;
   state.inFlight.add(seq);
   state.lastPing = performance.now();
   if (state.recorder) state.recorder.control(input);
+  return true;
 }
 
 // -- the animation frame --------------------------------------------------------------------------
@@ -225,9 +227,11 @@ function step(seconds, now) {
     if (state.replay) replayStep(seconds);
     else {
       state.input = state.mapper.update(devices.read(), seconds, camera.forward);
+      // a press of the new-ball key rides on the next control sent, once
+      state.newBallWanted = state.newBallWanted || state.input.newBall;
       if (state.inFlight.size < MAX_CONTROLS_IN_FLIGHT) {
         const frames = playback.wanted(lead);
-        if (frames > 0) sendControl({ ...state.input, frames });
+        if (frames > 0 && sendControl({ ...state.input, frames, new_ball: state.newBallWanted })) state.newBallWanted = false;
       }
     }
     if (now - state.lastPing > PING_EVERY_S * 1000) {

@@ -3,11 +3,16 @@
 // the page repeats no range. A 1.0 server sends no schema; the panel then offers the fields that
 // `welcome.feel` holds, each number on a slider from 0 to three times its value, and says so.
 
+// What the page asks for in hello on top of the server's defaults: a player wants the ball back
+// after a shot, so the ball returns by itself once it has come to rest out of reach (the server's
+// default is "off", so that older clients and recordings play as they did; protocol 1.2).
+export const PAGE_FEEL = { ball_return: "auto" };
+
 // Presets as changes from the server's defaults; clamped to the schema's ranges before sending.
 export const PRESETS = {
-  default: {},
-  snappy: { acceleration: 8.0, deceleration: 10.0, turn_rate: 7.0, apply_frames: 8, hfte_bias: 0.6 },
-  heavy: { acceleration: 2.5, deceleration: 3.5, turn_rate: 2.5, apply_frames: 20, hfte_bias: 0.3 },
+  default: { ...PAGE_FEEL },
+  snappy: { ...PAGE_FEEL, acceleration: 8.0, deceleration: 10.0, turn_rate: 7.0, apply_frames: 8, hfte_bias: 0.6 },
+  heavy: { ...PAGE_FEEL, acceleration: 2.5, deceleration: 3.5, turn_rate: 2.5, apply_frames: 20, hfte_bias: 0.3 },
 };
 
 // The editable fields: [{name, type, min, max, unit, options, help, default}] with type one of

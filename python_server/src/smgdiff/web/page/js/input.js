@@ -3,7 +3,8 @@
 // keys answer at a tap intensity and ease up while held (Shift sprints), the stick has a radial
 // deadzone and a response curve with the right trigger as sprint, and shoot, trick and celebrate
 // are taps that play for a while. Running is dribble, or move with the ball left (off-ball
-// toggle); no input is stand. So every one of the six skills has a key.
+// toggle); no input is stand. So every one of the six skills has a key. B (a pad's right bumper)
+// asks for a new ball at the feet (protocol 1.2), once per press.
 
 export const MAPPING = {
   keyTapIntensity: 0.45,      // a key's intensity at the moment it is pressed
@@ -20,13 +21,14 @@ export const MAPPING = {
 export const KEYS = {
   forward: ["KeyW", "ArrowUp"], back: ["KeyS", "ArrowDown"], left: ["KeyA", "ArrowLeft"],
   right: ["KeyD", "ArrowRight"], sprint: ["ShiftLeft", "ShiftRight"],
-  shoot: ["Space", "KeyJ"], trick: ["KeyK"], celebrate: ["KeyL"], offBall: ["KeyM"],
+  shoot: ["Space", "KeyJ"], trick: ["KeyK"], celebrate: ["KeyL"], offBall: ["KeyM"], newBall: ["KeyB"],
 };
 
 // The standard gamepad mapping (https://w3c.github.io/gamepad/#remapping).
-export const PAD = { shoot: 0, offBall: 1, trick: 2, celebrate: 3, sprintTrigger: 7 };
+export const PAD = { shoot: 0, offBall: 1, trick: 2, celebrate: 3, newBall: 5, sprintTrigger: 7 };
 
 const TAPPED = ["shoot", "trick", "celebrate"];
+const BUTTONS = [...TAPPED, "offBall", "newBall"];
 
 // A direction on the screen (x right, y forward, as the camera sees it) on the server's ground
 // (x, z). `cameraForward` is the camera's viewing direction projected on the ground, [x, z].
@@ -44,7 +46,7 @@ const halflifeBlend = (dt, halflife) => (halflife > 0 ? 1 - 2 ** (-dt / halflife
 // One device state: what the keys and the pad hold right now.
 export function emptyDevice() {
   return { keys: { x: 0, y: 0 }, sprintKey: false, stick: { x: 0, y: 0 }, sprintTrigger: 0,
-           shoot: false, trick: false, celebrate: false, offBall: false };
+           shoot: false, trick: false, celebrate: false, offBall: false, newBall: false };
 }
 
 export class InputMapper {
@@ -61,9 +63,11 @@ export class InputMapper {
     this.offBall = false;
   }
 
-  // The control for this rendered frame: {direction: [x, z], intensity, skill}.
+  // The control for this rendered frame: {direction: [x, z], intensity, skill, newBall}; newBall
+  // is true on the frame the button goes down.
   update(device, dt, cameraForward) {
     this.updateSkillButtons(device, dt);
+    const newBall = device.newBall && !this.previous.newBall;
     let screen, intensity;
     const keyLength = Math.hypot(device.keys.x, device.keys.y);
     if (keyLength > 0) {
@@ -81,6 +85,7 @@ export class InputMapper {
       direction: intensity > 0 ? serverDirection(screen, cameraForward) : [0, 0],
       intensity,
       skill: this.currentSkill(intensity > 0),
+      newBall,
     };
   }
 
@@ -154,14 +159,14 @@ export class Devices {
     device.keys.x = (this.any(KEYS.right) ? 1 : 0) - (this.any(KEYS.left) ? 1 : 0);
     device.keys.y = (this.any(KEYS.forward) ? 1 : 0) - (this.any(KEYS.back) ? 1 : 0);
     device.sprintKey = this.any(KEYS.sprint);
-    for (const skill of [...TAPPED, "offBall"]) device[skill] = this.any(KEYS[skill]);
+    for (const button of BUTTONS) device[button] = this.any(KEYS[button]);
     const pad = [...(this.getGamepads() || [])].find((gamepad) => gamepad && gamepad.connected);
     this.gamepadName = pad ? pad.id : null;
     if (pad) {
       const button = (index) => (pad.buttons[index] ? pad.buttons[index].value ?? (pad.buttons[index].pressed ? 1 : 0) : 0);
       device.stick = { x: pad.axes[0] || 0, y: -(pad.axes[1] || 0) };   // the pad's y points down
       device.sprintTrigger = button(PAD.sprintTrigger);
-      for (const skill of [...TAPPED, "offBall"]) device[skill] = device[skill] || button(PAD[skill]) > 0.5;
+      for (const name of BUTTONS) device[name] = device[name] || button(PAD[name]) > 0.5;
     }
     return device;
   }

@@ -90,6 +90,7 @@ export function framesOf(message) {
   const records = [];
   const joints = message.rotations.shape[1];
   const seams = new Set(message.seams);
+  const newBalls = new Set(message.new_balls || []);   // frames that show a new ball (protocol 1.2)
   for (let i = 0; i < message.count; i++) {
     const row = (array, width) => Array.from(array.data.subarray(i * width, (i + 1) * width));
     const rotations = [];
@@ -98,7 +99,7 @@ export function framesOf(message) {
       rotations.push(Array.from(message.rotations.data.subarray(at, at + 4)));
     }
     records.push({
-      index: message.start_frame + i, seam: seams.has(i), skill: message.skill,
+      index: message.start_frame + i, seam: seams.has(i), newBall: newBalls.has(i), skill: message.skill,
       root: row(message.root, 3), rotations, ball: row(message.ball, 3),
       ballControl: message.ball_control.data[i], contacts: row(message.contacts, 6),
     });
@@ -153,7 +154,8 @@ export class Inertializer {
     this.offset = {
       seam: frame.index, rotations,
       root: extrapolate(this.beforeLast.root, this.last.root).map((value, i) => value - frame.root[i]),
-      ball: extrapolate(this.beforeLast.ball, this.last.ball).map((value, i) => value - frame.ball[i]),
+      // a new ball is shown where it lies, not blended from the old one
+      ball: frame.newBall ? [0, 0, 0] : extrapolate(this.beforeLast.ball, this.last.ball).map((value, i) => value - frame.ball[i]),
     };
   }
 
@@ -250,7 +252,8 @@ export class Playback {
     const near = t < 0.5 ? a : b;
     return {
       index: this.playhead, skill: near.skill, contacts: near.contacts, ballControl: near.ballControl,
-      root: lerp(a.root, b.root), ball: lerp(a.ball, b.ball),
+      // a new ball appears at b: the old one shows until then, never one gliding between them
+      root: lerp(a.root, b.root), ball: b.newBall ? a.ball : lerp(a.ball, b.ball),
       rotations: a.rotations.map((rotation, j) => nlerp(rotation, b.rotations[j], t)),
     };
   }

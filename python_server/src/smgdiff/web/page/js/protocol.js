@@ -3,7 +3,7 @@
 // (resuming its session) and times every request's round trip.
 import { decode, encode, f64 } from "./msgpack.js";
 
-export const VERSION = "1.1";   // 1.1: welcome.feel_schema, which the feel panel reads
+export const VERSION = "1.2";   // 1.1: welcome.feel_schema, which the feel panel reads; 1.2: control.new_ball
 export const CLIENT = "smgdiff-web 0.1.0";
 
 // -- messages: keys in the order PROTOCOL.md lists them; floats marked where they may be whole --
@@ -12,8 +12,10 @@ export function hello({ version = VERSION, client = CLIENT, token, seed = 0, fee
   return { type: "hello", version, client, token, seed, feel: feel && feelToWire(feel), resume };
 }
 
-export function control({ seq, time, direction, intensity, skill, frames = 1 }) {
-  return { type: "control", seq, time: f64(time), direction: direction.map(f64), intensity: f64(intensity), skill, frames };
+// `new_ball`: true asks for a new ball at the player's feet before these frames (1.2); left out otherwise.
+export function control({ seq, time, direction, intensity, skill, frames = 1, new_ball }) {
+  return { type: "control", seq, time: f64(time), direction: direction.map(f64), intensity: f64(intensity), skill, frames,
+           ...(new_ball ? { new_ball: true } : {}) };
 }
 
 export function config({ seq, feel }) { return { type: "config", seq, feel: feelToWire(feel) }; }

@@ -4,7 +4,7 @@
 import { CLIENT, VERSION } from "./protocol.js";
 
 export const FORMAT = "smgdiff-recording";
-export const RECORDING_VERSION = "1.0";
+export const RECORDING_VERSION = "1.1";   // 1.1: a control may carry new_ball
 
 // Rounded numbers keep the file small and readable; 6 decimals is far below what input means.
 const round = (value) => Math.round(value * 1e6) / 1e6;
@@ -26,9 +26,10 @@ export class Recorder {
 
   t() { return round(Math.max(this.seconds, this.events.length ? this.events[this.events.length - 1].t : 0)); }
 
-  control({ direction, intensity, skill, frames }) {
+  control({ direction, intensity, skill, frames, new_ball }) {
     this.skills.add(skill);
-    const control = { direction: direction.map(round), intensity: round(intensity), skill, frames };
+    const control = { direction: direction.map(round), intensity: round(intensity), skill, frames,
+                      ...(new_ball ? { new_ball: true } : {}) };
     this.events.push({ t: this.t(), control });
   }
 

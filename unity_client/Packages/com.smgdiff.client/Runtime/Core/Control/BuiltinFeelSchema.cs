@@ -160,6 +160,25 @@ namespace SMGDiff.Core.Control
   ""max"": 1.0,
   ""default"": 0.35,
   ""help"": ""The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases to two thirds of that over the next half second and holds while shoot stays pressed.""
+ },
+ {
+  ""name"": ""ball_return"",
+  ""type"": ""str"",
+  ""options"": [
+   ""off"",
+   ""auto""
+  ],
+  ""default"": ""off"",
+  ""help"": ""\""auto\"": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put at the feet; \""off\"": a new ball only when the client asks (control.new_ball).""
+ },
+ {
+  ""name"": ""ball_return_delay"",
+  ""type"": ""float"",
+  ""unit"": ""s"",
+  ""min"": 0.0,
+  ""max"": 10.0,
+  ""default"": 1.0,
+  ""help"": ""With ball_return \""auto\"": how long the ball must lie at rest out of reach before a new one is put at the feet.""
  }
 ]";
     }

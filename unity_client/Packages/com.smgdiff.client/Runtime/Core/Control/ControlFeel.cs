@@ -67,6 +67,12 @@ namespace SMGDiff.Core.Control
         [FeelField("shot_strike_speed")]
         public double ShotStrikeSpeed = 0.35;
 
+        [FeelField("ball_return")]
+        public string BallReturn = "off";
+
+        [FeelField("ball_return_delay")]
+        public double BallReturnDelay = 1.0;
+
         /// <summary>The server's defaults, the same numbers as feel.py's _default_speeds.</summary>
         public static List<SkillSpeeds> DefaultSpeeds() => new List<SkillSpeeds>
         {

@@ -13,5 +13,8 @@ namespace SMGDiff.Core.Control
 
         /// <summary>One of the skills the server offered in `welcome`.</summary>
         public string Skill;
+
+        /// <summary>True on the update the new-ball button was pressed: ask for a new ball at the feet.</summary>
+        public bool NewBall;
     }
 }

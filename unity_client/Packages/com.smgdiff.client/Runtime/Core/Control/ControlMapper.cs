@@ -38,6 +38,7 @@ namespace SMGDiff.Core.Control
         public ControlInput Update(DeviceState state, float deltaSeconds)
         {
             UpdateSkillButtons(state, deltaSeconds);
+            bool newBall = state.NewBall && !previous.NewBall;
 
             Vec2 local;
             float intensity;
@@ -60,6 +61,7 @@ namespace SMGDiff.Core.Control
                 Direction = intensity > 0f ? ServerDirection(local, state.CameraYawDegrees) : Vec2.Zero,
                 Intensity = intensity,
                 Skill = CurrentSkill(intensity > 0f),
+                NewBall = newBall,
             };
         }
 

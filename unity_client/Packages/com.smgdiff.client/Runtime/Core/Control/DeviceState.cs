@@ -28,6 +28,9 @@ namespace SMGDiff.Core.Control
         /// <summary>Held: each press switches between running with the ball and running off it.</summary>
         public bool OffBallToggle;
 
+        /// <summary>Held: each press asks for a new ball at the player's feet (control.new_ball).</summary>
+        public bool NewBall;
+
         /// <summary>Yaw of the camera in Unity's frame, degrees (0 looking along +Z, 90 along +X).</summary>
         public float CameraYawDegrees;
     }

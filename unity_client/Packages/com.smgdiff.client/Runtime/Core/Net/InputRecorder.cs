@@ -10,7 +10,7 @@ namespace SMGDiff.Core.Net
     public sealed class RecordingHeader
     {
         public const string Format = "smgdiff-recording";
-        public const string FormatVersion = "1.0";
+        public const string FormatVersion = "1.1";   // 1.1: a control may carry new_ball
 
         public string Name;
         public DateTime? CreatedUtc;

@@ -20,6 +20,7 @@ namespace SMGDiff.Core.Playback
                     BallControl = message.BallControl[n],
                     Skill = message.Skill,
                     IsSeam = System.Array.IndexOf(message.Seams, n) >= 0,
+                    IsNewBall = message.NewBalls != null && System.Array.IndexOf(message.NewBalls, n) >= 0,
                 };
                 for (int joint = 0; joint < joints; joint++)
                 {

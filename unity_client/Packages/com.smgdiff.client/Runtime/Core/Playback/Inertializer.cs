@@ -91,7 +91,8 @@ namespace SMGDiff.Core.Playback
         {
             rawSeam.CopyFrom(frame);
             rootOffset = Extrapolate(beforeLastShown.Root, lastShown.Root) - frame.Root;
-            ballOffsetOn = frame.BallControl > 0f;
+            // a new ball is shown where it lies, not blended from the old one
+            ballOffsetOn = frame.BallControl > 0f && !frame.IsNewBall;
             ballOffset = ballOffsetOn ? Extrapolate(beforeLastShown.Ball, lastShown.Ball) - frame.Ball : Vec3.Zero;
             for (int joint = 0; joint < rotationOffsets.Length; joint++)
             {

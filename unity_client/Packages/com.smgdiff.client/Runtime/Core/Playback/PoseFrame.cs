@@ -43,6 +43,9 @@ namespace SMGDiff.Core.Playback
         /// <summary>True when a new generation begins here: the motion may not continue the last frame.</summary>
         public bool IsSeam;
 
+        /// <summary>True where a new ball first shows (frames.new_balls): the ball is not blended from the one before.</summary>
+        public bool IsNewBall;
+
         public int JointCount => Rotations.Length;
 
         public void CopyFrom(PoseFrame other)
@@ -55,6 +58,7 @@ namespace SMGDiff.Core.Playback
             Array.Copy(other.Contacts, Contacts, ContactCount);
             Skill = other.Skill;
             IsSeam = other.IsSeam;
+            IsNewBall = other.IsNewBall;
         }
 
         /// <summary>
@@ -67,12 +71,14 @@ namespace SMGDiff.Core.Playback
             Root = Vec3.Lerp(a.Root, b.Root, t);
             for (int joint = 0; joint < Rotations.Length; joint++)
                 Rotations[joint] = Quat.Slerp(a.Rotations[joint], b.Rotations[joint], t);
-            Ball = Vec3.Lerp(a.Ball, b.Ball, t);
+            // a new ball appears at b: until then the old one shows, never one gliding between them
+            Ball = b.IsNewBall ? a.Ball : Vec3.Lerp(a.Ball, b.Ball, t);
             BallControl = a.BallControl + (b.BallControl - a.BallControl) * t;
             for (int contact = 0; contact < ContactCount; contact++)
                 Contacts[contact] = a.Contacts[contact] + (b.Contacts[contact] - a.Contacts[contact]) * t;
             Skill = a.Skill;
             IsSeam = a.IsSeam;
+            IsNewBall = a.IsNewBall;
         }
     }
 }

@@ -48,6 +48,8 @@ namespace SMGDiff.Core.Protocol
         public double Intensity;
         public string Skill;
         public int? Frames;
+        /// <summary>True: a new ball at rest at the player's feet before these frames (since 1.2); null: left out.</summary>
+        public bool? NewBall;
 
         /// <summary>A copy with the connection's sequence number and clock, so the caller may reuse its own.</summary>
         public ControlMessage Stamped(long seq, double time)
@@ -62,7 +64,8 @@ namespace SMGDiff.Core.Protocol
         {
             return Fields().Add("seq", Seq).Add("time", Time)
                 .Add("direction", MsgValue.Array(MsgValue.From(DirectionX), MsgValue.From(DirectionZ)))
-                .Add("intensity", Intensity).Add("skill", Skill).AddIfPresent("frames", Frames).Build();
+                .Add("intensity", Intensity).Add("skill", Skill).AddIfPresent("frames", Frames)
+                .AddIfPresent("new_ball", NewBall).Build();
         }
 
         public static ControlMessage FromValue(MsgValue value)
@@ -83,6 +86,7 @@ namespace SMGDiff.Core.Protocol
                 Intensity = fields.Double("intensity"),
                 Skill = fields.String("skill"),
                 Frames = frames.HasValue ? checked((int)frames.Value) : (int?)null,
+                NewBall = fields.OptionalBool("new_ball"),
             };
         }
     }

@@ -101,6 +101,18 @@ namespace SMGDiff.Core.Protocol
             return value == null ? (long?)null : Read(key, found => found.AsLong());
         }
 
+        public bool? OptionalBool(string key)
+        {
+            var value = Optional(key);
+            return value == null ? (bool?)null : Read(key, found => found.AsBool());
+        }
+
+        /// <summary>An optional array of integers; null when absent.</summary>
+        public int[] OptionalInts(string key)
+        {
+            return Optional(key) == null ? null : Ints(key);
+        }
+
         public MsgValue OptionalMap(string key)
         {
             return Optional(key) == null ? null : Map(key);

@@ -111,6 +111,7 @@ namespace SMGDiff.Core.Protocol
             public MapBuilder AddIfPresent(string key, MsgValue value) { return value == null ? this : Add(key, value); }
             public MapBuilder AddIfPresent(string key, string value) { return value == null ? this : Add(key, value); }
             public MapBuilder AddIfPresent(string key, long? value) { return value.HasValue ? Add(key, value.Value) : this; }
+            public MapBuilder AddIfPresent(string key, bool? value) { return value.HasValue ? Add(key, value.Value) : this; }
 
             public MsgValue Build() { return Map(entries); }
         }

@@ -149,6 +149,8 @@ namespace SMGDiff.Core.Protocol
         /// <summary>The newest generation's trajectories; null before the first generation.</summary>
         public Trajectories Trajectory;
         public Timings Timings;
+        /// <summary>Indices (0..n-1) of the frames here that show a new ball (since 1.2); null when none.</summary>
+        public int[] NewBalls;
 
         public const int ContactChannels = 6;
 
@@ -161,7 +163,8 @@ namespace SMGDiff.Core.Protocol
                 .Add("joints", Joints.ToValue()).Add("ball", Ball.ToValue()).Add("ball_control", BallControl.ToValue())
                 .Add("contacts", Contacts.ToValue()).Add("seams", MsgValue.Integers(Seams))
                 .Add("trajectory", Trajectory == null ? MsgValue.Nil : Trajectory.ToValue())
-                .Add("timings", Timings.ToValue()).Build();
+                .Add("timings", Timings.ToValue()).AddIfPresent("new_balls", NewBalls == null ? null : MsgValue.Integers(NewBalls))
+                .Build();
         }
 
         public static Frames FromValue(MsgValue value)
@@ -184,6 +187,7 @@ namespace SMGDiff.Core.Protocol
                 Seams = fields.Ints("seams"),
                 Trajectory = trajectory.IsNil ? null : Trajectories.FromValue(fields.Map("trajectory")),
                 Timings = Timings.FromValue(fields.Map("timings")),
+                NewBalls = fields.OptionalInts("new_balls"),
             };
             frames.CheckShapes();
             return frames;
@@ -200,9 +204,15 @@ namespace SMGDiff.Core.Protocol
             RequireShape("ball", Ball, n, 3);
             RequireShape("ball_control", BallControl, n);
             RequireShape("contacts", Contacts, n, ContactChannels);
-            foreach (var seam in Seams)
+            CheckIndices("seams", Seams, n);
+            if (NewBalls != null) CheckIndices("new_balls", NewBalls, n);
+        }
+
+        static void CheckIndices(string name, int[] indices, int n)
+        {
+            foreach (var index in indices)
             {
-                if (seam < 0 || seam >= n) throw new ProtocolException("frames.seams: index " + seam + " is outside 0.." + (n - 1));
+                if (index < 0 || index >= n) throw new ProtocolException("frames." + name + ": index " + index + " is outside 0.." + (n - 1));
             }
         }
 

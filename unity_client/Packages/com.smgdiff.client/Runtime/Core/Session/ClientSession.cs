@@ -15,6 +15,7 @@ namespace SMGDiff.Core.Session
     {
         ControlMapper mapper;
         Inertializer inertializer;
+        bool newBallWanted;     // pressed, not yet sent: it rides on the next control sent
 
         public ClientSession(ControlMappingSettings mapping)
         {
@@ -88,6 +89,7 @@ namespace SMGDiff.Core.Session
             Buffer.Advance(seconds);
             HasPose = Buffer.Sample(Pose);
 
+            newBallWanted |= Input.NewBall;
             int wanted = Buffer.FramesWanted(Welcome.Limits.MaxFramesPerControl);
             if (wanted == 0) return null;
             return new ControlMessage
@@ -97,11 +99,16 @@ namespace SMGDiff.Core.Session
                 Intensity = Input.Intensity,
                 Skill = Input.Skill,
                 Frames = wanted,
+                NewBall = newBallWanted ? true : (bool?)null,
             };
         }
 
-        /// <summary>The connection took `control`: its frames are on their way.</summary>
-        public void Sent(ControlMessage control) => Buffer.NoteRequested(control.Frames ?? 1);
+        /// <summary>The connection took `control`: its frames are on their way (and its new ball).</summary>
+        public void Sent(ControlMessage control)
+        {
+            Buffer.NoteRequested(control.Frames ?? 1);
+            if (control.NewBall == true) newBallWanted = false;
+        }
 
         void Opened(Welcome welcome)
         {
@@ -117,6 +124,7 @@ namespace SMGDiff.Core.Session
             mapper = new ControlMapper(Mapping, welcome.Skills);
             inertializer = new Inertializer(welcome.Fps, welcome.JointCount, InertializationHalflife);
             Buffer = new PlaybackBuffer(welcome.Fps, LeadFrames);
+            newBallWanted = false;
             Pose = new PoseFrame(welcome.JointCount);
             HasPose = false;
             Wished = Predicted = Blended = null;
