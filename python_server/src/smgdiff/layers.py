@@ -11,7 +11,8 @@ LAYERS = (
     ("control, training", ("control", "training")),
     ("models, data, render", ("models", "data", "render")),
     ("motion", ("motion",)),               # the frame layout, windows, statistics, ball physics
-    ("base", ("skeleton", "rotations", "skills", "errors", "atomic", "progress", "timing", "stages", "layers", "web", "")),
+    ("base", ("skeleton", "rotations", "skills", "errors", "atomic", "progress", "timing", "stages", "layers", "web",
+              "safe_load", "")),
 )
 
 
