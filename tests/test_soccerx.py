@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from smgdiff.cli import main
-from smgdiff.cli.data import sanity_figures
+from smgdiff.data.check import sanity_figures
 from smgdiff.data.soccerx import BrokenClip, SkippedClip, read_clip, read_tree, write_clip, write_tree
 from smgdiff.errors import UserError
 from smgdiff.motion.clip import BALL_RADIUS, FPS, Clip
