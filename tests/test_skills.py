@@ -82,9 +82,13 @@ from smgdiff.data.synth.generate import CLIP_KINDS
 from smgdiff.errors import UserError
 from smgdiff.models.pipeline import Pipeline
 from smgdiff.motion.cleanup import CleanupConfig
+from smgdiff.server.protocol import Limits, ModelIds, build_welcome
 from smgdiff.skills import OFF_BALL_SKILLS, SKILL_INDEX
 
 _, planned = plan_dataset(200, 4, 0, resolve_skills(None))
+welcome = build_welcome(server="s", model=ModelIds(trajectory="t", motion="m"), session="x", resumed=False,
+                        seed=0, feel=ControlFeel().to_dict(), limits=Limits(max_message_bytes=1, max_sessions=1,
+                        idle_timeout_s=1.0, max_frames_per_control=1))
 try:
     Pipeline.load("models/demo")
     refused = None
@@ -95,7 +99,7 @@ print(json.dumps({
     "speeds": list(ControlFeel().speeds["header"]), "schema_default": feel_schema()[0]["default"].get("header"),
     "pose_sigma": dict(CleanupConfig().skill_pose_sigma).get("header"), "ground": list(CleanupConfig().ground_skills),
     "clip_weight": CLIP_KINDS.get("header"), "planned": sum(clip.kind == "header" for clip in planned),
-    "refused": refused,
+    "welcome_skills": list(welcome.skills), "welcome_table": welcome.skill_table[-1], "refused": refused,
 }))
 """
 
@@ -117,6 +121,9 @@ def test_a_skill_appended_to_the_table_reaches_everything_that_reads_per_skill_f
     assert seen["speeds"] == seen["schema_default"] == [1.0, 4.0]
     assert seen["pose_sigma"] == 0.5 and seen["ground"][-1] == "header"
     assert seen["clip_weight"] == 0.05 and seen["planned"] > 0
+    assert seen["welcome_skills"] == [*SKILLS, "header"]
+    assert seen["welcome_table"] == {"name": "header", "index": len(SKILLS), "display": "Header", "on_ball": False,
+                                     "input": "tap", "tap_seconds": 0.8}
     assert "knows 6 skills and the skill table has 7" in seen["refused"]
     names = subprocess.run([sys.executable, "-m", "smgdiff", "skills", "--names"], cwd=REPO, env=env,
                            capture_output=True, text=True, check=True)

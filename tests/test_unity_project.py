@@ -1,4 +1,5 @@
 """The hand-written Unity project files: the C# ControlFeel mirror matches the server's dataclass,
+the built-in feel schema and skill table are the server's,
 every asset has a .meta with a unique GUID, and every GUID the scene and presets refer to exists."""
 import dataclasses
 import json
@@ -8,12 +9,14 @@ import sys
 from pathlib import Path
 
 from smgdiff.control.feel import ControlFeel, feel_schema
+from smgdiff.skills import SKILLS, skill_table
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITY = ROOT / "unity_client"
 DEMO = UNITY / "Assets" / "SMGDiff"                       # the demo project's own assets: the scene
 PACKAGE = UNITY / "Packages" / "com.smgdiff.client"        # the UPM package: code, input actions, presets
-FEEL_CS = PACKAGE / "Runtime" / "Core" / "Control" / "ControlFeel.cs"
+CONTROL = PACKAGE / "Runtime" / "Core" / "Control"
+FEEL_CS = CONTROL / "ControlFeel.cs"
 PRESETS = PACKAGE / "Runtime" / "Presets"
 
 # GUIDs that live in the editor or in packages, not in Assets/: built-in resources and the Input
@@ -23,37 +26,63 @@ EXTERNAL_GUIDS = {"0000000000000000e000000000000000", "0000000000000000f00000000
 
 
 def csharp_feel():
-    """ControlFeel.cs's fields as {wire name: default} and its default speeds as {skill: (a, b)}."""
+    """ControlFeel.cs's fields as {wire name: default}."""
     text = FEEL_CS.read_text(encoding="utf-8")
     fields = {}
     for wire, value in re.findall(r'\[FeelField\("(\w+)".*?\]\s*public \w+ \w+ = ([^;]+);', text, re.DOTALL):
         fields[wire] = value.strip('"')
-    speeds = {skill.lower(): (float(a), float(b))
-              for skill, a, b in re.findall(r"new SkillSpeeds\(Skills\.(\w+), ([\d.]+), ([\d.]+)\)", text)}
-    return fields, speeds
+    return fields
 
 
 def test_the_csharp_control_feel_mirrors_the_servers():
-    fields, speeds = csharp_feel()
+    fields = csharp_feel()
     server = ControlFeel()
     names = [field.name for field in dataclasses.fields(ControlFeel) if field.name != "speeds"]
     assert list(fields) == names, "same fields in the same order as feel.py"
     for name in names:
         value = getattr(server, name)
         assert (fields[name] == value) if isinstance(value, str) else float(fields[name]) == value, name
-    assert speeds == {skill: tuple(map(float, pair)) for skill, pair in server.speeds.items()}
+    # The default speeds are the built-in schema's (below), which names every skill of the table.
+    assert "FeelSchema.Builtin.Find(SpeedsWireName).Default" in FEEL_CS.read_text(encoding="utf-8")
 
 
-def test_the_clients_builtin_feel_schema_is_generated_from_feel_py():
-    """The C# client keeps no ranges of its own: BuiltinFeelSchema.cs is feel_schema() as JSON,
-    and it is current (the tool's --check fails when feel.py changed and the file did not)."""
-    result = subprocess.run([sys.executable, str(UNITY / "tools" / "feel_schema.py"), "--check"],
+def embedded(name: str):
+    """The JSON a generated Builtin*.cs holds."""
+    text = (CONTROL / f"{name}.cs").read_text(encoding="utf-8")
+    return json.loads(re.search(r'@"(.*)";', text, re.DOTALL).group(1).replace('""', '"'))
+
+
+def test_the_clients_builtin_tables_are_generated_from_the_servers():
+    """The C# client keeps no ranges or skills of its own: BuiltinFeelSchema.cs is feel_schema()
+    and BuiltinSkillTable.cs is skill_table() as JSON, and both are current (the tool's --check
+    fails when feel.py or skills.py changed and the file did not)."""
+    result = subprocess.run([sys.executable, str(UNITY / "tools" / "builtins.py"), "--check"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    text = (PACKAGE / "Runtime" / "Core" / "Control" / "BuiltinFeelSchema.cs").read_text(encoding="utf-8")
-    embedded = json.loads(re.search(r'@"(.*)";', text, re.DOTALL).group(1).replace('""', '"'))
-    assert embedded == feel_schema()
+    assert embedded("BuiltinFeelSchema") == feel_schema()
+    assert embedded("BuiltinSkillTable") == skill_table()
     assert "Min =" not in FEEL_CS.read_text(encoding="utf-8"), "ranges live in the server's schema only"
+
+
+def test_no_csharp_source_names_a_skill_but_the_legacy_input_keys():
+    """The skills come from the server's table: the only skill names in the package's code are
+    the old Input Manager's key bindings (it has no named actions to find a skill's button by)."""
+    for path in PACKAGE.rglob("*.cs"):
+        if path.name.startswith("Builtin") or "Tests" in path.parts:
+            continue
+        text = re.sub(r"//.*", "", path.read_text(encoding="utf-8"))   # comments may give examples
+        if path.name == "ControlInputReader.cs":
+            text = re.sub(r"LegacySkillKeys =.*?};", "", text, flags=re.DOTALL)
+        named = [skill for skill in SKILLS if f'"{skill}"' in text]
+        assert not named, f"{path.relative_to(UNITY)} names the skills {named}"
+
+
+def test_the_input_actions_have_a_button_for_every_tapped_skill():
+    """ControlInputReader finds a skill's button by the skill's name (the Input System ignores case)."""
+    actions = json.loads((PACKAGE / "Runtime" / "Input" / "SMGDiffControls.inputactions").read_text(encoding="utf-8"))
+    (player,) = actions["maps"]
+    names = {action["name"].lower() for action in player["actions"]}
+    assert {entry["name"] for entry in skill_table() if entry["input"] == "tap"} <= names
 
 
 def test_every_preset_sets_every_feel_field():

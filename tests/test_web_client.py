@@ -21,6 +21,7 @@ from PIL import Image
 from browser import Browser
 from server_process import ServerProcess
 from smgdiff.cli import main
+from smgdiff.skills import skill_table
 
 ROOT = Path(__file__).resolve().parents[1]
 VECTORS = ROOT / "protocol" / "vectors"
@@ -129,6 +130,23 @@ def test_input_is_camera_relative_and_maps_as_the_unity_client_does(page):
     assert 0 < m["stickHalf"] < 0.5
     assert (m["idle"], m["running"], m["shootTap"], m["shootOver"], m["offBall"]) == (
         "stand", "dribble", "shoot", "dribble", "move")
+
+
+def test_the_page_plays_the_skills_of_the_servers_table(page):
+    """The page knows no skill: which input plays which skill, and how long a tap lasts, is
+    welcome.skill_table, which is the server's table; a skill the page has no key for gets a
+    spare one, and the panel's help says which."""
+    assert page.evaluate("window.smgdiff.state.welcome.skill_table") == skill_table()
+    m = check(page, "mapping")
+    tapped = {entry["name"]: entry["tap_seconds"] for entry in skill_table() if entry["input"] == "tap"}
+    assert set(m["tapFrames"]) == set(tapped)
+    for name, seconds in tapped.items():
+        assert abs(m["tapFrames"][name] - seconds * 60) <= 1, (name, m["tapFrames"][name])
+    assert m["added"]["keys"] == ["KeyU"] and m["added"]["skill"] == "header" and "U Header" in m["added"]["help"]
+    keys = dict(m["help"]["keys"])
+    assert keys["Space / J"] == "Shoot" and keys["no key"] == "Stand" and keys["M"] == "off the ball: Move (off the ball)"
+    line = page.evaluate("document.getElementById('keys').textContent")
+    assert "Space / J Shoot" in line and "A Shoot" in line, line
 
 
 def settle(tab):

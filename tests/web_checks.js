@@ -114,9 +114,9 @@ const CHECKS = {
 
   // Camera-relative input: forward on the keys or stick goes where the camera looks.
   async mapping() {
-    const { InputMapper, emptyDevice, serverDirection } = await import("/js/input.js");
-    const skills = ["dribble", "trick", "shoot", "stand", "celebrate", "move"];
-    const run = (change, seconds = 0.5, cameraForward = [0, 1]) => {
+    const { InputMapper, emptyDevice, inputHelp, serverDirection, skillButtons, skillTableOf } = await import("/js/input.js");
+    const table = skillTableOf(window.smgdiff.state.welcome);
+    const run = (change, seconds = 0.5, cameraForward = [0, 1], skills = table) => {
       const mapper = new InputMapper(skills);
       let control;
       for (let t = 0; t < seconds; t += 1 / 60) control = mapper.update({ ...emptyDevice(), ...change(t) }, 1 / 60, cameraForward);
@@ -134,18 +134,36 @@ const CHECKS = {
       stickHalf: run(() => ({ stick: { x: 0, y: 0.55 } })).intensity,
       idle: run(() => ({})).skill,
       running: run(() => ({ keys: { x: 1, y: 0 } })).skill,
-      shootTap: run((t) => ({ keys: { x: 0, y: 1 }, shoot: t < 0.1 }), 0.5).skill,
-      shootOver: run((t) => ({ keys: { x: 0, y: 1 }, shoot: t < 0.1 }), 2).skill,
+      shootTap: run((t) => ({ keys: { x: 0, y: 1 }, skills: { shoot: t < 0.1 } }), 0.5).skill,
+      shootOver: run((t) => ({ keys: { x: 0, y: 1 }, skills: { shoot: t < 0.1 } }), 2).skill,
       offBall: run((t) => ({ keys: { x: 0, y: 1 }, offBall: t < 0.1 })).skill,
+      // Each tapped skill plays for its table's seconds (counted at 60 Hz), then running resumes.
+      tapFrames: Object.fromEntries(table.filter((skill) => skill.input === "tap").map((skill) => {
+        const mapper = new InputMapper(table);
+        let frames = 0;
+        for (let t = 0; t < 10; t += 1 / 60) {
+          const control = mapper.update({ ...emptyDevice(), keys: { x: 0, y: 1 }, skills: { [skill.name]: t < 1 / 120 } }, 1 / 60, [0, 1]);
+          if (control.skill === skill.name) frames += 1;
+        }
+        return [skill.name, frames];
+      })),
+      // A skill the page has never heard of: a spare key plays it.
+      added: (() => {
+        const added = [...table, { name: "header", index: table.length, display: "Header", on_ball: true, input: "tap", tap_seconds: 0.5 }];
+        const buttons = skillButtons(added);
+        return { keys: buttons.header.keys, skill: run(() => ({ skills: { header: true } }), 0.1, [0, 1], added).skill,
+                 help: inputHelp(added, buttons).keys.map((pair) => pair.join(" ")) };
+      })(),
+      help: inputHelp(table, skillButtons(table)),
     };
   },
 
   // The new-ball key: one request per press, and a frame that shows a new ball is played where
   // the ball lies (no inertialization or interpolation from the old ball, which a seam would give).
   async newBall() {
-    const { InputMapper, emptyDevice } = await import("/js/input.js");
+    const { InputMapper, emptyDevice, skillTableOf } = await import("/js/input.js");
     const { Playback } = await import("/js/playback.js");
-    const mapper = new InputMapper(["dribble", "stand"]);
+    const mapper = new InputMapper(skillTableOf(window.smgdiff.state.welcome));
     const presses = [];
     for (const held of [true, true, true, false, true, true]) presses.push(mapper.update({ ...emptyDevice(), newBall: held }, 1 / 60, [0, 1]).newBall);
     const fps = 30, seam = 10;

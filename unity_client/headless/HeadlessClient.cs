@@ -5,6 +5,7 @@ using System.IO;
 using System.Text;
 using System.Threading;
 using SMGDiff.Core.Net;
+using SMGDiff.Core.Control;
 using SMGDiff.Core.Protocol;
 
 namespace SMGDiff.Headless
@@ -66,7 +67,7 @@ namespace SMGDiff.Headless
         {
             var welcome = connection.Welcome;
             var checker = new FrameChecker(welcome, options.MinHeight);
-            var script = new ScriptedInput(welcome.Skills, options.Seconds);
+            var script = new ScriptedInput(SkillTable.FromWelcome(welcome), options.Seconds);
             Console.WriteLine("  session " + welcome.Session + " with " + welcome.Server + " (protocol " + welcome.Version + "), seed " + welcome.Seed);
             Console.WriteLine("  " + welcome.JointCount + " joints at " + welcome.Fps + " fps; skills " + string.Join(", ", welcome.Skills));
             while (connection.TryReceive(out _)) { }

@@ -19,9 +19,9 @@ import numpy as np
 from ..control.feel import ControlFeel, feel_schema
 from ..motion.clip import BALL_RADIUS, FPS
 from ..skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS
-from ..skills import SKILLS
+from ..skills import SKILLS, skill_table
 
-VERSION = "1.2"                     # 1.1: welcome.feel_schema; 1.2: control.new_ball, frames.new_balls
+VERSION = "1.2"                     # 1.1: welcome.feel_schema; 1.2: control.new_ball, frames.new_balls, welcome.skill_table
 MAX_MESSAGE_BYTES = 1 << 20         # client to server, per message
 MAX_SESSIONS = 64
 MAX_PENDING = 64                    # TCP and WebSocket connections open without a session (no hello yet)
@@ -494,6 +494,7 @@ class Welcome(Message):
     feel: dict = wire(PlainMap())
     limits: Limits = wire(Nested(Limits))
     feel_schema: tuple[dict, ...] | None = wire(ListOf(PlainMap()), default=None)  # since 1.1
+    skill_table: tuple[dict, ...] | None = wire(ListOf(PlainMap()), default=None)  # since 1.2
     # Why hello.resume did not resume (RESUME_FAILURES); absent when it did or none was asked.
     resume_failed: str | None = wire(Str(), default=None)
 
@@ -503,11 +504,12 @@ RESUME_FAILURES = ("ended", "in_use", "server_restarted")
 
 def build_welcome(*, server: str, model: ModelIds, session: str, resumed: bool, seed: int, feel: dict,
                   limits: Limits, resume_failed: str | None = None) -> Welcome:
-    """A welcome carrying this build's model facts: skeleton, fps, skills, ball, the feel's schema."""
+    """A welcome carrying this build's model facts: skeleton, fps, skills and how each is played,
+    ball, the feel's schema."""
     return Welcome(version=VERSION, server=server, model=model, session=session, resumed=resumed, seed=seed,
                    fps=FPS, joint_names=JOINT_NAMES, parents=PARENTS, rest_offsets=REST_OFFSETS.numpy(),
                    skills=SKILLS, ball_radius=BALL_RADIUS, feel=feel, limits=limits, feel_schema=feel_schema(),
-                   resume_failed=resume_failed)
+                   skill_table=skill_table(), resume_failed=resume_failed)
 
 
 @dataclass(kw_only=True)

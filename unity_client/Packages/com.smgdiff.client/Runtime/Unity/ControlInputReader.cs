@@ -11,6 +11,9 @@ namespace SMGDiff.Unity
     /// (Keyboard&amp;Mouse and Gamepad schemes). A project still on the old Input Manager (the
     /// Input System's backends switched off) falls back to keyboard and mouse through
     /// UnityEngine.Input, so the demo plays either way.
+    /// A skill button is the action named as its skill (Shoot for "shoot": the Input System finds
+    /// actions by name whatever the case), so a skill the server adds to its table needs an action
+    /// in the asset and no code.
     /// The actions field is declared on both paths: the Input System package is a dependency of
     /// this assembly either way, and a field that exists only under ENABLE_INPUT_SYSTEM would be
     /// dropped from the scene when it is saved with the backends off, losing the input for good.
@@ -21,8 +24,8 @@ namespace SMGDiff.Unity
         public InputActionAsset Actions;
 
 #if ENABLE_INPUT_SYSTEM
-        InputAction moveKeys, moveStick, sprint, shoot, trick, celebrate, offBall, newBall, lookStick, lookMouse, resetButton,
-            toggleDebug, record;
+        InputAction moveKeys, moveStick, sprint, offBall, newBall, lookStick, lookMouse, resetButton, toggleDebug, record;
+        InputActionMap player;
 
         void OnEnable()
         {
@@ -31,13 +34,10 @@ namespace SMGDiff.Unity
                 Debug.LogError("ControlInputReader needs the SMGDiffControls input actions asset: no input is read.", this);
                 return;
             }
-            InputActionMap map = Actions.FindActionMap("Player", true);
+            InputActionMap map = player = Actions.FindActionMap("Player", true);
             moveKeys = map.FindAction("MoveKeys", true);
             moveStick = map.FindAction("MoveStick", true);
             sprint = map.FindAction("Sprint", true);
-            shoot = map.FindAction("Shoot", true);
-            trick = map.FindAction("Trick", true);
-            celebrate = map.FindAction("Celebrate", true);
             offBall = map.FindAction("OffBall", true);
             newBall = map.FindAction("NewBall", true);
             lookStick = map.FindAction("LookStick", true);
@@ -55,23 +55,28 @@ namespace SMGDiff.Unity
 
         bool Ready => moveKeys != null;
 
-        public DeviceState Read(float cameraYawDegrees)
+        /// <param name="skills">The session's skills (ClientSession.Skills): which buttons to read; null reads none.</param>
+        public DeviceState Read(float cameraYawDegrees, SkillTable skills)
         {
             if (!Ready) return new DeviceState { CameraYawDegrees = cameraYawDegrees };
             float sprintValue = sprint.ReadValue<float>();
-            return new DeviceState
+            var state = new DeviceState
             {
                 Keys = ToVec2(moveKeys.ReadValue<Vector2>()),
                 SprintKey = sprintValue >= 0.5f,
                 Stick = ToVec2(moveStick.ReadValue<Vector2>()),
                 SprintTrigger = sprintValue,
-                Shoot = shoot.IsPressed(),
-                Trick = trick.IsPressed(),
-                Celebrate = celebrate.IsPressed(),
                 OffBallToggle = offBall.IsPressed(),
                 NewBall = newBall.IsPressed(),
                 CameraYawDegrees = cameraYawDegrees,
             };
+            if (skills == null) return state;
+            foreach (SkillSpec skill in skills.Tapped)
+            {
+                InputAction button = player.FindAction(skill.Name, false);
+                if (button != null && button.IsPressed()) state.HoldSkill(skill.Index);
+            }
+            return state;
         }
 
         /// <summary>Right stick, -1 .. 1: a turning rate.</summary>
@@ -86,21 +91,26 @@ namespace SMGDiff.Unity
 
         static Vec2 ToVec2(Vector2 v) => new Vec2(v.x, v.y);
 #else
-        public DeviceState Read(float cameraYawDegrees)
+        // The Input Manager has no named actions: the keys of the skills this fallback knows.
+        static readonly System.Collections.Generic.Dictionary<string, KeyCode> LegacySkillKeys =
+            new System.Collections.Generic.Dictionary<string, KeyCode> { { "shoot", KeyCode.Space }, { "trick", KeyCode.E }, { "celebrate", KeyCode.C } };
+
+        public DeviceState Read(float cameraYawDegrees, SkillTable skills)
         {
             float x = Axis(KeyCode.D, KeyCode.RightArrow) - Axis(KeyCode.A, KeyCode.LeftArrow);
             float y = Axis(KeyCode.W, KeyCode.UpArrow) - Axis(KeyCode.S, KeyCode.DownArrow);
-            return new DeviceState
+            var state = new DeviceState
             {
                 Keys = new Vec2(x, y),
                 SprintKey = Input.GetKey(KeyCode.LeftShift) || Input.GetKey(KeyCode.RightShift),
-                Shoot = Input.GetKey(KeyCode.Space),
-                Trick = Input.GetKey(KeyCode.E),
-                Celebrate = Input.GetKey(KeyCode.C),
                 OffBallToggle = Input.GetKey(KeyCode.Q),
                 NewBall = Input.GetKey(KeyCode.B),
                 CameraYawDegrees = cameraYawDegrees,
             };
+            if (skills == null) return state;
+            foreach (SkillSpec skill in skills.Tapped)
+                if (LegacySkillKeys.TryGetValue(skill.Name, out KeyCode key) && Input.GetKey(key)) state.HoldSkill(skill.Index);
+            return state;
         }
 
         public Vector2 OrbitStick => Vector2.zero;

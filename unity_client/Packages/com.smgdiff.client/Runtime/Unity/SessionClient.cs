@@ -177,7 +177,7 @@ namespace SMGDiff.Unity
                 ? PlaybackLead.For(Connection.Latency.RoundTrip, Session.Welcome.Fps, LeadFrames, Math.Max(LeadFrames, MaxLeadFrames))
                 : LeadFrames;
             Session.InertializationHalflife = InertializationHalflife;
-            ControlMessage control = Session.Tick(Controls.Read(CameraYaw()), Time.deltaTime);
+            ControlMessage control = Session.Tick(Controls.Read(CameraYaw(), Session.Skills), Time.deltaTime);
             if (control != null && Connection.SendControl(control) >= 0) Session.Sent(control);
         }
 

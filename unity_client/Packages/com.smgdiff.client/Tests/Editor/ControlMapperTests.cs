@@ -2,6 +2,7 @@ using System;
 using NUnit.Framework;
 using SMGDiff.Core.Control;
 using SMGDiff.Core.Geometry;
+using SMGDiff.Core.Protocol;
 
 namespace SMGDiff.Tests
 {
@@ -9,7 +10,7 @@ namespace SMGDiff.Tests
     public class ControlMapperTests
     {
         const float Tolerance = 1e-4f;
-        static readonly string[] AllSkills = { "dribble", "trick", "shoot", "stand", "celebrate", "move" };
+        static readonly SkillTable AllSkills = SkillTable.Builtin;
 
         ControlMappingSettings settings;
         ControlMapper mapper;
@@ -23,6 +24,13 @@ namespace SMGDiff.Tests
 
         static DeviceState StickAt(float x, float y) => new DeviceState { Stick = new Vec2(x, y) };
         static DeviceState KeysAt(float x, float y) => new DeviceState { Keys = new Vec2(x, y) };
+
+        /// <summary>`state` with the button of `skill` (of `table`, the built-in one by default) held.</summary>
+        static DeviceState Pressing(string skill, DeviceState state = default(DeviceState), SkillTable table = null)
+        {
+            state.HoldSkill((table ?? AllSkills).Find(skill).Index);
+            return state;
+        }
 
         [TestCase(0f, 0f)]
         [TestCase(0.1f, 0f)]
@@ -198,29 +206,27 @@ namespace SMGDiff.Tests
         }
 
         [Test]
-        public void TappedShootPlaysForItsDurationThenRunningResumes()
+        public void TappedShootPlaysForItsTableDurationThenRunningResumes()
         {
             const float dt = 0.05f;
-            var tap = StickAt(0f, 1f);
-            tap.Shoot = true;
-            Assert.AreEqual("shoot", mapper.Update(tap, dt).Skill);
+            Assert.AreEqual("shoot", mapper.Update(Pressing("shoot", StickAt(0f, 1f)), dt).Skill);
             int shootFrames = 1;
             while (mapper.Update(StickAt(0f, 1f), dt).Skill == "shoot") shootFrames++;
-            Assert.AreEqual(settings.ShootSeconds, shootFrames * dt, dt + 1e-4f);
+            Assert.AreEqual(AllSkills.Find("shoot").TapSeconds, shootFrames * dt, dt + 1e-4f);
         }
 
         [Test]
         public void HeldTrickKeepsPlaying()
         {
-            var held = new DeviceState { Trick = true };
+            var held = Pressing("trick");
             for (int frame = 0; frame < 200; frame++) Assert.AreEqual("trick", mapper.Update(held, 0.05f).Skill);
         }
 
         [Test]
         public void ALaterTapReplacesTheSkillPlaying()
         {
-            mapper.Update(new DeviceState { Celebrate = true }, 0.016f);
-            Assert.AreEqual("shoot", mapper.Update(new DeviceState { Shoot = true }, 0.016f).Skill);
+            mapper.Update(Pressing("celebrate"), 0.016f);
+            Assert.AreEqual("shoot", mapper.Update(Pressing("shoot"), 0.016f).Skill);
         }
 
         [Test]
@@ -236,16 +242,36 @@ namespace SMGDiff.Tests
         [Test]
         public void SkillsTheServerDoesNotOfferAreNeverSent()
         {
-            var few = new ControlMapper(settings, new[] { "move", "shoot" });
-            Assert.AreEqual("move", few.Update(new DeviceState { Celebrate = true }, 0.016f).Skill,
-                            "no celebrate, and no stand to fall back on: the first skill offered");
-            Assert.AreEqual("shoot", few.Update(new DeviceState { Shoot = true }, 0.016f).Skill);
+            var offered = SkillTable.Builtin.Only(new[] { "move", "shoot" });
+            var few = new ControlMapper(settings, offered);
+            Assert.AreEqual("move", few.Update(new DeviceState(), 0.016f).Skill, "no stand to fall back on: the first skill offered");
+            Assert.AreEqual("move", few.Update(StickAt(0f, 1f), 0.016f).Skill, "no dribble: the first skill offered");
+            Assert.AreEqual("shoot", few.Update(new DeviceState { SkillButtons = ~0UL }, 0.016f).Skill, "every button held: shoot's is the only one");
+        }
+
+        [Test]
+        public void ASkillTheServerAddsIsPlayedByItsButtonForItsSeconds()
+        {
+            var table = SkillTable.FromValue(Json.Parse(
+                "[{\"name\": \"stand\", \"index\": 0, \"on_ball\": true, \"input\": \"idle\"}," +
+                " {\"name\": \"dribble\", \"index\": 1, \"on_ball\": true, \"input\": \"run\"}," +
+                " {\"name\": \"header\", \"index\": 2, \"display\": \"Header\", \"on_ball\": true, \"input\": \"tap\", \"tap_seconds\": 0.5}," +
+                " {\"name\": \"slide\", \"index\": 3, \"on_ball\": true, \"input\": \"lasso\"}]"));
+            var custom = new ControlMapper(settings, table);
+            const float dt = 0.05f;
+            Assert.AreEqual("header", custom.Update(Pressing("header", StickAt(0f, 1f), table), dt).Skill);
+            int frames = 1;
+            while (custom.Update(StickAt(0f, 1f), dt).Skill == "header") frames++;
+            Assert.AreEqual(0.5f, frames * dt, dt + 1e-4f);
+            Assert.AreEqual("dribble", custom.Update(StickAt(0f, 1f), dt).Skill);
+            Assert.AreEqual("stand", custom.Update(Pressing("slide", default(DeviceState), table), dt).Skill,
+                            "an input this client does not know has no button");
         }
 
         [Test]
         public void AServerWithoutSkillsIsRefused()
         {
-            Assert.Throws<ArgumentException>(() => new ControlMapper(settings, new string[0]));
+            Assert.Throws<ArgumentException>(() => new ControlMapper(settings, SkillTable.Builtin.Only(new string[0])));
         }
     }
 }

@@ -5,7 +5,7 @@
 import { FollowCamera } from "./camera.js";
 import { FeelPanel, PAGE_FEEL } from "./feel.js";
 import { Hud } from "./hud.js";
-import { Devices, InputMapper } from "./input.js";
+import { Devices, InputMapper, inputHelp, skillButtons, skillTableOf } from "./input.js";
 import { Playback, Skeleton, leadFrames } from "./playback.js";
 import { ServerLink, config, control, ping, reset } from "./protocol.js";
 import { Recorder, RecordingPlayer, parseRecording } from "./recording.js";
@@ -69,7 +69,10 @@ function onWelcome(welcome, fresh) {
   state.inFlight.clear();
   if (state.skeleton === null) {
     state.skeleton = new Skeleton(welcome);
-    state.mapper = new InputMapper(welcome.skills);
+    const table = skillTableOf(welcome);
+    state.mapper = new InputMapper(table);
+    devices.buttons = skillButtons(table);
+    showInputHelp(inputHelp(table, devices.buttons));
     state.playback = new Playback(welcome.fps);
     loadScene(welcome);
   } else if (fresh) {
@@ -79,6 +82,18 @@ function onWelcome(welcome, fresh) {
     state.playback.requested = state.playback.newest + 1;   // what was in flight when the link broke is lost
   }
   state.panel = new FeelPanel(element("feel"), welcome, sendFeel);
+}
+
+// The keys line of the panel: which key plays which of the server's skills.
+function showInputHelp(help) {
+  const line = element("keys");
+  line.replaceChildren();
+  for (const [keys, what] of help.keys) {
+    const bold = document.createElement("b");
+    bold.textContent = keys;
+    line.append(bold, ` ${what} · `);
+  }
+  line.append(`drag orbit · wheel zoom. A gamepad works too: ${help.pad}.`);
 }
 
 // three.js loads on its own: the session plays (and the tests read its state) meanwhile.

@@ -1,9 +1,11 @@
 // Keyboard and gamepad -> a control's direction, intensity and skill, camera-relative, with the
 // same meaning as the Unity client's ControlMapper (unity_client/.../Control/ControlMapper.cs):
 // keys answer at a tap intensity and ease up while held (Shift sprints), the stick has a radial
-// deadzone and a response curve with the right trigger as sprint, and shoot, trick and celebrate
-// are taps that play for a while. Running is dribble, or move with the ball left (off-ball
-// toggle); no input is stand. So every one of the six skills has a key. B (a pad's right bumper)
+// deadzone and a response curve with the right trigger as sprint. Which skill plays is the
+// server's skill table (welcome.skill_table, PROTOCOL.md section 6): no input plays its idle
+// skill, running its run on the ball or, after the off-ball toggle, its run off the ball, and
+// each tapped skill has a button that plays it for the table's tap_seconds. So every skill the
+// server offers has an input, a new one included (it gets a spare key). B (a pad's right bumper)
 // asks for a new ball at the feet (protocol 1.2), once per press.
 
 export const MAPPING = {
@@ -15,20 +17,41 @@ export const MAPPING = {
   stickInnerDeadzone: 0.15,   // stick magnitudes below this are no input
   stickOuterDeadzone: 0.95,   // and above this full press
   stickResponseExponent: 1.6, // intensity = pushed^exponent: fine control at small deflections
-  tapSeconds: { shoot: 1.2, trick: 1.0, celebrate: 2.5 },   // how long a tapped skill plays
 };
 
 export const KEYS = {
   forward: ["KeyW", "ArrowUp"], back: ["KeyS", "ArrowDown"], left: ["KeyA", "ArrowLeft"],
-  right: ["KeyD", "ArrowRight"], sprint: ["ShiftLeft", "ShiftRight"],
-  shoot: ["Space", "KeyJ"], trick: ["KeyK"], celebrate: ["KeyL"], offBall: ["KeyM"], newBall: ["KeyB"],
+  right: ["KeyD", "ArrowRight"], sprint: ["ShiftLeft", "ShiftRight"], offBall: ["KeyM"], newBall: ["KeyB"],
 };
+// The buttons of tapped skills, by skill name (a binding, as the Unity client's input actions);
+// a tapped skill the page has no binding for gets the next spare key and pad button.
+export const SKILL_KEYS = { shoot: ["Space", "KeyJ"], trick: ["KeyK"], celebrate: ["KeyL"] };
+const SPARE_KEYS = ["KeyU", "KeyI", "KeyO", "KeyP", "KeyH", "KeyN"];
 
 // The standard gamepad mapping (https://w3c.github.io/gamepad/#remapping).
-export const PAD = { shoot: 0, offBall: 1, trick: 2, celebrate: 3, newBall: 5, sprintTrigger: 7 };
+export const PAD = { offBall: 1, newBall: 5, sprintTrigger: 7 };
+export const SKILL_PAD = { shoot: 0, trick: 2, celebrate: 3 };
+const SPARE_PAD = [4, 12, 13, 14, 15, 6];
 
-const TAPPED = ["shoot", "trick", "celebrate"];
-const BUTTONS = [...TAPPED, "offBall", "newBall"];
+// The session's skills: welcome.skill_table, or for a server without one (protocol 1.0, 1.1)
+// the offered names with no input known, so every input plays the first of them.
+export function skillTableOf(welcome) {
+  if (Array.isArray(welcome.skill_table)) return welcome.skill_table;
+  return (welcome.skills || []).map((name, index) => ({ name, index, display: name, on_ball: true, input: "unknown" }));
+}
+
+// {skill name: {keys, pad}} for every tapped skill of `table`: its own binding or a spare one.
+export function skillButtons(table) {
+  const buttons = {};
+  let spare = 0;
+  for (const skill of table.filter((entry) => entry.input === "tap")) {
+    const own = SKILL_KEYS[skill.name] !== undefined;
+    buttons[skill.name] = { keys: own ? SKILL_KEYS[skill.name] : [SPARE_KEYS[spare]].filter(Boolean),
+                            pad: own ? SKILL_PAD[skill.name] : SPARE_PAD[spare] };
+    if (!own) spare += 1;
+  }
+  return buttons;
+}
 
 // A direction on the screen (x right, y forward, as the camera sees it) on the server's ground
 // (x, z). `cameraForward` is the camera's viewing direction projected on the ground, [x, z].
@@ -43,23 +66,53 @@ const clamp01 = (value) => Math.min(1, Math.max(0, value));
 const smoothstep = (t) => { const x = clamp01(t); return x * x * (3 - 2 * x); };
 const halflifeBlend = (dt, halflife) => (halflife > 0 ? 1 - 2 ** (-dt / halflife) : 1);
 
-// One device state: what the keys and the pad hold right now.
+const PAD_NAMES = { 0: "A", 1: "B", 2: "X", 3: "Y", 4: "LB", 5: "RB", 6: "LT", 12: "d-pad up", 13: "d-pad down",
+                    14: "d-pad left", 15: "d-pad right" };
+const keyName = (code) => code.replace(/^Key/, "");
+
+// What each input plays, as [[keys, what], ...] pairs for the keyboard and a line for the pad:
+// the page's help, written from the session's table and buttons.
+export function inputHelp(table, buttons) {
+  const named = (input, onBall) => table.find((skill) => skill.input === input && (onBall === undefined || skill.on_ball === onBall));
+  const onBall = named("run", true), offBall = named("run", false), idle = named("idle");
+  const keys = [["WASD / arrows", `${onBall ? onBall.display : "run"} (camera-relative)`], ["Shift", "sprint"]];
+  const pad = ["left stick", "right trigger sprint"];
+  for (const [name, button] of Object.entries(buttons)) {
+    const display = table.find((skill) => skill.name === name).display;
+    if (button.keys.length) keys.push([button.keys.map(keyName).join(" / "), display]);
+    if (button.pad !== undefined) pad.push(`${PAD_NAMES[button.pad]} ${display}`);
+  }
+  if (offBall) {
+    keys.push([KEYS.offBall.map(keyName).join(" / "), `off the ball: ${offBall.display}`]);
+    pad.push(`${PAD_NAMES[PAD.offBall]} off the ball`);
+  }
+  keys.push([KEYS.newBall.map(keyName).join(" / "), "a new ball at the feet"]);
+  pad.push(`${PAD_NAMES[PAD.newBall]} a new ball`);
+  if (idle) keys.push(["no key", idle.display]);
+  return { keys, pad: pad.join(", ") };
+}
+
+// One device state: what the keys and the pad hold right now (`skills`: skill name -> its button held).
 export function emptyDevice() {
-  return { keys: { x: 0, y: 0 }, sprintKey: false, stick: { x: 0, y: 0 }, sprintTrigger: 0,
-           shoot: false, trick: false, celebrate: false, offBall: false, newBall: false };
+  return { keys: { x: 0, y: 0 }, sprintKey: false, stick: { x: 0, y: 0 }, sprintTrigger: 0, skills: {}, offBall: false,
+           newBall: false };
 }
 
 export class InputMapper {
-  constructor(skills, mapping = MAPPING) {
-    if (!skills || skills.length === 0) throw new Error("the server offered no skills; a control needs one");
-    this.skills = new Set(skills);
-    this.fallback = skills[0];
+  // `table`: the session's skills (skillTableOf(welcome)).
+  constructor(table, mapping = MAPPING) {
+    if (!table || table.length === 0) throw new Error("the server offered no skills; a control needs one");
+    this.tapped = table.filter((skill) => skill.input === "tap");
+    const find = (input, onBall) => table.find((skill) => skill.input === input && (onBall === undefined || skill.on_ball === onBall));
+    this.idle = find("idle");
+    this.runs = { onBall: find("run", true), offBall: find("run", false) };
+    this.fallback = table[0].name;
     this.mapping = mapping;
     this.previous = emptyDevice();
     this.keyHeldSeconds = 0;
     this.keyIntensity = 0;
-    this.tapped = null;
-    this.tappedSecondsLeft = 0;
+    this.playing = null;        // the tapped skill playing, or null
+    this.playingSecondsLeft = 0;
     this.offBall = false;
   }
 
@@ -116,23 +169,24 @@ export class InputMapper {
 
   updateSkillButtons(device, dt) {
     if (device.offBall && !this.previous.offBall) this.offBall = !this.offBall;
+    const held = (state, skill) => Boolean(state.skills && state.skills[skill.name]);
     let pressed = false;
-    for (const skill of TAPPED) {
-      if (device[skill] && !this.previous[skill] && this.skills.has(skill)) {
-        this.tapped = skill;
-        this.tappedSecondsLeft = this.mapping.tapSeconds[skill];
+    for (const skill of this.tapped) {   // of two presses on one frame, the later skill in the table
+      if (held(device, skill) && !held(this.previous, skill)) {
+        this.playing = skill;
+        this.playingSecondsLeft = skill.tap_seconds;
         pressed = true;
       }
     }
-    if (pressed || this.tapped === null || device[this.tapped]) return;
-    this.tappedSecondsLeft -= dt;
-    if (this.tappedSecondsLeft <= 0) this.tapped = null;
+    if (pressed || this.playing === null || held(device, this.playing)) return;
+    this.playingSecondsLeft -= dt;
+    if (this.playingSecondsLeft <= 0) this.playing = null;
   }
 
   currentSkill(moving) {
-    if (this.tapped !== null) return this.tapped;
-    const locomotion = !moving ? "stand" : this.offBall ? "move" : "dribble";
-    return this.skills.has(locomotion) ? locomotion : this.fallback;
+    if (this.playing !== null) return this.playing.name;
+    const locomotion = !moving ? this.idle : this.offBall ? this.runs.offBall : this.runs.onBall;
+    return locomotion ? locomotion.name : this.fallback;
   }
 }
 
@@ -143,10 +197,11 @@ export class Devices {
     this.held = new Set();
     this.getGamepads = getGamepads;
     this.gamepadName = null;
-    const watched = new Set(Object.values(KEYS).flat());
+    this.buttons = {};   // skillButtons(table) of the session
     target.addEventListener("keydown", (event) => {
       if (event.target && ["INPUT", "SELECT", "TEXTAREA"].includes(event.target.tagName)) return;
-      if (watched.has(event.code)) { this.held.add(event.code); event.preventDefault(); }
+      const watched = Object.values(KEYS).flat().concat(...Object.values(this.buttons).map((button) => button.keys));
+      if (watched.includes(event.code)) { this.held.add(event.code); event.preventDefault(); }
     });
     target.addEventListener("keyup", (event) => this.held.delete(event.code));
     target.addEventListener("blur", () => this.held.clear());   // a key released in another window
@@ -159,14 +214,20 @@ export class Devices {
     device.keys.x = (this.any(KEYS.right) ? 1 : 0) - (this.any(KEYS.left) ? 1 : 0);
     device.keys.y = (this.any(KEYS.forward) ? 1 : 0) - (this.any(KEYS.back) ? 1 : 0);
     device.sprintKey = this.any(KEYS.sprint);
-    for (const button of BUTTONS) device[button] = this.any(KEYS[button]);
+    device.offBall = this.any(KEYS.offBall);
+    device.newBall = this.any(KEYS.newBall);
+    for (const [skill, button] of Object.entries(this.buttons)) device.skills[skill] = this.any(button.keys);
     const pad = [...(this.getGamepads() || [])].find((gamepad) => gamepad && gamepad.connected);
     this.gamepadName = pad ? pad.id : null;
     if (pad) {
       const button = (index) => (pad.buttons[index] ? pad.buttons[index].value ?? (pad.buttons[index].pressed ? 1 : 0) : 0);
       device.stick = { x: pad.axes[0] || 0, y: -(pad.axes[1] || 0) };   // the pad's y points down
       device.sprintTrigger = button(PAD.sprintTrigger);
-      for (const name of BUTTONS) device[name] = device[name] || button(PAD[name]) > 0.5;
+      device.offBall = device.offBall || button(PAD.offBall) > 0.5;
+      device.newBall = device.newBall || button(PAD.newBall) > 0.5;
+      for (const [skill, { pad: index }] of Object.entries(this.buttons)) {
+        if (index !== undefined) device.skills[skill] = device.skills[skill] || button(index) > 0.5;
+      }
     }
     return device;
   }

@@ -3,7 +3,7 @@
 // (resuming its session) and times every request's round trip.
 import { decode, encode, f64 } from "./msgpack.js";
 
-export const VERSION = "1.2";   // 1.1: welcome.feel_schema, which the feel panel reads; 1.2: control.new_ball
+export const VERSION = "1.2";   // 1.1: welcome.feel_schema, which the feel panel reads; 1.2: control.new_ball, welcome.skill_table (input.js)
 export const CLIENT = "smgdiff-web 0.1.0";
 
 // -- messages: keys in the order PROTOCOL.md lists them; floats marked where they may be whole --

@@ -21,6 +21,7 @@ namespace SMGDiff.Core.Control
         // Ranges, units and help are not written here: they are the server's (FeelSchema, from
         // welcome.feel_schema or the generated BuiltinFeelSchema). Defaults stay, because Unity
         // serializes a new preset from them; tests/test_unity_project.py checks them against feel.py.
+        // The per-skill speeds come from the built-in schema, which names every skill.
 
         /// <summary>Per skill, (slowest, fastest) speed in m/s for the lightest and the fullest press.</summary>
         public List<SkillSpeeds> Speeds = DefaultSpeeds();
@@ -73,16 +74,11 @@ namespace SMGDiff.Core.Control
         [FeelField("ball_return_delay")]
         public double BallReturnDelay = 1.0;
 
-        /// <summary>The server's defaults, the same numbers as feel.py's _default_speeds.</summary>
-        public static List<SkillSpeeds> DefaultSpeeds() => new List<SkillSpeeds>
-        {
-            new SkillSpeeds(Skills.Dribble, 1.0, 5.5),
-            new SkillSpeeds(Skills.Trick, 0.8, 3.0),
-            new SkillSpeeds(Skills.Shoot, 1.5, 4.0),
-            new SkillSpeeds(Skills.Stand, 0.0, 0.0),
-            new SkillSpeeds(Skills.Celebrate, 1.5, 5.0),
-            new SkillSpeeds(Skills.Move, 1.2, 7.0),
-        };
+        /// <summary>The server's default speeds, every skill's: the built-in schema's `speeds` default (from the skill table).</summary>
+        public static List<SkillSpeeds> DefaultSpeeds() =>
+            FeelSchema.Builtin.Find(SpeedsWireName).Default.Entries
+                .Select(entry => new SkillSpeeds(entry.Key.AsString(), entry.Value.Items[0].AsDouble(), entry.Value.Items[1].AsDouble()))
+                .ToList();
 
         /// <summary>The scalar fields with their attributes, in declaration order.</summary>
         public static readonly IReadOnlyList<KeyValuePair<FieldInfo, FeelFieldAttribute>> Fields =

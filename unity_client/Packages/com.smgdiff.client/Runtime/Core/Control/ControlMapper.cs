@@ -1,5 +1,4 @@
 using System;
-using System.Collections.Generic;
 using SMGDiff.Core.Geometry;
 
 namespace SMGDiff.Core.Control
@@ -10,29 +9,30 @@ namespace SMGDiff.Core.Control
     /// </summary>
     public sealed class ControlMapper
     {
-        readonly HashSet<string> offeredSkills;
+        readonly SkillTable skills;
         readonly string fallbackSkill;
 
         DeviceState previous;
         float keyHeldSeconds;
         float keyIntensity;
-        string tappedSkill;
+        SkillSpec tappedSkill;
         float tappedSecondsLeft;
 
-        /// <param name="offeredSkills">`welcome.skills`: buttons for skills not listed do nothing.</param>
-        public ControlMapper(ControlMappingSettings settings, IList<string> offeredSkills)
+        /// <param name="skills">The session's skills (SkillTable.FromWelcome): which skill no input, a
+        /// pressed direction and each skill button play.</param>
+        public ControlMapper(ControlMappingSettings settings, SkillTable skills)
         {
-            if (offeredSkills == null || offeredSkills.Count == 0)
-                throw new ArgumentException("the server offered no skills; a control needs one", nameof(offeredSkills));
+            if (skills == null || skills.Skills.Count == 0)
+                throw new ArgumentException("the server offered no skills; a control needs one", nameof(skills));
             Settings = settings;
-            this.offeredSkills = new HashSet<string>(offeredSkills);
-            fallbackSkill = offeredSkills[0];
+            this.skills = skills;
+            fallbackSkill = skills.Skills[0].Name;
         }
 
         /// <summary>What a press means; may be swapped between updates (a designer editing it while playing).</summary>
         public ControlMappingSettings Settings { get; set; }
 
-        /// <summary>True after the off-the-ball button switched running to the `move` skill.</summary>
+        /// <summary>True after the off-the-ball button switched running to the table's run off the ball.</summary>
         public bool OffBall { get; private set; }
 
         public ControlInput Update(DeviceState state, float deltaSeconds)
@@ -110,38 +110,25 @@ namespace SMGDiff.Core.Control
         {
             if (state.OffBallToggle && !previous.OffBallToggle) OffBall = !OffBall;
 
-            bool pressed = Tap(state.Shoot, previous.Shoot, Skills.Shoot, Settings.ShootSeconds)
-                           | Tap(state.Trick, previous.Trick, Skills.Trick, Settings.TrickSeconds)
-                           | Tap(state.Celebrate, previous.Celebrate, Skills.Celebrate, Settings.CelebrateSeconds);
-            if (pressed || tappedSkill == null || HeldButton(state, tappedSkill)) return;
+            // A press starts its skill's tap (of two on one frame, the later skill in the table).
+            bool pressed = false;
+            foreach (SkillSpec skill in skills.Tapped)
+            {
+                if (!state.HoldsSkill(skill.Index) || previous.HoldsSkill(skill.Index)) continue;
+                tappedSkill = skill;
+                tappedSecondsLeft = skill.TapSeconds;
+                pressed = true;
+            }
+            if (pressed || tappedSkill == null || state.HoldsSkill(tappedSkill.Index)) return;
             tappedSecondsLeft -= deltaSeconds;
             if (tappedSecondsLeft <= 0f) tappedSkill = null;
         }
 
-        bool Tap(bool held, bool wasHeld, string skill, float seconds)
-        {
-            if (!held || wasHeld || !offeredSkills.Contains(skill)) return false;
-            tappedSkill = skill;
-            tappedSecondsLeft = seconds;
-            return true;
-        }
-
-        static bool HeldButton(DeviceState state, string skill)
-        {
-            switch (skill)
-            {
-                case Skills.Shoot: return state.Shoot;
-                case Skills.Trick: return state.Trick;
-                case Skills.Celebrate: return state.Celebrate;
-                default: return false;
-            }
-        }
-
         string CurrentSkill(bool moving)
         {
-            if (tappedSkill != null) return tappedSkill;
-            string locomotion = !moving ? Skills.Stand : OffBall ? Skills.Move : Skills.Dribble;
-            return offeredSkills.Contains(locomotion) ? locomotion : fallbackSkill;
+            if (tappedSkill != null) return tappedSkill.Name;
+            SkillSpec locomotion = moving ? skills.Run(!OffBall) : skills.Idle;
+            return locomotion?.Name ?? fallbackSkill;
         }
 
         /// <summary>The share of the way to a target covered in deltaSeconds by a decay with this halflife.</summary>

@@ -3,8 +3,9 @@ using System;
 namespace SMGDiff.Core.Control
 {
     /// <summary>
-    /// How devices become intensity and skill. This is the client's half of control feel (what a
-    /// press means); the server's ControlFeel is the other half (what an intensity does).
+    /// How devices become intensity. This is the client's half of control feel (what a press
+    /// means); the server's ControlFeel is the other half (what an intensity does), and its skill
+    /// table says which skill a press plays and how long a tapped one lasts.
     /// </summary>
     [Serializable]
     public class ControlMappingSettings
@@ -32,10 +33,5 @@ namespace SMGDiff.Core.Control
 
         /// <summary>Stick intensity is (magnitude past the deadzone) ^ exponent; above 1 keeps small pushes gentle.</summary>
         public float StickResponseExponent = 1.6f;
-
-        /// <summary>How long a tapped skill plays before the footballer goes back to running or standing.</summary>
-        public float ShootSeconds = 1.2f;
-        public float TrickSeconds = 1.0f;
-        public float CelebrateSeconds = 2.5f;
     }
 }

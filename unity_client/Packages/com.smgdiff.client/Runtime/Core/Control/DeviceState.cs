@@ -21,9 +21,20 @@ namespace SMGDiff.Core.Control
         /// <summary>Gamepad sprint trigger 0 .. 1: pushes a stick's intensity towards 1.</summary>
         public float SprintTrigger;
 
-        public bool Shoot;
-        public bool Trick;
-        public bool Celebrate;
+        /// <summary>The most skills a table may have: each has one bit of SkillButtons.</summary>
+        public const int MaxSkills = 64;
+
+        /// <summary>
+        /// The skill buttons held, one bit per skill index of the server's skill table (bit i:
+        /// the button of the skill at index i); only its tapped skills have buttons.
+        /// </summary>
+        public ulong SkillButtons;
+
+        /// <summary>Marks the button of the skill at `index` as held.</summary>
+        public void HoldSkill(int index) => SkillButtons |= 1UL << index;
+
+        /// <summary>Whether the button of the skill at `index` is held.</summary>
+        public bool HoldsSkill(int index) => (SkillButtons >> index & 1UL) != 0;
 
         /// <summary>Held: each press switches between running with the ball and running off it.</summary>
         public bool OffBallToggle;

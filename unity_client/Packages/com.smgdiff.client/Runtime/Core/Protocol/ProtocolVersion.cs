@@ -5,7 +5,7 @@ namespace SMGDiff.Core.Protocol
     /// <summary>"MAJOR.MINOR": peers with the same major talk; a minor only adds optional things.</summary>
     public static class ProtocolVersion
     {
-        public const string Current = "1.2";   // 1.2: control.new_ball, frames.new_balls
+        public const string Current = "1.2";   // 1.2: control.new_ball, frames.new_balls, welcome.skill_table
 
         /// <summary>The major number of "MAJOR.MINOR", or -1 when `version` is not of that form.</summary>
         public static int Major(string version)

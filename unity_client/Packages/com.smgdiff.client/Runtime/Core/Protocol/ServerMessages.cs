@@ -28,6 +28,11 @@ namespace SMGDiff.Core.Protocol
         /// </summary>
         public MsgValue FeelSchema;
         /// <summary>
+        /// Since 1.2: each skill's index, display name, ball and input, as an array of maps
+        /// (PROTOCOL.md, "The skill table"); null from an older server. Control.SkillTable reads it.
+        /// </summary>
+        public MsgValue SkillTable;
+        /// <summary>
         /// Since 1.1: why hello.resume did not resume (`ended`, `in_use`, `server_restarted`:
         /// PROTOCOL.md section 5), so this is a new session and a new player; null when it resumed
         /// or when no resume was asked for.
@@ -44,7 +49,8 @@ namespace SMGDiff.Core.Protocol
                 .Add("joint_names", MsgValue.Strings(JointNames)).Add("parents", MsgValue.Integers(Parents))
                 .Add("rest_offsets", RestOffsets.ToValue()).Add("skills", MsgValue.Strings(Skills))
                 .Add("ball_radius", BallRadius).Add("feel", Feel).Add("limits", Limits.ToValue())
-                .AddIfPresent("feel_schema", FeelSchema).AddIfPresent("resume_failed", ResumeFailed).Build();
+                .AddIfPresent("feel_schema", FeelSchema).AddIfPresent("skill_table", SkillTable)
+                .AddIfPresent("resume_failed", ResumeFailed).Build();
         }
 
         public static Welcome FromValue(MsgValue value)
@@ -69,6 +75,7 @@ namespace SMGDiff.Core.Protocol
                 Feel = fields.Map("feel"),
                 Limits = ServerLimits.FromValue(fields.Map("limits")),
                 FeelSchema = fields.Optional("feel_schema"),
+                SkillTable = fields.Optional("skill_table"),
                 ResumeFailed = fields.OptionalString("resume_failed"),
             };
             int joints = welcome.JointNames.Length;

@@ -37,6 +37,9 @@ namespace SMGDiff.Core.Session
         public Welcome Welcome { get; private set; }
 
         public Skeleton Skeleton { get; private set; }
+
+        /// <summary>The session's skills and how each is played (welcome.skill_table); null before the first welcome.</summary>
+        public SkillTable Skills { get; private set; }
         public PlaybackBuffer Buffer { get; private set; }
 
         /// <summary>The pose on screen this frame (valid when HasPose).</summary>
@@ -121,7 +124,8 @@ namespace SMGDiff.Core.Session
                 return;
             }
             Skeleton = Skeleton.FromWelcome(welcome);
-            mapper = new ControlMapper(Mapping, welcome.Skills);
+            Skills = SkillTable.FromWelcome(welcome);
+            mapper = new ControlMapper(Mapping, Skills);
             inertializer = new Inertializer(welcome.Fps, welcome.JointCount, InertializationHalflife);
             Buffer = new PlaybackBuffer(welcome.Fps, LeadFrames);
             newBallWanted = false;
