@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= data/builtin
 
-.PHONY: setup mono chromium play test test-csharp demo serve bench data check-data train train-cm eval samples clean clean-data
+.PHONY: setup mono chromium play test test-csharp demo serve bench bench-gpu data check-data train train-cm eval samples clean clean-data
 
 setup: $(STAMP) mono chromium
 
@@ -62,6 +62,11 @@ play: $(STAMP)
 bench: setup
 	$(VENV)/bin/smgdiff bench model --model models/demo --threads 1 --repeats 60 --warmup 10
 	$(VENV)/bin/smgdiff bench server --model models/demo --clients 1 8 32 --seconds 10 --threads 1
+
+# The GPU figures (on a machine with a CUDA GPU and PyTorch; installs nothing, about 8 minutes):
+# python_server/tools/gpu_bench.sh says what it runs and where the figures go.
+bench-gpu:
+	bash python_server/tools/gpu_bench.sh
 
 # Only the C# EditMode tests, with NUnit's own output.
 test-csharp: setup

@@ -78,8 +78,9 @@ def test_sampler_is_seeded_per_call():
 
 
 def row_values(x_t, t, condition):
-    """A denoiser whose output row i is condition[i]: each stacked group returns its own value."""
-    return x_t * 0 + condition[:, None]
+    """A denoiser whose output row i is condition[i]: each stacked group returns its own value.
+    Like the real ones it takes the leading rows of a condition with more rows than x_t."""
+    return x_t * 0 + condition[:x_t.shape[0], None]
 
 
 def test_guidance_weight_one_equals_the_conditional_output_and_other_weights_extrapolate():
@@ -340,11 +341,12 @@ def test_a_share_of_the_steps_counts_the_noisiest_first_and_at_least_one(steps, 
 
 def test_skill_guidance_on_a_share_of_the_steps_leaves_its_group_out_of_the_others():
     """Rows: [conditional 2.0; without past 1.0; without skill 0.5], two items each. On an unguided
-    step the denoiser gets only the rows before the skill's group."""
+    step the denoiser runs on only the rows before the skill's group (given the whole stacked
+    condition, it takes the leading rows)."""
     rows_seen = []
 
     def recording(x_t, t, condition):
-        rows_seen.append(condition.shape[0])
+        rows_seen.append(x_t.shape[0])
         return row_values(x_t, t, condition)
     x_t, t = torch.randn(2, 3), torch.zeros(2, dtype=torch.long)
     stacked = GuidanceBatch(torch.tensor([2.0, 2.0, 1.0, 1.0, 0.5, 0.5]), ("past", "skill"))

@@ -96,13 +96,14 @@ def test_bench_model_served_rows(tiny_model_dir, capsys):
         torch.set_num_threads(threads)
     lines = capsys.readouterr().out.splitlines()
     rows = [line.split() for line in lines if line.split() and line.split()[0] in (*SKILLS, "mixed")]
-    assert [(fields[0], int(fields[1])) for fields in rows] == [(skill, 1) for skill in SKILLS] + [("mixed", 32)]
+    assert [(fields[0], int(fields[1]), fields[2]) for fields in rows] == \
+        [(skill, 1, "eager") for skill in SKILLS] + [("mixed", 32, "eager")]
     for fields in rows:
-        p50, p99, cpu, floor = float(fields[2]), float(fields[3]), float(fields[4]), fields[5]
-        outside, per_player = float(fields[6]), float(fields[7])
+        p50, p99, cpu, floor = float(fields[3]), float(fields[4]), float(fields[5]), fields[6]
+        outside, per_player = float(fields[7]), float(fields[8])
         assert 0 < p50 <= p99 and 0 < cpu and floor.endswith("%") and 0 < outside < p99
         assert per_player == pytest.approx(outside / int(fields[1]), abs=0.011)
-        stage_names = fields[8::2]
+        stage_names = fields[9::2]
         assert {"tgm", "denoiser", "cleanup", "decode", "ball"} <= set(stage_names)
     floor = next(line for line in lines if line.startswith("floor "))
     assert "MFLOP" in floor and "GFLOP/s" in floor

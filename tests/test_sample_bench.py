@@ -128,16 +128,18 @@ def test_compiled_path_equals_eager(tiny_payloads):
 
 
 def test_compiled_denoiser_gives_eager_gradients(tiny_payloads):
-    """Contact guidance through the denoiser (wrt="x_t") differentiates the compiled step."""
+    """Contact guidance through the denoiser (wrt="x_t") differentiates the compiled pipeline's
+    step: the condition encoded by the compiled function, the step with gradients on run by the
+    plain module (compiled graphs are frozen for inference)."""
     eager, fast = (Pipeline(*tiny_payloads, execution=path) for path in ("eager", "compile"))
     condition = MotionCondition.of(torch.tensor([2]), torch.randn(1, PAST, 160), torch.randn(1, FUTURE, 4))
     x_t, t = torch.randn(1, FUTURE, 160), torch.tensor([1])
     gradients = []
     for pipeline in (eager, fast):
         with torch.no_grad():
-            encoded = pipeline.denoiser.encode(condition)
+            encoded = pipeline.network_denoiser.encode(condition)
         x = x_t.clone().requires_grad_(True)
-        pipeline.denoiser(x, t, encoded).square().sum().backward()
+        pipeline.step_denoiser(x, t, encoded).square().sum().backward()
         gradients.append(x.grad)
     torch.testing.assert_close(gradients[1], gradients[0], atol=1e-5, rtol=1e-5)
 

@@ -65,12 +65,13 @@ def stage(name: str):
 
 
 @contextmanager
-def recording():
-    """Record the stages that run inside; yields the StageTimes."""
+def recording(into: StageTimes | None = None):
+    """Record the stages that run inside; yields the StageTimes (`into`: add to these, e.g. to
+    gather one engine's calls that run interleaved with another's)."""
     global _active
     if _active is not None:
         raise RuntimeError("stage times are already being recorded")
-    _active = StageTimes()
+    _active = StageTimes() if into is None else into
     try:
         yield _active
     finally:

@@ -14,7 +14,7 @@ import torch
 from ..control.controller import Engine
 from ..models.checkpoint import load_checkpoint, make_payload
 from ..models.diffusion import ALLOWED_STEPS
-from ..models.fastpath import EXECUTION_PATHS
+from ..models.fastpath import PADDED_PATHS
 from ..models.guidance import GuidanceConfig
 from ..models.motion import MotionConfig, build_motion_denoiser
 from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline, SkillGuidance
@@ -30,6 +30,7 @@ from .served import run_served_rows
 BUDGET_MS = 12.0          # one generation for one player (DESIGN.md, performance stance)
 STEPS = 8
 BATCHES = (1, 8, 32)
+DEFAULT_PATHS = ("eager", "compile")
 ROW = "{:<6} {:<8} {:>5} {:>5} {:>9} {:>9} {:>8}"
 
 
@@ -123,14 +124,33 @@ def time_cleanup(pipeline: Pipeline, batch: int, repeats: int, warmup: int) -> L
     return _latency(clean, repeats, warmup)
 
 
-def _served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out) -> dict:
-    results = {}
+def served_configurations(device: str, paths, cuda_graphs=(True,)) -> list[tuple[str, str, bool | None]]:
+    """(label, execution path, CUDA graphs: None for the pipeline's default) of each served engine
+    to time: on a GPU each padded path once per setting in `cuda_graphs` (its label ends in
+    "+graphs" with them)."""
+    configurations = []
     for path in paths:
-        out(f"\nserved, {path}")
-        engine = served_engine(trajectory, motion, device, path, skill_guidance)
-        for key, served in run_served_rows(engine, repeats, warmup, out=out).items():
-            results[("served", path) + key] = served
-    return results
+        if device == "cuda" and path in PADDED_PATHS:
+            configurations += [(path + "+graphs" if graphs else path, path, graphs) for graphs in cuda_graphs]
+        else:
+            configurations.append((path, path, None))
+    return configurations
+
+
+def _served(trajectory, motion, device, configurations, repeats, warmup, skill_guidance, out) -> dict:
+    """The served rows of one engine per configuration, side by side; a padded engine is warmed up
+    (compiled, captured) at every fixed batch size first, as the server does at start."""
+    engines = {}
+    for label, path, graphs in configurations:
+        engine = engines[label] = served_engine(trajectory, motion, device, path, skill_guidance, graphs)
+        if path in PADDED_PATHS:
+            began = time.perf_counter()
+            engine.pipeline.warm_up(lambda done, total, size, seconds: out(
+                f"  {label}: batch {size} ready ({done}/{total}) in {seconds:.1f} s"))
+            out(f"served {label}: the batch sizes {', '.join(map(str, engine.pipeline.batch_sizes))} "
+                f"{'compiled' if path == 'compile' else 'warmed up'} at start in {time.perf_counter() - began:.1f} s")
+    out("")
+    return {("served",) + key: served for key, served in run_served_rows(engines, repeats, warmup, out=out).items()}
 
 
 def describe(config: MotionConfig) -> str:
@@ -147,35 +167,46 @@ def fast_payloads(model_dir: Path | None) -> tuple[dict, dict, str]:
             f"{model_dir} ({describe(MotionConfig(**motion['config']))})")
 
 
-def served_engine(trajectory: dict, motion: dict, device: str, path: str, skill_guidance: SkillGuidance) -> Engine:
+def served_engine(trajectory: dict, motion: dict, device: str, path: str, skill_guidance: SkillGuidance,
+                  cuda_graphs: bool | None = None) -> Engine:
     """The engine the server runs (contact guidance and cleanup on, as `smgdiff serve` has them)."""
     return Engine(Pipeline(trajectory, motion, device, execution=path, contact_guidance=GuidanceConfig(),
-                           skill_guidance=skill_guidance))
+                           skill_guidance=skill_guidance, cuda_graphs=cuda_graphs))
+
+
+def describe_device(device: str) -> str:
+    """The device in words, a GPU by its name."""
+    if device == "cuda":
+        return f"cuda ({torch.cuda.get_device_name()}, CUDA {torch.version.cuda})"
+    return device
 
 
 def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats: int = 200, warmup: int = 20,
-                    paths=EXECUTION_PATHS, out=print, skill_guidance: SkillGuidance = SkillGuidance(),
-                    served_only: bool = False) -> dict:
+                    paths=DEFAULT_PATHS, out=print, skill_guidance: SkillGuidance = SkillGuidance(),
+                    served_only: bool = False, cuda_graphs=(True,)) -> dict:
     """Print the tables; returns {(model, path, steps, batch): Latency}, and the served rows as
-    {("served", path, skill or "mixed", batch): Served}. `skill_guidance`: the skill guidance both
-    models sample with (fields left None: the fast model's own). `served_only`: the served rows
-    alone."""
+    {("served", label, skill or "mixed", batch): Served} (label: the path, "+graphs" with CUDA
+    graphs). `skill_guidance`: the skill guidance both models sample with (fields left None: the
+    fast model's own). `served_only`: the served rows alone. `cuda_graphs`: on a GPU, the settings
+    the padded paths' served rows are timed with (the other tables take the first)."""
     trajectory, motion, fast_label = fast_payloads(model_dir)
+    configurations = served_configurations(device, paths, cuda_graphs)
     if served_only:
         out("smgdiff bench model --served-only: the whole served generation, by stage")
         out(f"machine  {machine()}")
-        out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads")
+        out(f"torch    {torch.__version__}, device {describe_device(device)}, {torch.get_num_threads()} threads")
         out(f"fast     {fast_label}")
-        return _served(trajectory, motion, device, paths, repeats, warmup, skill_guidance, out)
+        return _served(trajectory, motion, device, configurations, repeats, warmup, skill_guidance, out)
     _, paper_motion = untrained_payloads(MotionConfig.paper(), TrajectoryConfig())
     out("smgdiff bench model: one generation = TGM + condition encoding + T denoising steps "
         "(Pipeline.future_trajectory + future_motion)")
     out(f"machine  {machine()}")
-    out(f"torch    {torch.__version__}, device {device}, {torch.get_num_threads()} threads, no_grad, "
+    out(f"torch    {torch.__version__}, device {describe_device(device)}, {torch.get_num_threads()} threads, no_grad, "
         f"{repeats} timed runs after {warmup} warm-up runs")
     out(f"fast     {fast_label}")
     out(f"paper    random init MotionConfig.paper() ({describe(MotionConfig.paper())}), the fast model's TGM")
-    out("first s: the first call, which compiles on the compiled path")
+    out("first s: the first call, which compiles on the compiled path (padded paths: the first call of each "
+        "fixed batch size)")
     results = {}
 
     def measure(model: str, pipeline: Pipeline, path: str, steps: int, batch: int, first_skill=None) -> Latency:
@@ -184,13 +215,15 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         out(ROW.format(model, path, steps, batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
         return latency
 
-    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, skill_guidance=skill_guidance)}
+    graphs = None if cuda_graphs[0] else False
+    pipelines = {path: {"fast": Pipeline(trajectory, motion, device, execution=path, skill_guidance=skill_guidance,
+                                         cuda_graphs=graphs)}
                  for path in paths}
     # The paper model samples as the fast one does: with the fast model's skill guidance, if any.
     own = pipelines[paths[0]]["fast"]
     for path in paths:
         pipelines[path]["paper"] = Pipeline(trajectory, paper_motion, device, execution=path,
-                                            skill_guidance=own.skill_guidance_settings())
+                                            skill_guidance=own.skill_guidance_settings(), cuda_graphs=graphs)
     out(f"skill guidance {own.describe_skill_guidance()} for both" +
         (" (one stacked pass of twice the batch on each guided step)" if own.skill_guidance != 1.0 else ""))
     # With guidance on some skills only, one more batch-1 row times a skill without it.
@@ -220,10 +253,7 @@ def run_model_bench(model_dir: Path | None = None, device: str = "cpu", repeats:
         latency = results["cleanup", "eager", 0, batch] = time_cleanup(pipelines[paths[0]]["fast"], batch, repeats,
                                                                        warmup)
         out(ROW.format("clean", "eager", "-", batch, f"{latency.p50:.2f}", f"{latency.p99:.2f}", f"{latency.first:.1f}"))
-    # Served rows on the eager path only when both are timed: served compiled, each new batch size and
-    # guided subset recompiles (minutes here); `--served-only --path compile` times it on purpose.
-    served_paths = ("eager",) if "eager" in paths else paths
-    results.update(_served(trajectory, motion, device, served_paths, repeats, warmup, skill_guidance, out))
+    results.update(_served(trajectory, motion, device, configurations, repeats, warmup, skill_guidance, out))
     best = min(paths, key=lambda path: results["fast", path, STEPS, 1].p99)
     p99 = results["fast", best, STEPS, 1].p99
     verdict = "within" if p99 <= BUDGET_MS else "over"

@@ -15,7 +15,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from ..control.controller import Control, Engine
 from ..skills import SKILLS
-from ..stages import recording
+from ..stages import StageTimes, recording
 from ..timing import percentile
 from .served_worker import DIRECTION, INTENSITY, SETTLE_CALLS
 
@@ -45,21 +45,37 @@ def served_players(engine: Engine, skills: list[str], seed: int = 0):
     return [(player, control, frames) for player, control in zip(players, controls)]
 
 
-def time_served(engine: Engine, skills: list[str], repeats: int, warmup: int) -> Served:
-    """p50 / p99 of one served generation for a batch of players with `skills`, and its stages."""
-    requests = served_players(engine, skills)
-    for _ in range(warmup):
-        engine.step_many(requests)
-    times, cpu_times = [], []
-    with recording() as stages:
-        for _ in range(repeats):
+class ServedTimer:
+    """One engine's players for a row (settled), and the times of its timed calls so far."""
+
+    def __init__(self, engine: Engine, skills: list[str], warmup: int):
+        self.engine, self.requests = engine, served_players(engine, skills)
+        for _ in range(warmup):
+            engine.step_many(self.requests)
+        self.times, self.cpu_times, self.stages = [], [], StageTimes()
+
+    def call(self) -> None:
+        with recording(self.stages):
             began, cpu = time.perf_counter(), time.process_time()
-            engine.step_many(requests)
-            times.append(1000.0 * (time.perf_counter() - began))
-            cpu_times.append(1000.0 * (time.process_time() - cpu))
-    times.sort()
-    return Served(percentile(times, 0.5), percentile(times, 0.99), percentile(sorted(cpu_times), 0.5),
-                  stages.milliseconds(repeats, cpu=True))
+            self.engine.step_many(self.requests)
+            self.times.append(1000.0 * (time.perf_counter() - began))
+            self.cpu_times.append(1000.0 * (time.process_time() - cpu))
+
+    def result(self) -> Served:
+        return Served(percentile(sorted(self.times), 0.5), percentile(sorted(self.times), 0.99),
+                      percentile(sorted(self.cpu_times), 0.5), self.stages.milliseconds(len(self.times), cpu=True))
+
+
+def time_served(engines: dict, skills: list[str], repeats: int, warmup: int) -> dict:
+    """{label: Served}: p50 / p99 of one served generation for a batch of players with `skills` on
+    each engine, and its stages; the engines' calls interleaved one by one (the first to go
+    rotating), so that a burst of other work on the machine falls on all of them alike."""
+    timers = {label: ServedTimer(engine, skills, warmup) for label, engine in engines.items()}
+    order = list(timers.values())
+    for call in range(repeats):
+        for timer in order[call % len(order):] + order[:call % len(order)]:
+            timer.call()
+    return {label: timer.result() for label, timer in timers.items()}
 
 
 def generation_flops(engine: Engine, skill: str = "dribble") -> int:
@@ -90,28 +106,41 @@ def stage_columns(served: Served) -> str:
     return "  ".join(f"{name} {served.stages[name]:.2f}" for name in names)
 
 
-def run_served_rows(engine: Engine, repeats: int, warmup: int, batches=(1, 32), out=print) -> dict:
-    """Print the served rows (each skill at batch 1, then the larger batches, skills in turn), the
-    stage breakdown of each and the floor; returns {(skill or "mixed", batch): Served}."""
+def counting_engine(engines: dict) -> Engine:
+    """The engine to count FLOPs on: one that is not compiled if any (torch's counter sees the
+    operators eager PyTorch dispatches; the compiled kernels bypass it), else the first."""
+    return next((engine for engine in engines.values() if engine.pipeline.execution != "compile"),
+                next(iter(engines.values())))
+
+
+def run_served_rows(engines: dict, repeats: int, warmup: int, batches=(1, 32), out=print) -> dict:
+    """Print the served rows of each engine ({label: Engine}, e.g. one per execution path), side
+    by side (`time_served` interleaves their calls): each skill at batch 1, then the larger
+    batches, skills in turn; the stage breakdown of each and the floor. Returns {(label, skill or
+    "mixed", batch): Served}."""
     results = {}
-    flops = generation_flops(engine)
+    flops = generation_flops(counting_engine(engines))
     throughput = matmul_throughput()
     floor_ms = 1000.0 * flops / throughput
-    out(f"served: Engine.step_many playing {engine.new_controller().feel.apply_frames} frames a player, one "
-        f"generation each (guidance, cleanup, the played ball), {repeats} timed calls after {warmup}")
+    frames = next(iter(engines.values())).new_controller().feel.apply_frames
+    out(f"served: Engine.step_many playing {frames} frames a player, one generation each (guidance, cleanup, the "
+        f"played ball), {repeats} timed calls after {warmup}")
     out(f"floor   one generation is {flops / 1e6:.0f} MFLOP; a 256x512 @ 512x512 matmul runs at "
         f"{throughput / 1e9:.1f} GFLOP/s here now, so one generation cannot take less than {floor_ms:.2f} ms")
     out("p50, p99: wall ms per call; cpu: p50 of this process's CPU ms (other work on a busy machine inflates it "
         "far less); floor %: the floor's share of the wall p50")
     out("stages: mean CPU ms per call; tgm and denoiser are the network passes, the rest (outside, and per player) "
         "is everything around them")
-    out(f"{'skill':<10} {'batch':>5} {'p50':>8} {'p99':>8} {'cpu':>8} {'floor %':>8} {'outside':>8} {'/player':>8}  stages")
+    width = max(8, *(len(label) for label in engines))
+    out(f"{'skill':<10} {'batch':>5} {'path':<{width}} {'p50':>8} {'p99':>8} {'cpu':>8} {'floor %':>8} {'outside':>8} "
+        f"{'/player':>8}  stages")
     rows = [([skill], skill, 1) for skill in SKILLS]
     rows += [([SKILLS[i % len(SKILLS)] for i in range(batch)], "mixed", batch) for batch in batches if batch > 1]
-    for skills, label, batch in rows:
-        served = results[label, batch] = time_served(engine, skills, repeats, warmup)
-        outside = served.outside_network()
-        out(f"{label:<10} {batch:>5} {served.p50:>8.2f} {served.p99:>8.2f} {served.cpu_p50:>8.2f} "
-            f"{100 * batch * floor_ms / served.p50:>7.1f}% "
-            f"{outside:>8.2f} {outside / batch:>8.2f}  {stage_columns(served)}")
+    for skills, name, batch in rows:
+        for label, served in time_served(engines, skills, repeats, warmup).items():
+            results[label, name, batch] = served
+            outside = served.outside_network()
+            out(f"{name:<10} {batch:>5} {label:<{width}} {served.p50:>8.2f} {served.p99:>8.2f} {served.cpu_p50:>8.2f} "
+                f"{100 * batch * floor_ms / served.p50:>7.1f}% "
+                f"{outside:>8.2f} {outside / batch:>8.2f}  {stage_columns(served)}")
     return results

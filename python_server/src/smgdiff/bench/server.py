@@ -107,21 +107,24 @@ def _pair(figures: dict) -> str:
 
 
 def run_server_bench(model: Path, client_counts: list[int], seconds: float, transport: str, threads: int,
-                     guidance: bool = True, out=print, execution: str = "eager", flood_kind: str | None = None) -> dict:
+                     guidance: bool = True, out=print, execution: str = "eager",
+                     flood_kind: str | None = None, device: str = "cpu", cuda_graphs: bool = True) -> dict:
     """Print one row per client count (each beside a flooding client with `flood_kind`); returns
     {clients: figures}."""
     out("smgdiff bench server: a real server process; each client plays 30 controls/s (one frame each), "
         f"turning and switching skill every {SKILL_SECONDS:g} s")
     out(f"machine  {machine()}")
     out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
-        f"{execution} execution, {transport} transport, {seconds:g} s per row")
+        f"{execution} execution on {device}{', CUDA graphs' if device == 'cuda' and execution != 'eager' and cuda_graphs else ''}, "
+        f"{transport} transport, {seconds:g} s per row")
     log_dir = tempfile.TemporaryDirectory(prefix="smgdiff-bench-server-")
     if flood_kind:
         out(f"flood    one more client beside each row pipelines {FLOOD_KINDS[flood_kind]}-frame controls, "
             f"{FLOOD_IN_FLIGHT} unanswered at a time")
     # A flooder leaves without bye (its session waits out the resume window): one more each row.
     sessions = max(client_counts) + (len(client_counts) if flood_kind else 0)
-    options = ["--max-sessions", str(sessions), "--stats-every", "3600", "--execution", execution]
+    options = ["--max-sessions", str(sessions), "--stats-every", "3600", "--execution", execution,
+               "--device", device, "--cuda-graphs", "on" if cuda_graphs else "off"]
     options += [] if guidance else ["--no-guidance"]
     server = ServerProcess(model, Path(log_dir.name) / "serve.log", *options, threads=threads)
     results = {}

@@ -1,9 +1,7 @@
 """`smgdiff bench ...`: benchmarks that print figures. Each benchmark is a subcommand."""
 from pathlib import Path
 
-import torch
-
-from ..bench.model import run_model_bench
+from ..bench.model import DEFAULT_PATHS, run_model_bench
 from ..bench.server import FLOOD_KINDS, run_server_bench
 from ..bench.soak import BAD_EVERY_S, RECONNECT_S, run_soak_bench, write_report
 from ..bench.train import STAGES, run_train_bench
@@ -13,8 +11,8 @@ from ..models.fastpath import EXECUTION_PATHS
 from ..bench.compare import run_compare
 from ..models.pipeline import MOTION_FILE
 from ..training.tasks import TASKS
-from .options import (DEFAULT_MODEL, add_data, add_group, add_model, add_no_guidance, add_skill_guidance, add_threads,
-                      apply_threads, skill_guidance)
+from .options import (DEFAULT_MODEL, add_data, add_device, add_execution, add_group, add_model, add_no_guidance,
+                      add_skill_guidance, add_threads, apply_threads, check_device, execution, skill_guidance)
 
 
 def register(commands):
@@ -36,18 +34,22 @@ def register_model(bench_commands):
                     "runs it per player) and print p50 and p99 in ms: the shipped fast model and a "
                     "paper-architecture model of the authors' size (random weights) at 8 steps, batch "
                     "1, and their ratio; then the fast model at 2/4/8/16/32 steps and at batch 1/8/32. "
-                    "Each row is timed eager and on the compiled path (torch.compile), side by side. "
+                    "Each row is timed on each --path, side by side; the served rows (the whole "
+                    "Engine.step_many, per skill at batch 1 and for 32 players) time every path in turn on "
+                    "each row. "
                     f"Without --model and without {DEFAULT_MODEL}, the fast model is a randomly "
                     "initialised default-size one.")
     add_model(model)
-    model.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where to run (default cpu)")
+    add_device(model, graphs_choices=("on", "off", "both"))
     model.add_argument("--repeats", metavar="N", type=int, default=200,
                        help="timed runs per row (default 200)")
     model.add_argument("--warmup", metavar="N", type=int, default=20,
                        help="untimed runs before each row (default 20)")
     add_threads(model)
-    model.add_argument("--path", choices=(*EXECUTION_PATHS, "both"), default="both",
-                       help="execution path: eager, compile (torch.compile) or both (default)")
+    model.add_argument("--path", choices=EXECUTION_PATHS, nargs="+", default=list(DEFAULT_PATHS), metavar="PATH",
+                       help="execution paths, side by side: eager, padded (the network passes padded to the fixed "
+                            "batch sizes; on a GPU, CUDA graphs) or compile (padded and torch.compile, every size "
+                            f"compiled before timing); default {' '.join(DEFAULT_PATHS)}")
     model.add_argument("--served-only", action="store_true",
                        help="only the served rows: the whole served generation (Engine.step_many, as the "
                             "server runs it) per skill at batch 1 and for 32 players, by stage, against the floor")
@@ -60,14 +62,14 @@ def run_model(args) -> int:
         raise UserError(f"--repeats must be at least 1, got {args.repeats}")
     if args.warmup < 0:
         raise UserError(f"--warmup must be at least 0, got {args.warmup}")
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UserError("--device cuda: no CUDA GPU is visible to torch here; use --device cpu")
+    device = check_device(args)
     apply_threads(args)
-    paths = EXECUTION_PATHS if args.path == "both" else (args.path,)
+    paths = tuple(dict.fromkeys(args.path))
+    graphs = {"on": (True,), "off": (False,), "both": (True, False)}[args.cuda_graphs]
     # No shipped model here (a bare checkout): time a randomly initialised one of the default size.
     model = None if args.model == DEFAULT_MODEL and not (DEFAULT_MODEL / MOTION_FILE).is_file() else args.model
-    run_model_bench(model, args.device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance(args),
-                    served_only=args.served_only)
+    run_model_bench(model, device, args.repeats, args.warmup, paths, skill_guidance=skill_guidance(args),
+                    served_only=args.served_only, cuda_graphs=graphs)
     return 0
 
 
@@ -86,9 +88,8 @@ def register_server(bench_commands):
                         help="how the clients connect: ZeroMQ, plain TCP or WebSocket (default zmq)")
     add_threads(server)   # the server's
     add_no_guidance(server)
-    server.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
-                        help="the server's model execution path (default eager; compile compiles every "
-                             "skill's batch-1 generation at start, other batch sizes on first use)")
+    add_execution(server)
+    add_device(server)
     server.add_argument("--flood", choices=sorted(FLOOD_KINDS), metavar="KIND",
                         help="run every row beside one more client that floods: 'controls' pipelines one-frame "
                              "controls, 'frames' 45-frame ones, as fast as the server takes them; compare the "
@@ -99,11 +100,13 @@ def register_server(bench_commands):
 def run_server(args) -> int:
     if min(args.clients) < 1 or args.seconds <= 0:
         raise UserError("--clients must be at least 1 and --seconds positive")
+    device = check_device(args)
     threads = apply_threads(args)
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
-                     execution=args.execution, flood_kind=args.flood)
+                     execution=execution(args, device), flood_kind=args.flood, device=device,
+                     cuda_graphs=args.cuda_graphs == "on")
     return 0
 
 

@@ -4,11 +4,14 @@ The commands take what the user typed and hand the layers below plain values and
 (GuidanceConfig, SkillGuidance); nothing below this package sees argparse.
 """
 import argparse
+import os
 from pathlib import Path
 
 import torch
 
 from ..errors import UserError
+from ..models.batching import BATCH_SIZES
+from ..models.fastpath import EXECUTION_PATHS, default_execution
 from ..models.guidance import GuidanceConfig
 from ..models.pipeline import SkillGuidance, check_skill_guidance
 from ..motion.played_ball import BALL_RULES, DEFAULT_BALL_RULE
@@ -142,3 +145,42 @@ def add_skill_guidance(parser) -> None:
 def skill_guidance(args) -> SkillGuidance:
     """The SkillGuidance of `add_skill_guidance`'s options (a field not given: the model's own)."""
     return SkillGuidance(args.skill_guidance, args.skill_guidance_skills, args.skill_guidance_share)
+
+
+def add_execution(parser) -> None:
+    parser.add_argument("--execution", choices=EXECUTION_PATHS,
+                        help="how the network passes run: eager; padded (padded to the fixed batch sizes "
+                             f"{' '.join(map(str, BATCH_SIZES))}; on a GPU replayed from CUDA graphs); compile (padded "
+                             "and torch.compile, every batch size compiled at start, tens of seconds each on a CPU, "
+                             f"less from Inductor's cache). Default: {default_execution('cpu')} on a CPU (measured "
+                             f"fastest served), {default_execution('cuda')} on a GPU")
+
+
+def execution(args, device: str) -> str:
+    """`--execution`, or the default on `device`."""
+    return args.execution or default_execution(device)
+
+
+def add_device(parser, graphs_choices=("on", "off")) -> None:
+    """`--device cpu|cuda` and `--cuda-graphs` (`graphs_choices`: a benchmark adds "both")."""
+    parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
+                        help="where the network passes run (default cpu; cuda: the first CUDA GPU torch sees, "
+                             "the rest of each generation stays on the CPU)")
+    parser.add_argument("--cuda-graphs", choices=graphs_choices, default="on",
+                        help="with --device cuda on a padded path (padded, compile): replay each fixed batch "
+                             "size's network passes from a CUDA graph captured at start (default on)"
+                             + ("; both: time each path with and without" if "both" in graphs_choices else ""))
+
+
+def check_device(args) -> str:
+    """`--device`, or a UserError saying what was asked and what torch found when it asks for a
+    GPU that is not there."""
+    if args.device == "cuda" and not torch.cuda.is_available():
+        if torch.version.cuda is None:
+            found = f"this torch ({torch.__version__}) is built without CUDA"
+        else:
+            found = f"torch {torch.__version__} (built for CUDA {torch.version.cuda}) finds no CUDA GPU"
+            visible = os.environ.get("CUDA_VISIBLE_DEVICES")
+            found += f" (CUDA_VISIBLE_DEVICES={visible!r})" if visible is not None else ""
+        raise UserError(f"--device cuda asks for a CUDA GPU, but {found}; use --device cpu")
+    return args.device

@@ -5,12 +5,11 @@ import sys
 import time
 import webbrowser
 
-from ..models.fastpath import EXECUTION_PATHS
 from ..motion.cleanup import CleanupConfig
 from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS
 from ..skills import SKILLS
-from .options import add_ball_rule, add_contact_guidance, add_model, add_skill_guidance, add_threads, apply_threads, \
-    contact_guidance, skill_guidance
+from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_skill_guidance, \
+    add_threads, apply_threads, check_device, contact_guidance, execution, skill_guidance
 
 
 def register(commands):
@@ -62,8 +61,8 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
                         help=f"drop a session after this long without a message (default {IDLE_TIMEOUT_S:g})")
     parser.add_argument("--max-message-bytes", type=int, default=MAX_MESSAGE_BYTES,
                         help=f"largest client message (default {MAX_MESSAGE_BYTES})")
-    parser.add_argument("--execution", choices=EXECUTION_PATHS, default="eager",
-                        help="model execution path (default eager; compile uses torch.compile)")
+    add_execution(parser)
+    add_device(parser)
     add_contact_guidance(parser)
     add_skill_guidance(parser)
     parser.add_argument("--no-cleanup", action="store_true",
@@ -94,6 +93,7 @@ def run_serve(args, announce=None) -> int:
     from ..server.server import Server, ServerSettings
     from ..web import PAGE
 
+    device = check_device(args)
     apply_threads(args)
     settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
                               origins=tuple(args.origin), page=PAGE, token=args.token,
@@ -104,16 +104,22 @@ def run_serve(args, announce=None) -> int:
                         format="%(asctime)s %(levelname)-7s %(message)s")
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
-    engine = Engine.load(args.model, execution=args.execution, guidance=contact_guidance(args),
+    engine = Engine.load(args.model, execution=execution(args, device), guidance=contact_guidance(args),
                          cleanup=None if args.no_cleanup else CleanupConfig(), ball_rule=args.ball_rule,
-                         skill_guidance=skill_guidance(args))
-    # The first generation pays for lazy initialisation (on the compiled path, each graph's
-    # compilation: with and without contact guidance, with the skill guidance's stacked batch, off
-    # the ball); pay it for every skill at batch 1 before the first client does.
+                         skill_guidance=skill_guidance(args), device=device, cuda_graphs=None if args.cuda_graphs == "on" else False)
+    pipeline = engine.pipeline
+    if pipeline.execution != "eager":
+        # Every fixed batch size compiled (captured) now, so that no tick ever waits for it.
+        log.info("%s path: preparing the network passes at batch sizes %s%s", pipeline.execution,
+                 " ".join(map(str, pipeline.batch_sizes)), ", CUDA graphs" if pipeline.cuda_graphs else "")
+        pipeline.warm_up(lambda done, total, size, seconds: log.info(
+            "batch size %d ready (%d/%d) in %.1f s", size, done, total, seconds))
+    # The first generation pays for lazy initialisation (the cleanup's, the played ball's); pay it
+    # for every skill at batch 1 before the first client does.
     for skill in SKILLS:
         engine.new_controller().step(Control((0.0, 1.0), 0.5, skill))
-    log.info("model %s loaded and warmed up (one generation of each skill, %s) in %.1f s", args.model,
-             args.execution, time.perf_counter() - began)
+    log.info("model %s loaded and warmed up (one generation of each skill, %s on %s) in %.1f s", args.model,
+             pipeline.execution, device, time.perf_counter() - began)
     server = Server(engine, settings)
     server.run(on_ready=announce)   # `play` prints the page's address once the server can be stopped
     return 0

@@ -429,12 +429,13 @@ class Engine:
             generators = [c.generator for c in controllers]
         with stage("wished"):
             wished = self._wished(controllers, past, anchor, skills)
+        # The network passes run on the pipeline's device; everything around them on the CPU.
         with stage("tgm"):
-            predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators)
+            predicted = self.pipeline.future_trajectory(skill, waypoints(wished), past_trajectory, generators).cpu()
         with stage("blend"):
             blended = self._blend(controllers, predicted, anchor)
         with stage("denoiser"):
-            future = to_world(self.pipeline.future_motion(skill, past, blended, generators), anchor)
+            future = to_world(self.pipeline.future_motion(skill, past, blended, generators).cpu(), anchor)
         cleaned = None
         if self.cleanup is not None:
             with stage("cleanup"):

@@ -4,7 +4,6 @@ A denoiser is any callable (x_t, t, condition) -> predicted x0. The sampler owns
 classifier-free guidance on past motion and the guidance hooks that later parts (contact
 guidance) attach to chosen steps.
 """
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable, Protocol, Sequence, Union
@@ -20,13 +19,18 @@ Generators = Union[torch.Generator, Sequence[torch.Generator], None]
 
 
 def standard_normal(shape, generator: Generators = None, device=None, dtype=torch.float32) -> torch.Tensor:
-    """A standard normal draw of `shape`. With one generator per item, an item's noise is the same
-    whatever else shares its batch: a server session gives the same frames alone or with others."""
+    """A standard normal draw of `shape` on `device`. With one generator per item, an item's noise
+    is the same whatever else shares its batch: a server session gives the same frames alone or
+    with others. A generator draws on its own device (a session's is on the CPU), so a seed gives
+    the same noise whatever device the models run on."""
     if isinstance(generator, (list, tuple)):
         if len(generator) != shape[0]:
             raise ValueError(f"{len(generator)} generators for a batch of {shape[0]}")
-        return torch.stack([torch.randn(tuple(shape[1:]), generator=g, device=device, dtype=dtype) for g in generator])
-    return torch.randn(shape, generator=generator, device=device, dtype=dtype)
+        return torch.stack([torch.randn(tuple(shape[1:]), generator=g, device=g.device, dtype=dtype)
+                            for g in generator]).to(device)
+    if generator is None:
+        return torch.randn(shape, device=device, dtype=dtype)
+    return torch.randn(shape, generator=generator, device=generator.device, dtype=dtype).to(device)
 
 
 def cosine_alphas_cumprod(steps: int, offset: float = 0.008) -> torch.Tensor:
@@ -108,19 +112,6 @@ class GuidanceBatch:
     items: tuple = ()          # per term, an index tensor or None; () or a short tuple: None
 
 
-def leading_rows(value, rows: int):
-    """`value` (a tensor, or lists, tuples and dataclasses of them, like an encoded condition)
-    cut to its first `rows` items along the batch, the first dimension of every tensor."""
-    if isinstance(value, torch.Tensor):
-        return value[:rows]
-    if isinstance(value, (list, tuple)):
-        return type(value)(leading_rows(item, rows) for item in value)
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.replace(value, **{field.name: leading_rows(getattr(value, field.name), rows)
-                                             for field in dataclasses.fields(value) if field.init})
-    return value
-
-
 def guided_step_count(steps: int, share: float) -> int:
     """How many of `steps` steps, the noisiest first, a guidance term on `share` of them runs on:
     at least one."""
@@ -145,7 +136,8 @@ class Sampler:
     Skill guidance may run on only the noisiest `skill_guidance_share` of the steps, where the
     sample's coarse shape (whether and when a shot is struck) is decided; on the other steps its
     group is not computed. For that the skill's group comes last in the stack, and those steps
-    run the denoiser on the rows before it.
+    run the denoiser on the rows before it (a denoiser given a condition with more rows than x_t
+    uses its leading rows).
     """
 
     def __init__(self, schedule: Schedule, guidance_weight: float = 1.0, skill_guidance: float = 1.0,
@@ -180,10 +172,9 @@ class Sampler:
             inputs.append(x_t if index is None else x_t[index])
             times.append(t if index is None else t[index])
             sizes.append(inputs[-1].shape[0])
-        stacked = condition.stacked
-        if used < len(condition.terms):
-            stacked = leading_rows(stacked, sum(sizes))
-        outputs = denoiser(torch.cat(inputs), torch.cat(times), stacked)
+        # The stacked condition goes whole: on a step that leaves out the last groups, the
+        # denoiser takes the leading rows it needs (as a padded one takes its padding rows).
+        outputs = denoiser(torch.cat(inputs), torch.cat(times), condition.stacked)
         x0, *others = outputs.split(sizes)
         guided = x0
         for term, index, other, on in zip(condition.terms, items, others, active):

@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from ..motion.trajectory import TARGET_DIM
+from .batching import leading_rows
 from .transformer import Block, TimestepEmbedder, TransformerConfig
 
 CONDITIONS = ("trajectory", "target")
@@ -88,8 +89,10 @@ class MotionCondition:
 
     @staticmethod
     def of(skill, past, trajectory=None, target=None) -> "MotionCondition":
-        return MotionCondition(skill, past, trajectory, torch.ones(skill.shape[0], dtype=torch.bool, device=skill.device),
-                               target=target)
+        """Every item keeps its past and its skill (both masks given: a condition made here has
+        the layout of a stacked one, so a compiled or captured call takes either)."""
+        keep = torch.ones(skill.shape[0], dtype=torch.bool, device=skill.device)
+        return MotionCondition(skill, past, trajectory, keep, keep.clone(), target=target)
 
     def drop_past(self) -> "MotionCondition":
         return replace(self, keep_past=torch.zeros_like(self.keep_past))
@@ -123,6 +126,15 @@ class EncodedCondition:
     condition: MotionCondition
     cache: object
     skill_bias: torch.Tensor   # [B, 1, d] added to every noisy token
+
+
+def encoded_rows(denoiser, condition, rows: int) -> EncodedCondition:
+    """`condition` encoded (if it is not yet) and cut to its first `rows` items: a denoiser may be
+    given a condition with more rows than x_t (the sampler's stacked guidance variants on a step
+    that leaves them out, a padded batch's padding rows), and uses the leading ones."""
+    if isinstance(condition, MotionCondition):
+        condition = denoiser.encode(condition)
+    return condition if condition.skill_bias.shape[0] == rows else leading_rows(condition, rows)
 
 
 class _Embeddings(nn.Module):
@@ -194,8 +206,7 @@ class FastMotionDenoiser(nn.Module):
         return self.embed.noisy(x_t) + self.embed.future_position + self.time(t)[:, None] + skill_bias
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
-        if isinstance(condition, MotionCondition):
-            condition = self.encode(condition)
+        condition = encoded_rows(self, condition, x_t.shape[0])
         h = self.noisy_tokens(x_t, t, condition.skill_bias)
         for block, context in zip(self.blocks, condition.cache):
             h = block(h, context=context)
@@ -239,8 +250,7 @@ class PaperMotionDenoiser(nn.Module):
         return EncodedCondition(condition, tokens, self.embed.skill_bias(condition))
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
-        if isinstance(condition, MotionCondition):
-            condition = self.encode(condition)
+        condition = encoded_rows(self, condition, x_t.shape[0])
         noisy = self.embed.noisy(x_t) + self.embed.future_position + condition.skill_bias
         h = torch.cat([self.time(t)[:, None], condition.cache, noisy], dim=1) + self.position
         for block in self.blocks:

@@ -3,6 +3,7 @@
 Everything here is batched and in the canonical frame of each item (the last past frame's root
 on the ground, facing +Z), in real units; normalisation happens inside.
 """
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,8 +15,10 @@ from ..motion.trajectory import TrajectorySlices, gaussian_smooth
 from ..motion.physics import on_the_ground, rolled_path
 from ..skills import SKILL_INDEX, SKILLS
 from .checkpoint import load_checkpoint, model_from_checkpoint, stats_of
+from .batching import BATCH_SIZES, FixedShapes, check_sizes
 from .diffusion import GuidanceBatch, Generators, RescaledSteps, Sampler, Schedule
-from .fastpath import EXECUTION_PATHS, compiled
+from .fastpath import EXECUTION_PATHS, PADDED_PATHS, compiled_function
+from .graphs import CudaGraphs
 from .guidance import ContactGuidance, GuidanceConfig
 from .motion import MotionCondition
 from .trajectory import TrajectoryCondition
@@ -61,11 +64,33 @@ class SkillGuidance:
         return {key: value for key, value in keys.items() if value is not None}
 
 
+class FixedShapeDenoiser:
+    """A motion denoiser whose condition encoding and steps run on fixed batch sizes
+    (smgdiff.models.batching); the encoded condition keeps its padding rows, which the steps use
+    as theirs."""
+
+    def __init__(self, denoiser, sizes, runner):
+        self.denoiser = denoiser
+        self.encode = FixedShapes(denoiser.encode, sizes, trim=False, runner=runner(denoiser.encode, "encode"))
+        self.step = FixedShapes(denoiser, sizes, runner=runner(denoiser.forward, "denoiser"))
+
+    @property
+    def config(self):
+        return self.denoiser.config
+
+    def __call__(self, x_t: torch.Tensor, t: torch.Tensor, condition) -> torch.Tensor:
+        return self.step(x_t, t, condition)
+
+
 class Pipeline:
     def __init__(self, trajectory_payload: dict, motion_payload: dict, device="cpu", steps: int | None = None,
                  guidance_weight: float = 1.0, execution: str = "eager", contact_guidance: GuidanceConfig | None = None,
-                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: SkillGuidance = SkillGuidance()):
-        """`execution`: "eager", or "compile" for the compiled path (smgdiff.models.fastpath).
+                 trajectory_smoothing: float = TRAJECTORY_SMOOTHING, skill_guidance: SkillGuidance = SkillGuidance(),
+                 batch_sizes=BATCH_SIZES, cuda_graphs: bool | None = None):
+        """`execution`: "eager", "padded" (the network passes on the fixed `batch_sizes`) or
+        "compile" (padded and compiled); smgdiff.models.fastpath. `cuda_graphs` (padded paths):
+        replay each batch size's CUDA graph (smgdiff.models.graphs); None: on a CUDA device;
+        True on a CPU: the graphs' static buffers without a capture (how they are tested).
         `contact_guidance`: CGM settings; None (the default) samples without it.
         `trajectory_smoothing`: Gaussian sigma in frames for the TGM's output (0: none).
         `guidance_weight`: classifier-free guidance weight on the past motion (1: none; any other
@@ -78,9 +103,15 @@ class Pipeline:
         self.device = torch.device(device)
         self.trajectory_model = model_from_checkpoint(trajectory_payload).to(self.device)
         self.denoiser = model_from_checkpoint(motion_payload).to(self.device)
-        if execution == "compile":
-            compiled(self.trajectory_model)
-            compiled(self.denoiser, "encode")
+        self.execution, self.batch_sizes = execution, check_sizes(batch_sizes)
+        on_gpu = self.device.type == "cuda"
+        self.cuda_graphs = execution in PADDED_PATHS and (on_gpu if cuda_graphs is None else cuda_graphs)
+        # what runs the network passes: the modules themselves, or their fixed-shape wrappers
+        self.trajectory_network, self.network_denoiser = self.trajectory_model, self.denoiser
+        if execution in PADDED_PATHS:
+            self.trajectory_network = FixedShapes(self.trajectory_model, self.batch_sizes,
+                                                  runner=self._runner(self.trajectory_model.forward, "tgm"))
+            self.network_denoiser = FixedShapeDenoiser(self.denoiser, self.batch_sizes, self._runner)
         self.feature_stats = stats_of(motion_payload, "feature_stats")
         self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
         self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")
@@ -104,9 +135,43 @@ class Pipeline:
         was trained with at each); contact guidance keeps its last steps."""
         self.sampler = Sampler(Schedule(steps), self.guidance_weight, self.skill_guidance, self.skill_guidance_share)
         trained = self.denoiser.config.steps
-        self.step_denoiser = self.denoiser if steps == trained else RescaledSteps(self.denoiser, trained, steps)
+        network = self.network_denoiser
+        self.step_denoiser = network if steps == trained else RescaledSteps(network, trained, steps)
         if self.contact_guidance is not None:
             ContactGuidance(self.feature_stats, config=self.contact_guidance).attach(self.sampler)
+
+    def _runner(self, function, name: str):
+        """What runs `function` (a module's forward or encode) on one fixed batch size: itself,
+        compiled, and/or replayed from CUDA graphs."""
+        if self.execution == "compile":
+            function = compiled_function(function)
+        if self.cuda_graphs:
+            return CudaGraphs(function, name, capture=self.device.type == "cuda")
+        return lambda size, args: function(*args)
+
+    @torch.no_grad()
+    def warm_up(self, progress=None) -> None:
+        """Run each network function once at every fixed batch size, so that serving finds them
+        compiled (and captured): nothing compiles after this. `progress(done, total, size,
+        seconds)` is told after each size. A no-op on the eager path."""
+        if self.execution not in PADDED_PATHS:
+            return
+        trajectory, motion = self.trajectory_model.config, self.denoiser.config
+        for done, size in enumerate(self.batch_sizes, 1):
+            began = time.perf_counter()
+            skill = torch.zeros(size, dtype=torch.long, device=self.device)
+            zeros = lambda *shape: torch.zeros((size,) + shape, device=self.device)  # noqa: E731
+            self.trajectory_network(zeros(trajectory.future_frames, trajectory.trajectory_dim),
+                                    TrajectoryCondition.of(skill, zeros(trajectory.waypoints, trajectory.trajectory_dim),
+                                                           zeros(trajectory.past_frames, trajectory.trajectory_dim)))
+            condition = MotionCondition.of(skill, zeros(motion.past_frames, motion.feature_dim),
+                                           zeros(motion.future_frames, motion.trajectory_dim))
+            encoded = self.network_denoiser.encode(condition)
+            self.step_denoiser(zeros(motion.future_frames, motion.feature_dim), skill, encoded)
+            if self.device.type == "cuda":
+                torch.cuda.synchronize(self.device)
+            if progress is not None:
+                progress(done, len(self.batch_sizes), size, time.perf_counter() - began)
 
     @staticmethod
     def load(model_dir, **options) -> "Pipeline":
@@ -127,7 +192,7 @@ class Pipeline:
         stats = self.trajectory_stats
         condition = TrajectoryCondition.of(skill.to(self.device), stats.normalise(waypoints.to(self.device)),
                                            stats.normalise(past_trajectory.to(self.device)))
-        future = stats.denormalise(self.trajectory_model.sample(condition, generator))
+        future = stats.denormalise(self.trajectory_model.sample(condition, generator, self.trajectory_network))
         heading = future[..., TrajectorySlices.HEADING]
         future[..., TrajectorySlices.HEADING] = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         if self.trajectory_smoothing > 0:
@@ -179,9 +244,9 @@ class Pipeline:
             if groups:  # one stacked batch: the conditional items and each guided variant
                 terms, items, variants = zip(*groups)
                 stacked = MotionCondition.cat([condition, *variants])
-                encoded = GuidanceBatch(self.denoiser.encode(stacked), terms, items)
+                encoded = GuidanceBatch(self.network_denoiser.encode(stacked), terms, items)
             else:
-                encoded = self.denoiser.encode(condition)
+                encoded = self.network_denoiser.encode(condition)
         shape = (skill.shape[0], self.denoiser.config.future_frames, self.denoiser.config.feature_dim)
         guided = self.contact_guided(skill, past_features)
         x0 = self.sampler.sample(self.step_denoiser, shape, encoded, generator=generator, device=self.device,

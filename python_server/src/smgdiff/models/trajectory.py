@@ -74,7 +74,9 @@ class TrajectoryModel(nn.Module):
             h = block(h)
         return self.head(self.norm(h[:, -self.config.future_frames:]))
 
-    def sample(self, condition: TrajectoryCondition, generator: Generators = None) -> torch.Tensor:
+    def sample(self, condition: TrajectoryCondition, generator: Generators = None, network=None) -> torch.Tensor:
+        """A trajectory from fresh noise; `network`: what runs this model's forward (default
+        itself; the pipeline's fixed-shape wrapper)."""
         shape = (condition.skill.shape[0], self.config.future_frames, self.config.trajectory_dim)
         noise = standard_normal(shape, generator, condition.skill.device)
-        return self(noise, condition)
+        return (self if network is None else network)(noise, condition)
