@@ -399,3 +399,17 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
     for row in figures["variants"].values():
         share = row["ball_on_foot"]
         assert share["value"] is None or share["low"] <= share["value"] <= share["high"] <= 1
+
+
+def test_eval_ball_prints_every_rule_and_the_datas_ball_has_no_ghost(tiny_model_dir, tiny_data, evaluator_dir, tmp_path,
+                                                                     capsys):
+    assert main(["eval", "ball", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator",
+                 str(evaluator_dir), "--split", "validation", "--subset", "2", "--json", str(tmp_path / "ball.json")]) == 0
+    out = capsys.readouterr().out
+    assert "smgdiff eval ball: 2 segments" in out and "Ball on foot per skill:" in out
+    figures = json.loads((tmp_path / "ball.json").read_text())
+    assert figures["split"] == "validation" and figures["conditions"] == 2
+    assert set(figures["rows"]) == {"Ground truth", "touches ball (default)", "carried ball",
+                                    "touches ball, CGM to the played ball", "touches ball, w/o CGM"}
+    for name in ("Ground truth", "touches ball (default)"):   # the data's ball obeys its physics; touches by construction
+        assert figures["rows"][name]["figures"]["ghost_touch_rate"]["value"] == 0.0, name

@@ -62,7 +62,7 @@ def compare_ball_rules(settings: EvalSettings, variants=VARIANTS, out=print) -> 
     """Print the tables; returns {"rows": the summarised figures of the ground truth and each rule,
     "playing_ms": {rule: ms}, ...}."""
     started = time.monotonic()
-    pipeline = Pipeline.load(settings.model, **settings.skill_guidance)
+    pipeline = Pipeline.load(settings.model, skill_guidance=settings.skill_guidance)
     evaluator = Evaluator.load(settings.evaluator)
     split = load_split(settings)
     conditions = segment_conditions(split.group(settings.split), settings.segment_frames, settings.subset,
