@@ -52,7 +52,7 @@ def test_nunit_edit_mode_tests(build_dir, tiny_model_dir):
 def test_outside_the_repository_the_tests_that_need_it_are_ignored_with_the_reason(build_dir, tmp_path):
     """The package installed into another project has no protocol/vectors or server above it:
     listing the tests must not throw, and those tests show as ignored, saying why."""
-    for name in ("SMGDiff.Core.dll", "SMGDiff.Tests.EditMode.dll", "nunit.framework.dll"):
+    for name in ("SMGDiff.Core.dll", "SMGDiff.Tests.Shared.dll", "SMGDiff.Tests.EditMode.dll", "nunit.framework.dll"):
         shutil.copy(build_dir / name, tmp_path)
     env = {key: value for key, value in os.environ.items() if not key.startswith("SMGDIFF_")}
     result = subprocess.run(["nunit-console", "-nologo", "-noshadow", "-nodots", f"-xml={tmp_path / 'r.xml'}",
@@ -67,24 +67,31 @@ def test_outside_the_repository_the_tests_that_need_it_are_ignored_with_the_reas
 
 
 GLUE = ROOT / "unity_client" / "Packages" / "com.smgdiff.client"
-STUB_BUILDS = ("SMGDiff.Unity", "SMGDiff.Unity.LegacyInput", "SMGDiff.Unity.Player", "SMGDiff.Editor")
+STUB_BUILDS = ("SMGDiff.Unity", "SMGDiff.Unity.LegacyInput", "SMGDiff.Unity.Player", "SMGDiff.Editor",
+               "SMGDiff.Tests.PlayMode", "player/SMGDiff.Tests.PlayMode")
 
 
-def test_the_unity_side_code_compiles_against_the_stubs_on_both_input_paths(build_dir):
+def test_the_unity_side_code_and_the_playmode_tests_compile_against_the_stubs(build_dir):
     for name in STUB_BUILDS:
         assert (build_dir / "unity-stubs" / f"{name}.dll").is_file(), name
 
 
 # (folder, file, what is there, what a slip makes of it): a renamed member, a typo in the old
 # Input Manager branch only (so the second input path is compiled too), an argument missing
-# from an editor call, and editor API outside `#if UNITY_EDITOR` (the player build lacks it).
+# from an editor call, editor API outside `#if UNITY_EDITOR` (the player build lacks it), and in
+# the PlayMode tests a renamed member of the glue and a Test Framework call with a wrong argument.
 SLIPS = {
     "a renamed member": ("Runtime/Unity", "FigureView.cs", "joints[0].localPosition", "joints[0].localPositon"),
     "a typo on the legacy input path": ("Runtime/Unity", "ControlInputReader.cs", "KeyCode.Backspace", "KeyCode.Backspce"),
     "a wrong signature in the editor": ("Editor", "ControlFeelAssetEditor.cs", "(int)spec.Min, (int)spec.Max)", "(int)spec.Min)"),
     "editor API in a player build": ("Runtime/Unity", "SessionClient.cs", "        void OnFeelEdited(",
                                      "        void Touch() => UnityEditor.EditorApplication.isPlaying = false;\n        void OnFeelEdited("),
+    "a renamed member in a PlayMode test": ("Tests/Runtime", "PlayerSmokeTests.cs", "client.EndForScriptReload();",
+                                            "client.EndForScriptReloading();"),
+    "a wrong Test Framework call in a PlayMode test": ("Tests/Runtime", "PlayerSmokeTests.cs", "LogAssert.Expect(LogType.Error, ",
+                                                       "LogAssert.Expect("),
 }
+GLUE_FOLDERS = {"Runtime/Unity": "SMGDIFF_GLUE_RUNTIME", "Editor": "SMGDIFF_GLUE_EDITOR", "Tests/Runtime": "SMGDIFF_GLUE_PLAYMODE"}
 
 
 @pytest.mark.parametrize("slip", SLIPS)
@@ -95,8 +102,7 @@ def test_a_slip_in_the_unity_side_code_fails_the_build(build_dir, tmp_path, slip
     text = (copy / name).read_text(encoding="utf-8")
     assert text.count(good) == 1, f"{name} no longer holds {good!r}: update this test"
     (copy / name).write_text(text.replace(good, bad), encoding="utf-8")
-    variable = "SMGDIFF_GLUE_EDITOR" if folder == "Editor" else "SMGDIFF_GLUE_RUNTIME"
-    code, output = run([str(BUILD), "glue"], {"SMGDIFF_CSHARP_OUT": str(build_dir), variable: str(copy)})
+    code, output = run([str(BUILD), "glue"], {"SMGDIFF_CSHARP_OUT": str(build_dir), GLUE_FOLDERS[folder]: str(copy)})
     assert code != 0 and "does not compile" in output, output
     assert name in output, "the compiler names the file"
 

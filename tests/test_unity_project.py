@@ -121,7 +121,27 @@ def test_a_first_open_finds_the_demo_scene_in_the_build_settings_and_the_package
     assert PACKAGE.name in manifest["testables"], "the demo project's Test Runner lists the package's tests"
     assert (PACKAGE / "CHANGELOG.md").read_text(encoding="utf-8").count(f"## [{package['version']}]") == 1
     asmdefs = {json.loads(path.read_text(encoding="utf-8"))["name"]: path for path in PACKAGE.rglob("*.asmdef")}
-    assert set(asmdefs) == {"SMGDiff.Core", "SMGDiff.Unity", "SMGDiff.Editor", "SMGDiff.Tests.EditMode"}
+    assert set(asmdefs) == {"SMGDiff.Core", "SMGDiff.Unity", "SMGDiff.Editor", "SMGDiff.Tests.Shared",
+                            "SMGDiff.Tests.EditMode", "SMGDiff.Tests.PlayMode"}
+
+
+def test_the_test_assemblies_are_what_the_test_runner_expects():
+    """EditMode tests are editor-only; PlayMode tests run on any platform (the Test Runner's PlayMode
+    tab); both reference the shared fake servers, whose assembly has no engine in it (mcs builds it).
+    Each is a test assembly: NUnit from the Test Framework, compiled only with UNITY_INCLUDE_TESTS."""
+    asmdefs = {json.loads(path.read_text(encoding="utf-8"))["name"]: json.loads(path.read_text(encoding="utf-8"))
+               for path in (PACKAGE / "Tests").rglob("*.asmdef")}
+    for name, asmdef in asmdefs.items():
+        assert asmdef["precompiledReferences"] == ["nunit.framework.dll"] and asmdef["overrideReferences"], name
+        assert asmdef["defineConstraints"] == ["UNITY_INCLUDE_TESTS"] and not asmdef["autoReferenced"], name
+    assert asmdefs["SMGDiff.Tests.Shared"]["noEngineReferences"] and asmdefs["SMGDiff.Tests.Shared"]["includePlatforms"] == []
+    assert asmdefs["SMGDiff.Tests.EditMode"]["includePlatforms"] == ["Editor"]
+    assert asmdefs["SMGDiff.Tests.PlayMode"]["includePlatforms"] == []
+    assert "UnityEngine.TestRunner" in asmdefs["SMGDiff.Tests.PlayMode"]["references"]
+    for name in ("SMGDiff.Tests.EditMode", "SMGDiff.Tests.PlayMode"):
+        assert "SMGDiff.Tests.Shared" in asmdefs[name]["references"], name
+    internals = (PACKAGE / "Runtime" / "Unity" / "AssemblyInfo.cs").read_text(encoding="utf-8")
+    assert '[assembly: InternalsVisibleTo("SMGDiff.Tests.PlayMode")]' in internals
 
 
 def test_input_actions_bind_every_action_in_both_schemes():

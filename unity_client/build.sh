@@ -28,11 +28,14 @@ command="${1:-build}"
 shift || true
 mkdir -p "$OUT"
 cd "$HERE"
-if [[ "$command" != glue || ! -f "$OUT/SMGDiff.Core.dll" ]]; then
+if [[ "$command" != glue || ! -f "$OUT/SMGDiff.Core.dll" || ! -f "$OUT/SMGDiff.Tests.Shared.dll" ]]; then
   "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Core.dll" -recurse:"$PACKAGE/Runtime/Core/*.cs"
   cp "$NUNIT" "$OUT/"
+  # What both test assemblies use (the fake servers), engine-free like Core.
+  "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Tests.Shared.dll" -r:"$OUT/SMGDiff.Core.dll" -r:"$OUT/nunit.framework.dll" \
+    -recurse:"$PACKAGE/Tests/Shared/*.cs"
   "${CSC[@]}" -target:library -out:"$OUT/SMGDiff.Tests.EditMode.dll" -r:"$OUT/SMGDiff.Core.dll" -r:"$OUT/nunit.framework.dll" \
-    -recurse:"$PACKAGE/Tests/Editor/*.cs"
+    -r:"$OUT/SMGDiff.Tests.Shared.dll" -recurse:"$PACKAGE/Tests/Editor/*.cs"
   "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-headless.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'headless/*.cs'
   "${CSC[@]}" -target:exe -out:"$OUT/smgdiff-client-bench.exe" -r:"$OUT/SMGDiff.Core.dll" -recurse:'bench/*.cs'
 fi
@@ -46,7 +49,8 @@ mkdir -p "$STUBS"
 "${CSC[@]}" -target:library -out:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEngine.cs
 "${CSC[@]}" -target:library -out:"$STUBS/Unity.InputSystem.dll" -r:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEngine.InputSystem.cs
 "${CSC[@]}" -target:library -out:"$STUBS/UnityEditor.dll" -r:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEditor.cs
-glue() {  # glue OUTPUT_NAME SOURCES_GLOB DEFINES REFERENCES...
+"${CSC[@]}" -target:library -out:"$STUBS/UnityEngine.TestRunner.dll" -r:"$STUBS/UnityEngine.dll" tools/unity-stubs/UnityEngine.TestRunner.cs
+glue() {  # glue OUTPUT_NAME SOURCES_GLOB DEFINES REFERENCES... (OUTPUT_NAME may name a subfolder of the stubs' output)
   local name="$1" sources="$2" defines="$3"
   shift 3
   local refs=(-r:"$OUT/SMGDiff.Core.dll" -r:"$STUBS/UnityEngine.dll")
@@ -54,14 +58,22 @@ glue() {  # glue OUTPUT_NAME SOURCES_GLOB DEFINES REFERENCES...
   "${CSC[@]}" -target:library -out:"$STUBS/$name.dll" -define:"$defines" "${refs[@]}" -recurse:"$sources" ||
     { echo "build.sh: the Unity-side code does not compile ($name: $defines) against tools/unity-stubs" >&2; exit 1; }
 }
-# SMGDIFF_GLUE_RUNTIME / SMGDIFF_GLUE_EDITOR point the check at other folders (tests/test_csharp.py
-# checks that a broken copy fails).
+# SMGDIFF_GLUE_RUNTIME / SMGDIFF_GLUE_EDITOR / SMGDIFF_GLUE_PLAYMODE point the check at other folders
+# (tests/test_csharp.py checks that a broken copy fails).
 RUNTIME="${SMGDIFF_GLUE_RUNTIME:-$PACKAGE/Runtime/Unity}/*.cs"
 EDITOR="${SMGDIFF_GLUE_EDITOR:-$PACKAGE/Editor}/*.cs"
+PLAYMODE="${SMGDIFF_GLUE_PLAYMODE:-$PACKAGE/Tests/Runtime}/*.cs"
 glue SMGDiff.Unity "$RUNTIME" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
 glue SMGDiff.Unity.LegacyInput "$RUNTIME" "UNITY_EDITOR;ENABLE_LEGACY_INPUT_MANAGER" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
 glue SMGDiff.Unity.Player "$RUNTIME" "ENABLE_INPUT_SYSTEM" "$STUBS/Unity.InputSystem.dll"
 glue SMGDiff.Editor "$EDITOR" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM" "$STUBS/SMGDiff.Unity.dll" "$STUBS/Unity.InputSystem.dll" "$STUBS/UnityEditor.dll"
+# The PlayMode tests (they run only in Unity's Test Runner), in the editor and in a player build of
+# the tests. Each keeps the assembly name SMGDiff.Tests.PlayMode, the one SMGDiff.Unity lets see its
+# internals, so the player build goes to a folder of its own.
+TESTING=("$OUT/SMGDiff.Tests.Shared.dll" "$OUT/nunit.framework.dll" "$STUBS/UnityEngine.TestRunner.dll" "$STUBS/Unity.InputSystem.dll")
+mkdir -p "$STUBS/player"
+glue SMGDiff.Tests.PlayMode "$PLAYMODE" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM;UNITY_INCLUDE_TESTS" "$STUBS/SMGDiff.Unity.dll" "${TESTING[@]}" "$STUBS/UnityEditor.dll"
+glue player/SMGDiff.Tests.PlayMode "$PLAYMODE" "ENABLE_INPUT_SYSTEM;UNITY_INCLUDE_TESTS" "$STUBS/SMGDiff.Unity.Player.dll" "${TESTING[@]}"
 
 case "$command" in
   build|glue) ;;

@@ -156,6 +156,23 @@ namespace UnityEngine
         public static string persistentDataPath => throw null;
     }
 
+    public enum LogType { Error = 0, Assert = 1, Warning = 2, Log = 3, Exception = 4 }
+
+    public abstract class CustomYieldInstruction : IEnumerator
+    {
+        public abstract bool keepWaiting { get; }
+        public object Current => throw null;
+        public bool MoveNext() => throw null;
+        public virtual void Reset() => throw null;
+    }
+
+    /// <summary>Suspends a coroutine until the predicate is true (evaluated each frame after Update).</summary>
+    public sealed class WaitUntil : CustomYieldInstruction
+    {
+        public WaitUntil(Func<bool> predicate) => throw null;
+        public override bool keepWaiting => throw null;
+    }
+
     public class Debug
     {
         public static void Log(object message) => throw null;

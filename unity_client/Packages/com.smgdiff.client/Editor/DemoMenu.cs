@@ -17,9 +17,6 @@ namespace SMGDiff.Editor
     static class DemoMenu
     {
         const string DemoScenePath = "Assets/SMGDiff/Scenes/Demo.unity";   // the demo project's, not the package's
-        const string PackagePath = "Packages/com.smgdiff.client";
-        const string ActionsPath = PackagePath + "/Runtime/Input/SMGDiffControls.inputactions";
-        const string DefaultPresetPath = PackagePath + "/Runtime/Presets/Default.asset";
         const string CheckedKey = "SMGDiff.DemoSceneChecked";
 
         static DemoMenu()
@@ -50,18 +47,13 @@ namespace SMGDiff.Editor
             if (EditorSceneManager.SaveCurrentModifiedScenesIfUserWantsTo()) EditorSceneManager.OpenScene(DemoScenePath);
         }
 
-        /// <summary>
-        /// The drop-in player: one object with the connection, input, HUD and debug drawing (the
-        /// components DemoBootstrap requires), which builds the figure, ball, camera and, when
-        /// asked, the pitch at Play; the package's input actions and Default preset assigned.
-        /// </summary>
+        /// <summary>The drop-in player (DemoBootstrap.CreatePlayer) with the package's input actions and Default preset.</summary>
         [MenuItem("GameObject/SMGDiff Player", priority = 10)]
         static void CreatePlayer()
         {
-            var player = new GameObject("SMGDiff Player");
-            player.AddComponent<DemoBootstrap>();
-            player.GetComponent<ControlInputReader>().Actions = AssetDatabase.LoadAssetAtPath<UnityEngine.InputSystem.InputActionAsset>(ActionsPath);
-            player.GetComponent<SessionClient>().Feel = AssetDatabase.LoadAssetAtPath<ControlFeelAsset>(DefaultPresetPath);
+            GameObject player = DemoBootstrap.CreatePlayer(AssetDatabase.LoadAssetAtPath<UnityEngine.InputSystem.InputActionAsset>(PackageAssets.Actions),
+                                                           AssetDatabase.LoadAssetAtPath<ControlFeelAsset>(PackageAssets.DefaultPreset)).gameObject;
+            player.SetActive(true);
             Undo.RegisterCreatedObjectUndo(player, "Create SMGDiff Player");
             Selection.activeObject = player;
         }

@@ -23,6 +23,16 @@ namespace SMGDiff.Unity
         [Tooltip("The actions asset with the Player map (Packages/com.smgdiff.client/Runtime/Input/SMGDiffControls.inputactions).")]
         public InputActionAsset Actions;
 
+        /// <summary>
+        /// Input from code instead of the devices (a PlayMode test, a bot, a scripted demo): while
+        /// set, Read returns this state as it is, its camera yaw included; null (the default) reads
+        /// the devices. A property, so a scene never saves it.
+        /// </summary>
+        public DeviceState? Scripted { get; set; }
+
+        /// <param name="skills">The session's skills (ClientSession.Skills): which buttons to read; null reads none.</param>
+        public DeviceState Read(float cameraYawDegrees, SkillTable skills) => Scripted ?? ReadDevices(cameraYawDegrees, skills);
+
 #if ENABLE_INPUT_SYSTEM
         InputAction moveKeys, moveStick, sprint, offBall, newBall, lookStick, lookMouse, resetButton, toggleDebug, record;
         InputActionMap player;
@@ -55,8 +65,7 @@ namespace SMGDiff.Unity
 
         bool Ready => moveKeys != null;
 
-        /// <param name="skills">The session's skills (ClientSession.Skills): which buttons to read; null reads none.</param>
-        public DeviceState Read(float cameraYawDegrees, SkillTable skills)
+        DeviceState ReadDevices(float cameraYawDegrees, SkillTable skills)
         {
             if (!Ready) return new DeviceState { CameraYawDegrees = cameraYawDegrees };
             float sprintValue = sprint.ReadValue<float>();
@@ -95,7 +104,7 @@ namespace SMGDiff.Unity
         static readonly System.Collections.Generic.Dictionary<string, KeyCode> LegacySkillKeys =
             new System.Collections.Generic.Dictionary<string, KeyCode> { { "shoot", KeyCode.Space }, { "trick", KeyCode.E }, { "celebrate", KeyCode.C } };
 
-        public DeviceState Read(float cameraYawDegrees, SkillTable skills)
+        DeviceState ReadDevices(float cameraYawDegrees, SkillTable skills)
         {
             float x = Axis(KeyCode.D, KeyCode.RightArrow) - Axis(KeyCode.A, KeyCode.LeftArrow);
             float y = Axis(KeyCode.W, KeyCode.UpArrow) - Axis(KeyCode.S, KeyCode.DownArrow);

@@ -114,13 +114,24 @@ namespace SMGDiff.Unity
         void StopBeforeScriptReload()
         {
             if (!Application.isPlaying) return;
+            EndForScriptReload();
+            UnityEditor.EditorApplication.isPlaying = false;
+        }
+#endif
+
+        /// <summary>
+        /// What a script reload during Play does to the session before Play stops: says why in the
+        /// console, with how to avoid it, and ends the session with bye, so the server frees it at
+        /// once; the views then show nothing more. Internal for the PlayMode tests, which cannot let
+        /// Play stop under them.
+        /// </summary>
+        internal void EndForScriptReload()
+        {
             Debug.LogError("SMGDiff: scripts were recompiled during Play, which ends the session; Play mode stops. " +
                            "To keep playing while you edit, set Preferences > General > Script Changes While Playing " +
                            "to \"Recompile After Finished Playing\".", this);
             EndSession();
-            UnityEditor.EditorApplication.isPlaying = false;
         }
-#endif
 
         void OnDestroy()
         {

@@ -13,7 +13,7 @@ namespace SMGDiff.Tests
     /// server will not do on demand: drop a link, fall silent, refuse a version. Its calls
     /// block the test's thread with timeouts; the connection under test must not care.
     /// </summary>
-    sealed class FakeServer : IDisposable
+    public sealed class FakeServer : IDisposable
     {
         const int TimeoutMs = 10000;
         readonly TcpListener listener = new TcpListener(IPAddress.Loopback, 0);
@@ -59,7 +59,7 @@ namespace SMGDiff.Tests
         }
     }
 
-    sealed class FakePeer : IDisposable
+    public sealed class FakePeer : IDisposable
     {
         readonly Socket socket;
         readonly FrameReader frames = new FrameReader(1 << 20);
