@@ -68,7 +68,7 @@ def test_outside_the_repository_the_tests_that_need_it_are_ignored_with_the_reas
 
 GLUE = ROOT / "unity_client" / "Packages" / "com.smgdiff.client"
 STUB_BUILDS = ("SMGDiff.Unity", "SMGDiff.Unity.LegacyInput", "SMGDiff.Unity.Player", "SMGDiff.Editor",
-               "SMGDiff.Tests.PlayMode", "player/SMGDiff.Tests.PlayMode")
+               "SMGDiff.Tests.PlayMode", "player/SMGDiff.Tests.PlayMode", "SMGDiff.Tests.EditMode")
 
 
 def test_the_unity_side_code_and_the_playmode_tests_compile_against_the_stubs(build_dir):

@@ -74,6 +74,9 @@ TESTING=("$OUT/SMGDiff.Tests.Shared.dll" "$OUT/nunit.framework.dll" "$STUBS/Unit
 mkdir -p "$STUBS/player"
 glue SMGDiff.Tests.PlayMode "$PLAYMODE" "UNITY_EDITOR;ENABLE_INPUT_SYSTEM;UNITY_INCLUDE_TESTS" "$STUBS/SMGDiff.Unity.dll" "${TESTING[@]}" "$STUBS/UnityEditor.dll"
 glue player/SMGDiff.Tests.PlayMode "$PLAYMODE" "ENABLE_INPUT_SYSTEM;UNITY_INCLUDE_TESTS" "$STUBS/SMGDiff.Unity.Player.dll" "${TESTING[@]}"
+# The EditMode tests as Unity compiles them (mono's build above lacks UNITY_EDITOR, so their
+# `#if UNITY_EDITOR` lines are checked only here).
+glue SMGDiff.Tests.EditMode "$PACKAGE/Tests/Editor/*.cs" "UNITY_EDITOR;UNITY_INCLUDE_TESTS" "$OUT/SMGDiff.Tests.Shared.dll" "$OUT/nunit.framework.dll"
 
 case "$command" in
   build|glue) ;;

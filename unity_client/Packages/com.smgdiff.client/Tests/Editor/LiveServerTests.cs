@@ -10,6 +10,12 @@ namespace SMGDiff.Tests
     /// <summary>The connection against the real Python server (`smgdiff serve`), started and stopped by the tests.</summary>
     [TestFixture]
     [Category("LiveServer")]
+#if UNITY_EDITOR
+    // Each test starts a Python server (torch import and model load: seconds on a fast machine, a
+    // minute or more on a busy one), and an EditMode [Test] runs on the editor's main thread, which
+    // would freeze meanwhile. In Unity they run only when picked; CI runs them under mono.
+    [Explicit("starts a real Python server per test, which blocks the editor while it loads: select LiveServerTests and Run Selected")]
+#endif
     public class LiveServerTests
     {
         const double ReplySeconds = 60;
