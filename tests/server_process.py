@@ -5,9 +5,18 @@ import pytest
 
 from smgdiff.errors import UserError
 from smgdiff.server import process
-from smgdiff.server.client import Client
+from smgdiff.server.client import Client, ServerClosed
 
 WAIT_S = 20.0         # a reply on this busy machine comes well within this
+
+
+def closed_by_server(client: Client) -> bool:
+    """True when the next thing the connection brings is the server closing it (False: a message)."""
+    try:
+        client.receive(timeout_s=WAIT_S)
+    except ServerClosed:
+        return True
+    return False
 
 
 class ServerProcess(process.ServerProcess):

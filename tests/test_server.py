@@ -9,10 +9,10 @@ import msgpack
 import numpy as np
 import pytest
 
-from server_process import WAIT_S, ServerProcess
+from server_process import ServerProcess, closed_by_server
 from smgdiff.cli import main
 from smgdiff.control.feel import feel_schema
-from smgdiff.server.client import Client, ClientError, ServerClosed
+from smgdiff.server.client import Client, ClientError
 from smgdiff.server.protocol import (VERSION, Config, Configured, Control, Error, Frames, Ping, Pong, Ready, Reset,
                                      encode)
 from smgdiff.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS
@@ -72,14 +72,6 @@ def error_reply(client: Client, code: str, seq=None, fatal=False) -> Error:
     return reply
 
 
-def closed(client: Client) -> bool:
-    try:
-        client.receive(timeout_s=WAIT_S)
-    except ServerClosed:
-        return True
-    return False
-
-
 @pytest.mark.parametrize("transport", TRANSPORTS)
 def test_a_session_from_hello_to_bye(server, transport):
     client = server.connect(transport)
@@ -106,7 +98,7 @@ def test_a_session_from_hello_to_bye(server, transport):
     assert isinstance(client.ping(time=3.0), Pong)
     client.bye()
     if transport in CONNECTED:
-        assert closed(client)
+        assert closed_by_server(client)
     else:
         with pytest.raises(ClientError, match="no_session"):
             client.control((0.0, 1.0), 0.8, "dribble")
@@ -177,7 +169,7 @@ def test_version_mismatch_is_fatal(server, transport):
             client.hello(version="2.0")
         assert caught.value.code == "version_mismatch" and caught.value.fatal
         if transport in CONNECTED:
-            assert closed(client)
+            assert closed_by_server(client)
         else:
             assert client.hello().version == VERSION
 
@@ -204,7 +196,7 @@ def test_a_broken_tcp_length_prefix_gets_an_error_then_the_connection_closes(ser
     with server.session("tcp") as client:
         client.transport.send_bytes(prefix + b"\x00" * 8)
         error_reply(client, code, fatal=True)
-        assert closed(client)
+        assert closed_by_server(client)
         bystander.keeps_playing()
 
 
@@ -227,14 +219,11 @@ def test_a_tcp_client_vanishing_mid_message_leaves_nothing_behind(server, bystan
     client.transport.send_bytes(framed[:25])
     client.close()
     bystander.keeps_playing()
-    deadline = time.monotonic() + WAIT_S
-    while f"session {session[:8]} resumable" not in server.log():
-        assert time.monotonic() < deadline, "the server did not notice the client go"
-        time.sleep(0.05)
-    with server.session("zmq", resume=session) as other:
-        assert other.welcome.resumed, "a session whose connection closed waits to be resumed"
-        assert other.control((0.0, 1.0), 0.5, "dribble").start_frame == 0, "the cut control was never played"
-        other.bye()
+    with client:
+        welcome = client.reconnect(server.address("zmq"))
+        assert welcome.resumed and welcome.session == session, "a session whose connection closed waits to be resumed"
+        assert client.control((0.0, 1.0), 0.5, "dribble").start_frame == 0, "the cut control was never played"
+        client.bye()
 
 
 @pytest.mark.parametrize("transport", CONNECTED)
@@ -319,7 +308,7 @@ def test_the_token_is_required(strict_server, transport):
                 client.hello(token=token)
             assert caught.value.code == "unauthorized" and caught.value.fatal
             if transport in CONNECTED:
-                assert closed(client)
+                assert closed_by_server(client)
     with strict_server.session(transport, token=TOKEN) as client:
         client.bye()
 
@@ -329,7 +318,7 @@ def test_max_sessions(strict_server):
     with strict_server.connect("tcp") as third:
         with pytest.raises(ClientError) as caught:
             third.hello(token=TOKEN)
-        assert caught.value.code == "server_full" and caught.value.fatal and closed(third)
+        assert caught.value.code == "server_full" and caught.value.fatal and closed_by_server(third)
     first.bye()
     with strict_server.session("zmq", token=TOKEN) as third:
         third.bye()
@@ -347,7 +336,7 @@ def test_idle_sessions_time_out_and_pinging_ones_do_not(strict_server, transport
         time.sleep(IDLE_S / 4)
     assert "send ping" in error_reply(idle, "idle_timeout", fatal=True).message
     if transport in CONNECTED:
-        assert closed(idle)
+        assert closed_by_server(idle)
     assert busy.control((0.0, 1.0), 0.5, "dribble").count == 1
     busy.bye()
     idle.close()

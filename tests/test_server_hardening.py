@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from server_process import WAIT_S, ServerProcess
+from server_process import WAIT_S, ServerProcess, closed_by_server
 from smgdiff.cli import main
 from smgdiff.control.controller import Control as Input
 from smgdiff.control.controller import Engine, FrameChunk
@@ -156,17 +156,9 @@ def test_a_client_that_stops_reading_gets_a_fatal_error_and_a_closed_connection(
         assert isinstance(last, Error) and (last.code, last.fatal) == ("not_reading", True), last
         assert "read" in last.message
         if transport in CONNECTED:
-            assert client_closed(client), "the connection is closed after the fatal error"
+            assert closed_by_server(client), "the connection is closed after the fatal error"
         else:
             assert no_session_after_replies(client)
-
-
-def client_closed(client) -> bool:
-    try:
-        client.receive(timeout_s=WAIT_S)
-    except ServerClosed:
-        return True
-    return False
 
 
 def no_session_after_replies(client) -> bool:
@@ -331,7 +323,7 @@ def test_a_wrong_typed_token_is_unauthorized_and_closes_the_connection(server, t
             client.transport.send(encode({"type": "hello", "version": "1.1", "client": "fuzz", "token": token}))
             reply = client.receive()
             assert isinstance(reply, Error) and (reply.code, reply.fatal) == ("unauthorized", True), reply
-            assert client_closed(client)
+            assert closed_by_server(client)
 
 
 def test_an_error_listing_what_it_refuses_is_cut_to_the_bound(server):

@@ -10,23 +10,15 @@ import time
 
 import pytest
 
-from server_process import WAIT_S, ServerProcess
+from server_process import WAIT_S, ServerProcess, closed_by_server
 from smgdiff.cli import main
 from smgdiff.control.feel import feel_schema
-from smgdiff.server.client import ClientError, ServerClosed
+from smgdiff.server.client import ClientError
 from smgdiff.server.protocol import Config, Configured, Error, Welcome, encode
 from smgdiff.server.server import TOKEN_BURST, TOKEN_RETRY_S, TokenFailures
 
 TOKEN = "the-right-token"
 MAX_PENDING = 4
-
-
-def closed_by_server(client) -> bool:
-    try:
-        client.receive(timeout_s=WAIT_S)
-    except ServerClosed:
-        return True
-    return False
 
 
 def stopped(process) -> str:

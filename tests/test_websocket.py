@@ -3,7 +3,6 @@ what only WebSocket has (binary and text messages, message sizes, the Origin che
 the same port), and its options."""
 import json
 import signal
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -90,13 +89,10 @@ def test_closing_the_websocket_leaves_its_session_to_be_resumed(server):
     client = server.session("ws")
     session = client.welcome.session
     client.close()
-    deadline = time.monotonic() + 20.0
-    while f"session {session[:8]} resumable" not in server.log():
-        assert time.monotonic() < deadline, "the server did not notice the WebSocket close"
-        time.sleep(0.05)
-    with server.session("zmq", resume=session) as other:
-        assert other.welcome.resumed
-        other.bye()
+    with client:
+        welcome = client.reconnect(server.address("zmq"))
+        assert welcome.resumed and welcome.session == session
+        client.bye()
 
 
 def origin_client(server, origin):
