@@ -169,15 +169,17 @@ namespace SMGDiff.Tests
             }
         }
 
-        [Test]
-        public void AFullServerIsAskedAgain()
+        [TestCase(ErrorCodes.ServerFull, "all 4 sessions are in use; try again later", true)]
+        [TestCase(ErrorCodes.RateLimited, "too many wrong tokens from 127.0.0.1: wait 2.0 s", false)]
+        public void AFullOrThrottlingServerIsAskedAgain(string code, string reason, bool fatal)
         {
             Connect();
             using (var peer = server.Accept())
             {
                 peer.Receive<Hello>();
-                peer.Send(new ServerError { Code = ErrorCodes.ServerFull, Text = "all 4 sessions are in use; try again later", Fatal = true });
-                // A session may free up: the client asks again after its backoff and gets in.
+                peer.Send(new ServerError { Code = code, Text = reason, Fatal = fatal });
+                // A session may free up, a throttle runs out (the hello was not looked at): the
+                // client asks again after its backoff and gets in.
                 using (Open()) Assert.AreEqual(ConnectionState.Connected, connection.State);
             }
         }

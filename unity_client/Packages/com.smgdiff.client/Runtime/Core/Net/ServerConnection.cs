@@ -282,8 +282,10 @@ namespace SMGDiff.Core.Net
                 var error = current.HandshakeError;
                 lastProblem = "the server refused the session: " + error;
                 // The same hello gets the same answer (a feel field it does not know, a wrong
-                // token, another major), so only a full or failing server is worth asking again.
-                bool worthRetrying = error.Code == ErrorCodes.ServerFull || error.Code == ErrorCodes.Internal;
+                // token, another major), so only a full, throttling (rate_limited: the hello was
+                // not looked at) or failing server is worth asking again, after the backoff.
+                bool worthRetrying = error.Code == ErrorCodes.ServerFull || error.Code == ErrorCodes.RateLimited ||
+                                     error.Code == ErrorCodes.Internal;
                 return worthRetrying ? Outcome.Lost : Outcome.Fatal;
             }
             if (current.Welcome == null)
