@@ -3,7 +3,11 @@ path from recompiling while serving and lets CUDA graphs replay), the padding ne
 real row, the CUDA graph wrapper's bookkeeping (run on the CPU without a capture), and the device
 plumbing of the commands."""
 import logging
+import os
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -215,3 +219,32 @@ def test_a_server_on_the_padded_path_prepares_each_batch_size_at_start_and_plays
         assert padded.count == eager.count == 20
         np.testing.assert_allclose(padded.joints, eager.joints, atol=1e-3)
         np.testing.assert_allclose(padded.ball, eager.ball, atol=1e-3)
+
+
+def test_the_gpu_script_rehearses_on_the_cpu(tiny_model_dir, tmp_path):
+    """python_server/tools/gpu_bench.sh, the one prepared GPU run, runs its commands end to end
+    (on the CPU, shortened) and leaves its figures where it says."""
+    script = Path(__file__).resolve().parents[1] / "python_server" / "tools" / "gpu_bench.sh"
+    out = tmp_path / "gpu"
+    done = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=1200,
+                          env={**os.environ, "SMGDIFF_REHEARSAL": "1", "MODEL": str(tiny_model_dir), "OUT": str(out),
+                               "PYTHON": sys.executable, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert sorted(path.name for path in out.iterdir()) == ["bench-model.txt", "bench-server.txt", "gpu.txt"]
+    rows = [line.split() for line in (out / "bench-model.txt").read_text().splitlines()
+            if line.split() and line.split()[0] in (*SKILLS, "mixed")]
+    assert [(row[0], row[2]) for row in rows] == [(name, path) for name in (*SKILLS, "mixed") for path in ("eager", "padded")]
+    server = (out / "bench-server.txt").read_text()
+    assert "padded execution" not in server and "eager execution on cpu" in server
+    assert [line.split()[:2] for line in server.splitlines() if line.strip()[:1].isdigit()] == [["4", "eager"]]
+
+
+def test_bench_server_plays_each_client_count_against_each_path_in_turn(tiny_model_dir, capsys):
+    assert main(["bench", "server", "--model", str(tiny_model_dir), "--clients", "1", "2", "--seconds", "1",
+                 "--execution", "eager", "padded"]) == 0
+    printed = capsys.readouterr().out
+    assert "eager / padded execution on cpu" in printed
+    assert "server   eager: ready in" in printed and "server   padded: ready in" in printed
+    rows = [line.split() for line in printed.splitlines() if line.strip()[:1].isdigit()]
+    assert [row[:2] for row in rows] == [["1", "eager"], ["1", "padded"], ["2", "eager"], ["2", "padded"]]
+    assert all(int(row[2]) > 0 for row in rows)

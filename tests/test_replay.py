@@ -160,7 +160,7 @@ def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     assert "eager execution" in printed                  # the server's path, passed on as --execution
     rows = [line.split() for line in printed.splitlines() if line.strip()[:1].isdigit()]
     assert [row[0] for row in rows] == ["1", "3"]
-    assert all(int(row[1]) > 0 for row in rows)          # controls answered
+    assert all(row[1] == "eager" and int(row[2]) > 0 for row in rows)   # the path; controls answered
     assert float(rows[1][-2]) > 1.0                      # three clients share generation batches
 
 

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from torch._dynamo.utils import counters as dynamo_counters
 from PIL import Image
 
 from smgdiff.cli import main
@@ -111,7 +112,8 @@ def test_sample_names_test_player_clips_when_the_clip_is_unknown(tiny_model_dir,
 
 def test_compiled_path_equals_eager(tiny_payloads):
     """Same seeds, same outputs within float rounding, with classifier-free guidance on (both
-    condition encodings) and at two batch sizes."""
+    condition encodings) and at two batch sizes; a later batch padded to a compiled size
+    compiles nothing."""
     eager, fast = (Pipeline(*tiny_payloads, guidance_weight=2.0, execution=path) for path in ("eager", "compile"))
     for batch in (1, 3):
         skill = torch.arange(batch)
@@ -125,6 +127,15 @@ def test_compiled_path_equals_eager(tiny_payloads):
                 outputs.append((trajectory, pipeline.future_motion(skill, past, trajectory, generator)))
         for expected, actual in zip(*outputs):
             torch.testing.assert_close(actual, expected, atol=1e-5, rtol=1e-5)
+    # Batch 3 was padded to 4: a batch of 4 finds every function compiled, and compiles nothing.
+    # (Its inputs are made in inference mode, as the padded ones were: torch guards on that too.
+    # The server's calls all run under no_grad, its warm-up's too.)
+    compiled_before = dict(dynamo_counters["frames"])
+    with torch.inference_mode():
+        skill = torch.arange(4) % 6
+        trajectory = fast.future_trajectory(skill, torch.randn(4, 3, 4), torch.randn(4, PAST, 4))
+        fast.future_motion(skill, fast.feature_stats.denormalise(torch.randn(4, PAST, 160)), trajectory)
+    assert dict(dynamo_counters["frames"]) == compiled_before
 
 
 def test_compiled_denoiser_gives_eager_gradients(tiny_payloads):

@@ -1,43 +1,43 @@
 #!/usr/bin/env bash
-# The GPU figures of issue 23 in one run, about 8 minutes on one H100: the served generation
-# (`smgdiff bench model --device cuda --served-only`: every skill at batch 1 and 32 players, eager
-# and padded with CUDA graphs on and off, side by side) and the server under 256 clients
-# (`smgdiff bench server --device cuda --clients 256`, briefly). Everything it prints, and the
-# card's name, lands in $OUT (default out/gpu): gpu.txt, bench-model.txt, bench-server.txt.
+# The GPU figures of issue 23 in one device call, about 8 minutes on one H100: the served
+# generation (`smgdiff bench model --device cuda --served-only`: every skill at batch 1 and 32
+# players, eager and padded with CUDA graphs on and off, their calls interleaved) and the server
+# under 256 clients (`smgdiff bench server --device cuda --clients 256`, briefly).
 #
-# Run from the repository root on the GPU machine: `bash python_server/tools/gpu_bench.sh`
-# (or `make bench-gpu`). It installs nothing: it runs the source tree with the machine's own
-# python3 (PyTorch with CUDA). Of the package's dependencies the lent machines lack pyzmq and
-# websockets; they travel as wheels in .whl/, fetched on the development machine first:
-#   echo /.whl/ >> .git/info/exclude
-#   python3 -m pip download --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
-#     --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 -d .whl pyzmq==27.3.0 websockets==17.4
-# and are unpacked to /tmp from there (the device tool's README: carry .whl).
+# Here, once:    python_server/tools/device_wheels.sh           (pyzmq and websockets for the GPU's Python)
+# Device call:   command "bash python_server/tools/gpu_bench.sh", carry [".whl"], timeout_s 600
+# Back here:     the figures into python_server/docs/performance.md, "The GPU path", with the card
+#
+# It installs nothing: the source tree runs on the machine's own python3 (PyTorch with CUDA), the
+# wheels unpacked to /tmp. $OUT (default out/gpu-bench) gets gpu.txt (the card, driver, torch),
+# bench-model.txt and bench-server.txt. SMGDIFF_REHEARSAL=1 runs the same commands on the CPU,
+# shortened (MODEL: a model folder, default models/demo): a rehearsal of the script.
 set -uo pipefail
-OUT=${OUT:-out/gpu}
-PY=${PYTHON:-python3}
+ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
+cd "$ROOT"
+OUT="${OUT:-$ROOT/out/gpu-bench}"
+MODEL="${MODEL:-models/demo}"
 mkdir -p "$OUT"
-if compgen -G ".whl/*.whl" >/dev/null; then
-  "$PY" -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/smgdiff-site .whl/*.whl \
-    || { echo "gpu_bench: the wheels in .whl/ did not install" >&2; exit 1; }
-  export PYTHONPATH=/tmp/smgdiff-site
+
+source python_server/tools/device_env.sh
+describe_machine "$OUT/gpu.txt"
+
+# A rehearsal's limit is wider: the 2-core development machine is slower and busy.
+if [[ "${SMGDIFF_REHEARSAL:-}" == 1 ]]; then
+  DEVICE=cpu REPEATS=1 WARMUP=0 CLIENTS=4 SECONDS_PER_ROW=3 MODEL_LIMIT=900
+elif has_cuda; then
+  DEVICE=cuda REPEATS=40 WARMUP=5 CLIENTS=256 SECONDS_PER_ROW=15 MODEL_LIMIT=330
+else
+  echo "gpu_bench.sh: torch sees no CUDA device here (gpu.txt above); SMGDIFF_REHEARSAL=1 rehearses on a CPU" >&2
+  exit 2
 fi
-export PYTHONPATH="$PWD/python_server/src${PYTHONPATH:+:$PYTHONPATH}" PYTHONUNBUFFERED=1
-{
-  date -u
-  git rev-parse --short HEAD 2>/dev/null || true
-  nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv || true
-  "$PY" -c "import torch; print('torch', torch.__version__, 'CUDA', torch.version.cuda, torch.cuda.get_device_name())"
-  nproc; uptime
-} 2>&1 | tee "$OUT/gpu.txt"
-"$PY" -c "import torch; assert torch.cuda.is_available(), 'torch finds no CUDA GPU'" || exit 1
 
 status=0
-# The served rows: 6 skills at batch 1 and 32 players, each timed on eager, padded+graphs and
-# padded in turn (compile is left out: Inductor's GPU kernels take minutes to build).
-timeout 330 "$PY" -m smgdiff bench model --model models/demo --device cuda --served-only --path eager padded \
-  --cuda-graphs both --repeats 40 --warmup 5 2>&1 | tee "$OUT/bench-model.txt" || status=1
-# 256 players at 30 Hz on one GPU, the padded path with CUDA graphs (the GPU default).
-timeout 150 "$PY" -m smgdiff bench server --model models/demo --device cuda --execution padded --clients 256 \
-  --seconds 15 2>&1 | tee "$OUT/bench-server.txt" || status=1
+# Compile is left out: Inductor's GPU kernels for six batch sizes take minutes to build.
+timeout "$MODEL_LIMIT" "$PYTHON" -m smgdiff bench model --model "$MODEL" --device "$DEVICE" --served-only \
+  --path eager padded --cuda-graphs both --repeats "$REPEATS" --warmup "$WARMUP" > "$OUT/bench-model.txt" 2>&1 || status=1
+# 256 players at 30 Hz on one GPU, on the GPU's default path (padded, with CUDA graphs).
+timeout 150 "$PYTHON" -m smgdiff bench server --model "$MODEL" --device "$DEVICE" --clients "$CLIENTS" \
+  --seconds "$SECONDS_PER_ROW" > "$OUT/bench-server.txt" 2>&1 || status=1
+cat "$OUT/bench-model.txt" "$OUT/bench-server.txt"
 exit $status

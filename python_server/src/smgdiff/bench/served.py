@@ -87,16 +87,20 @@ def generation_flops(engine: Engine, skill: str = "dribble") -> int:
     return counter.get_total_flops()
 
 
-def matmul_throughput(seconds: float = 0.5, rows: int = 256, inner: int = 512) -> float:
-    """FLOP/s of a [rows, inner] @ [inner, inner] float32 matmul on this machine, now (the shape
-    of the denoiser's larger layers at batch 1 is of this order)."""
-    a, b = torch.randn(rows, inner), torch.randn(inner, inner)
+def matmul_throughput(seconds: float = 0.5, rows: int = 256, inner: int = 512, device="cpu") -> float:
+    """FLOP/s of a [rows, inner] @ [inner, inner] float32 matmul on `device` of this machine, now
+    (the shape of the denoiser's larger layers at batch 1 is of this order)."""
+    device = torch.device(device)
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    a, b = torch.randn(rows, inner, device=device), torch.randn(inner, inner, device=device)
     for _ in range(5):
         a @ b
+    sync()
     count, began = 0, time.perf_counter()
     while time.perf_counter() - began < seconds:
         a @ b
         count += 1
+    sync()
     return 2.0 * rows * inner * inner * count / (time.perf_counter() - began)
 
 
@@ -120,7 +124,7 @@ def run_served_rows(engines: dict, repeats: int, warmup: int, batches=(1, 32), o
     "mixed", batch): Served}."""
     results = {}
     flops = generation_flops(counting_engine(engines))
-    throughput = matmul_throughput()
+    throughput = matmul_throughput(device=next(iter(engines.values())).pipeline.device)
     floor_ms = 1000.0 * flops / throughput
     frames = next(iter(engines.values())).new_controller().feel.apply_frames
     out(f"served: Engine.step_many playing {frames} frames a player, one generation each (guidance, cleanup, the "

@@ -25,7 +25,7 @@ from ..errors import UserError
 from ..motion.clip import FPS
 from ..server.client import Client
 from ..server.protocol import Frames
-from ..server.process import ServerProcess
+from ..server.process import STARTUP_S, ServerProcess
 from ..skills import SKILLS
 from ..timing import load_average, machine, summarise
 
@@ -99,7 +99,8 @@ def flood(address: str, frames: int, stop: threading.Event, log: FloodLog):
         log.failure = f"{type(error).__name__}: {error}"
 
 
-ROW = "{:>7}  {:>8}  {:>15}  {:>15}  {:>15}  {:>10}  {:>12}"
+COMPILE_STARTUP_S = 900.0
+ROW = "{:>7}  {:<8}  {:>8}  {:>15}  {:>15}  {:>15}  {:>10}  {:>12}"
 
 
 def _pair(figures: dict) -> str:
@@ -107,33 +108,40 @@ def _pair(figures: dict) -> str:
 
 
 def run_server_bench(model: Path, client_counts: list[int], seconds: float, transport: str, threads: int,
-                     guidance: bool = True, out=print, execution: str = "eager",
+                     guidance: bool = True, out=print, executions=("eager",),
                      flood_kind: str | None = None, device: str = "cpu", cuda_graphs: bool = True) -> dict:
-    """Print one row per client count (each beside a flooding client with `flood_kind`); returns
-    {clients: figures}."""
+    """Print one row per client count and execution path (each beside a flooding client with
+    `flood_kind`): one server process per path, all started first, each client count played
+    against each in turn; returns {(execution, clients): figures}."""
     out("smgdiff bench server: a real server process; each client plays 30 controls/s (one frame each), "
         f"turning and switching skill every {SKILL_SECONDS:g} s")
     out(f"machine  {machine()}")
     out(f"server   --model {model}, {threads} torch thread(s), contact guidance {'on' if guidance else 'off'}, "
-        f"{execution} execution on {device}{', CUDA graphs' if device == 'cuda' and execution != 'eager' and cuda_graphs else ''}, "
-        f"{transport} transport, {seconds:g} s per row")
+        f"{' / '.join(executions)} execution on {device}"
+        f"{', CUDA graphs' if device == 'cuda' and cuda_graphs else ''}, {transport} transport, {seconds:g} s per row")
     log_dir = tempfile.TemporaryDirectory(prefix="smgdiff-bench-server-")
     if flood_kind:
         out(f"flood    one more client beside each row pipelines {FLOOD_KINDS[flood_kind]}-frame controls, "
             f"{FLOOD_IN_FLIGHT} unanswered at a time")
     # A flooder leaves without bye (its session waits out the resume window): one more each row.
     sessions = max(client_counts) + (len(client_counts) if flood_kind else 0)
-    options = ["--max-sessions", str(sessions), "--stats-every", "3600", "--execution", execution,
-               "--device", device, "--cuda-graphs", "on" if cuda_graphs else "off"]
+    options = ["--max-sessions", str(sessions), "--stats-every", "3600", "--device", device,
+               "--cuda-graphs", "on" if cuda_graphs else "off"]
     options += [] if guidance else ["--no-guidance"]
-    server = ServerProcess(model, Path(log_dir.name) / "serve.log", *options, threads=threads)
-    results = {}
+    servers, results = {}, {}
     try:
-        address = server.address(transport)
-        out("\n" + ROW.format("clients", "controls", "round trip ms", "server tick ms", "generation ms",
+        for execution in executions:
+            began = time.perf_counter()
+            # a compiling server takes minutes to start on a busy CPU
+            servers[execution] = ServerProcess(model, Path(log_dir.name) / f"serve-{execution}.log", *options,
+                                               "--execution", execution, threads=threads,
+                                               startup_s=STARTUP_S if execution == "eager" else COMPILE_STARTUP_S)
+            out(f"server   {execution}: ready in {time.perf_counter() - began:.1f} s")
+        out("\n" + ROW.format("clients", "path", "controls", "round trip ms", "server tick ms", "generation ms",
                               "mean batch", "over 33.3 ms"))
-        out(ROW.format("", "", "p50 / p99", "p50 / p99", "p50 / p99", "", ""))
-        for clients in client_counts:
+        out(ROW.format("", "", "", "p50 / p99", "p50 / p99", "p50 / p99", "", ""))
+        for clients, execution in [(clients, execution) for clients in client_counts for execution in executions]:
+            address = servers[execution].address(transport)
             logs = [ClientLog() for _ in range(clients)]
             start = threading.Barrier(clients)
             workers = [threading.Thread(target=play_client, args=(address, i, clients, seconds, start, logs[i]))
@@ -159,8 +167,8 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
                        "server_tick_ms": summarise(gather("tick_ms")), "generation_ms": summarise(gather("model_ms")),
                        "mean_batch": sum(batches) / len(batches) if batches else 0.0,
                        "over_budget": sum(ms > 1000.0 / FPS for ms in round_trips) / max(1, len(round_trips))}
-            results[clients] = figures
-            out(ROW.format(clients, figures["controls"], _pair(figures["round_trip_ms"]),
+            results[execution, clients] = figures
+            out(ROW.format(clients, execution, figures["controls"], _pair(figures["round_trip_ms"]),
                            _pair(figures["server_tick_ms"]), _pair(figures["generation_ms"]),
                            f"{figures['mean_batch']:.1f}", f"{100 * figures['over_budget']:.1f}%"))
             if flooder:
@@ -169,7 +177,8 @@ def run_server_bench(model: Path, client_counts: list[int], seconds: float, tran
                 out(f"         flood beside it: {flooded.sent} controls sent, {flooded.played} played "
                     f"({flooded.frames / seconds:.0f} frames/s), {flooded.refused} answered rate_limited")
     finally:
-        server.stop(signal.SIGTERM)
+        for server in servers.values():
+            server.stop(signal.SIGTERM)
         log_dir.cleanup()
     out(f"\n({load_average()} at end; a control's round trip includes the generations of every session "
         "batched into its tick)")

@@ -12,7 +12,7 @@ from ..bench.compare import run_compare
 from ..models.pipeline import MOTION_FILE
 from ..training.tasks import TASKS
 from .options import (DEFAULT_MODEL, add_data, add_device, add_execution, add_group, add_model, add_no_guidance,
-                      add_skill_guidance, add_threads, apply_threads, check_device, execution, skill_guidance)
+                      add_skill_guidance, add_threads, apply_threads, check_device, executions, skill_guidance)
 
 
 def register(commands):
@@ -88,7 +88,7 @@ def register_server(bench_commands):
                         help="how the clients connect: ZeroMQ, plain TCP or WebSocket (default zmq)")
     add_threads(server)   # the server's
     add_no_guidance(server)
-    add_execution(server)
+    add_execution(server, several=True)
     add_device(server)
     server.add_argument("--flood", choices=sorted(FLOOD_KINDS), metavar="KIND",
                         help="run every row beside one more client that floods: 'controls' pipelines one-frame "
@@ -105,7 +105,8 @@ def run_server(args) -> int:
     if not (args.model / "motion.pt").is_file():
         raise UserError(f"no motion.pt in {args.model}; give --model a folder like models/demo")
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
-                     execution=execution(args, device), flood_kind=args.flood, device=device,
+                     executions=executions(args, device),
+                     flood_kind=args.flood, device=device,
                      cuda_graphs=args.cuda_graphs == "on")
     return 0
 

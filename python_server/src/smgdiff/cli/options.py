@@ -147,18 +147,22 @@ def skill_guidance(args) -> SkillGuidance:
     return SkillGuidance(args.skill_guidance, args.skill_guidance_skills, args.skill_guidance_share)
 
 
-def add_execution(parser) -> None:
-    parser.add_argument("--execution", choices=EXECUTION_PATHS,
-                        help="how the network passes run: eager; padded (padded to the fixed batch sizes "
+def add_execution(parser, several: bool = False) -> None:
+    """`--execution PATH` (`several`: one or more, a benchmark's side by side)."""
+    parser.add_argument("--execution", choices=EXECUTION_PATHS, nargs="+" if several else None, metavar="PATH",
+                        help=("execution paths, side by side, each on its own server process: " if several else "")
+                             + "how the network passes run: eager; padded (padded to the fixed batch sizes "
                              f"{' '.join(map(str, BATCH_SIZES))}; on a GPU replayed from CUDA graphs); compile (padded "
                              "and torch.compile, every batch size compiled at start, tens of seconds each on a CPU, "
                              f"less from Inductor's cache). Default: {default_execution('cpu')} on a CPU (measured "
                              f"fastest served), {default_execution('cuda')} on a GPU")
 
 
-def execution(args, device: str) -> str:
-    """`--execution`, or the default on `device`."""
-    return args.execution or default_execution(device)
+def executions(args, device: str) -> tuple:
+    """The distinct paths `--execution` names (one, unless `several`), or the default on `device`."""
+    if not args.execution:
+        return (default_execution(device),)
+    return tuple(dict.fromkeys(args.execution if isinstance(args.execution, list) else [args.execution]))
 
 
 def add_device(parser, graphs_choices=("on", "off")) -> None:

@@ -9,7 +9,7 @@ from ..motion.cleanup import CleanupConfig
 from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS
 from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_skill_guidance, \
-    add_threads, apply_threads, check_device, contact_guidance, execution, skill_guidance
+    add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
 
 
 def register(commands):
@@ -104,7 +104,7 @@ def run_serve(args, announce=None) -> int:
                         format="%(asctime)s %(levelname)-7s %(message)s")
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
-    engine = Engine.load(args.model, execution=execution(args, device), guidance=contact_guidance(args),
+    engine = Engine.load(args.model, execution=executions(args, device)[0], guidance=contact_guidance(args),
                          cleanup=None if args.no_cleanup else CleanupConfig(), ball_rule=args.ball_rule,
                          skill_guidance=skill_guidance(args), device=device, cuda_graphs=None if args.cuda_graphs == "on" else False)
     pipeline = engine.pipeline

@@ -62,6 +62,13 @@ class Schedule:
         self.posterior_coef_x0 = (betas * alpha_bar_prev.sqrt() / (1 - alpha_bar)).float()
         self.posterior_coef_xt = ((1 - alpha_bar_prev) * (1 - betas).sqrt() / (1 - alpha_bar)).float()
 
+    def to(self, device) -> "Schedule":
+        """This schedule with its tables on `device`, in place (where the sampler runs: no copy
+        between devices at each step)."""
+        for name in ("alpha_bar", "betas", "posterior_variance", "posterior_coef_x0", "posterior_coef_xt"):
+            setattr(self, name, getattr(self, name).to(device))
+        return self
+
     def _at(self, values: torch.Tensor, t: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
         return values.to(like.device)[t].reshape(t.shape + (1,) * (like.dim() - t.dim()))
 

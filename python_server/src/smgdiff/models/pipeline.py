@@ -112,9 +112,9 @@ class Pipeline:
             self.trajectory_network = FixedShapes(self.trajectory_model, self.batch_sizes,
                                                   runner=self._runner(self.trajectory_model.forward, "tgm"))
             self.network_denoiser = FixedShapeDenoiser(self.denoiser, self.batch_sizes, self._runner)
-        self.feature_stats = stats_of(motion_payload, "feature_stats")
-        self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats")
-        self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats")
+        self.feature_stats = stats_of(motion_payload, "feature_stats").to(self.device)
+        self.trajectory_stats = stats_of(trajectory_payload, "trajectory_stats").to(self.device)
+        self.motion_trajectory_stats = stats_of(motion_payload, "trajectory_stats").to(self.device)
         self.contact_guidance = contact_guidance
         self.trajectory_smoothing = trajectory_smoothing
         self.guidance_weight = guidance_weight
@@ -133,7 +133,8 @@ class Pipeline:
     def set_steps(self, steps: int) -> None:
         """Sample with `steps` denoising steps from now on (the denoiser is told the noise level it
         was trained with at each); contact guidance keeps its last steps."""
-        self.sampler = Sampler(Schedule(steps), self.guidance_weight, self.skill_guidance, self.skill_guidance_share)
+        self.sampler = Sampler(Schedule(steps).to(self.device), self.guidance_weight, self.skill_guidance,
+                               self.skill_guidance_share)
         trained = self.denoiser.config.steps
         network = self.network_denoiser
         self.step_denoiser = network if steps == trained else RescaledSteps(network, trained, steps)

@@ -19,6 +19,11 @@ class FeatureStats:
     mean: torch.Tensor
     std: torch.Tensor
 
+    def to(self, device) -> "FeatureStats":
+        """These statistics on `device` (a pipeline keeps them where its models run, so that
+        normalising there copies nothing between devices)."""
+        return FeatureStats(self.mean.to(device), self.std.to(device))
+
     def normalise(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.mean.to(x)) / self.std.to(x)
 
