@@ -36,17 +36,21 @@ if [[ "${SMGDIFF_REHEARSAL:-}" != 1 ]] && ! has_cuda; then
   exit 2
 fi
 
-# The dataset: `make data` with every core.
+# The dataset: `make data` with every core, at data/builtin as the checkpoints then record it (so
+# `make train` here can go on with a run cut short). A rehearsal's smaller set goes under $WORK
+# instead, where it cannot replace a checkout's real data/builtin.
+DATA=data/builtin
+[[ "${SMGDIFF_REHEARSAL:-}" == 1 ]] && DATA="$WORK/data"
 # shellcheck disable=SC2086  # SYNTH_ARGS is words
-"$PYTHON" -m smgdiff data synth --out data/builtin --update --workers "$(nproc)" ${SYNTH_ARGS:-} >> "$LOG" 2>&1 || { tail -20 "$LOG"; exit 1; }
+"$PYTHON" -m smgdiff data synth --out "$DATA" --update --workers "$(nproc)" ${SYNTH_ARGS:-} >> "$LOG" 2>&1 || { tail -20 "$LOG"; exit 1; }
 
 # The recipe without its ship (the ship happens back here, on the files that come back). A run cut
 # by the time limit keeps its last checkpoint (every save_every steps).
-timeout -s INT -k 30 "$TRAIN_SECONDS" "$PYTHON" -m smgdiff train recipe "$RECIPE" --data data/builtin --out "$WORK/train" >> "$LOG" 2>&1
+timeout -s INT -k 30 "$TRAIN_SECONDS" "$PYTHON" -m smgdiff train recipe "$RECIPE" --data "$DATA" --out "$WORK/train" >> "$LOG" 2>&1
 recipe=$?
 echo "recipe exit status $recipe" >> "$LOG"
 if [[ $recipe == 0 && "$CM_SECONDS" != 0 ]]; then
-  timeout -s INT -k 30 "$CM_SECONDS" "$PYTHON" -m smgdiff train cm --data data/builtin --out "$WORK/train-cm" --continue >> "$LOG" 2>&1
+  timeout -s INT -k 30 "$CM_SECONDS" "$PYTHON" -m smgdiff train cm --data "$DATA" --out "$WORK/train-cm" --continue >> "$LOG" 2>&1
   echo "cm exit status $?" >> "$LOG"
 fi
 
