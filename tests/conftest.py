@@ -1,7 +1,12 @@
 """Fixtures shared by the test files: a tiny built-in dataset and tiny random-weight models with
 its real feature statistics, saved as a model directory that Pipeline, Engine and the server load."""
+import signal
+from pathlib import Path
+
 import pytest
 import torch
+
+from server_process import ServerProcess
 
 from smgdiff.bench.model import untrained_payloads
 from smgdiff.data.soccerx import read_tree
@@ -12,6 +17,7 @@ from smgdiff.models.motion import MotionConfig
 from smgdiff.models.pipeline import MOTION_FILE, TRAJECTORY_FILE
 from smgdiff.models.trajectory import TrajectoryConfig
 
+DEMO_MODEL = Path(__file__).resolve().parents[1] / "models" / "demo"
 TINY = {"width": 32, "layers": 1, "heads": 2, "ff": 64}
 
 
@@ -52,3 +58,13 @@ def tiny_model_dir(tiny_payloads, tmp_path_factory):
     save_checkpoint(out / TRAJECTORY_FILE, tiny_payloads[0])
     save_checkpoint(out / MOTION_FILE, tiny_payloads[1])
     return out
+
+
+@pytest.fixture(scope="module")
+def demo_server(tmp_path_factory):
+    """`smgdiff serve` on the shipped pair, one for each test module that asks; its log must hold
+    no traceback when it stops."""
+    process = ServerProcess(DEMO_MODEL, tmp_path_factory.mktemp("demo") / "serve.log")
+    yield process
+    log = process.stop(signal.SIGTERM)
+    assert "Traceback" not in log

@@ -2,14 +2,11 @@
 the feel's automatic `ball_return`, what the model's past sees, and scripted sessions on real
 sockets against the shipped model (shoot, new ball, dribble, shoot again)."""
 import math
-import signal
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from server_process import ServerProcess
 from smgdiff.control.controller import Control, Engine
 from smgdiff.control.feel import ControlFeel
 from smgdiff.errors import UserError
@@ -22,8 +19,6 @@ from smgdiff.rotations import heading_of, rotation_6d_to_matrix
 from smgdiff.server.protocol import encode
 from smgdiff.skeleton import Skeleton
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO_MODEL = ROOT / "models" / "demo"
 STAND = Control((0.0, 0.0), 0.0, "stand")
 STRIKE = 12.0     # m/s: a shot's ball leaves faster than this (the data's strikes: 15-30 m/s)
 
@@ -142,14 +137,6 @@ def diagonal(degrees):
 SCRIPT = [(60, (0.0, 1.0), 0.6, "dribble"), (45, (0.0, 1.0), 0.8, "shoot"), (30, diagonal(30), 0.0, "stand"),
           (60, diagonal(30), 0.6, "dribble"), (45, diagonal(30), 0.8, "shoot"), (30, diagonal(30), 0.0, "stand")]
 SECOND_DRIBBLE = 3
-
-
-@pytest.fixture(scope="module")
-def demo_server(tmp_path_factory):
-    process = ServerProcess(DEMO_MODEL, tmp_path_factory.mktemp("demo") / "serve.log")
-    yield process
-    log = process.stop(signal.SIGTERM)
-    assert "Traceback" not in log
 
 
 def held(client, frames, direction, intensity, skill, new_ball=False):

@@ -1,27 +1,17 @@
 """`smgdiff replay` of the shipped recordings against a real server on the shipped model, the
 report's figures on constructed frames, and `smgdiff bench server`."""
 import json
-import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from server_process import ServerProcess
 from smgdiff.cli import main
 from smgdiff.server.recording import Assertions, read_recording
 from smgdiff.server.replay import Played, check_assertions, measure
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDINGS = sorted((ROOT / "tests" / "recordings").glob("*.jsonl"))
-DEMO_MODEL = ROOT / "models" / "demo"
-
-
-@pytest.fixture(scope="module")
-def demo_server(tmp_path_factory):
-    process = ServerProcess(DEMO_MODEL, tmp_path_factory.mktemp("demo") / "serve.log")
-    yield process
-    process.stop(signal.SIGTERM)
 
 
 def test_the_shipped_recordings_cover_every_skill_and_switch_skills():

@@ -26,16 +26,12 @@ from smgdiff.skills import skill_table
 ROOT = Path(__file__).resolve().parents[1]
 VECTORS = ROOT / "protocol" / "vectors"
 CHECKS = (Path(__file__).parent / "web_checks.js").read_text()
-DEMO_MODEL = ROOT / "models" / "demo"
 SETTLE_S = 120.0     # the longest the page may take to play out what it asked for (a busy machine)
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    process = ServerProcess(DEMO_MODEL, tmp_path_factory.mktemp("web") / "serve.log")
-    yield process
-    log = process.stop(signal.SIGTERM)
-    assert "Traceback" not in log
+def server(demo_server):
+    return demo_server
 
 
 @pytest.fixture(scope="module")
