@@ -65,6 +65,13 @@ def add_ball_rule(parser) -> None:
                              "measurements)")
 
 
+def add_no_cleanup(parser, what: str) -> None:
+    """--no-cleanup; `what` says what the command does with the frames ("send", "show")."""
+    parser.add_argument("--no-cleanup", action="store_true",
+                        help=f"{what} the model's raw frames, without the motion cleanup (seam inertialization, "
+                             "pose and ball smoothing, foot lock) that `smgdiff serve` applies by default")
+
+
 def add_no_guidance(parser) -> None:
     parser.add_argument("--no-guidance", action="store_true",
                         help="sample without contact guidance (CGM; default: with it, as the server does)")

@@ -19,7 +19,7 @@ from ..motion.window import FUTURE, PAST
 from ..render import Track, render_frames
 from ..render.output import OUTPUT_SUFFIXES
 from ..skills import SKILL_INDEX, SKILLS
-from .options import add_ball_rule, add_contact_guidance, add_data, add_model, add_seed, add_skill_guidance, \
+from .options import add_ball_rule, add_contact_guidance, add_data, add_model, add_no_cleanup, add_seed, add_skill_guidance, \
     contact_guidance, skill_guidance
 
 MAX_FRAMES = 300     # default length cap: 10 s, a GIF that still opens quickly
@@ -57,9 +57,7 @@ def register(commands):
                         help="draw the model's own ball rows instead of the ball as the server plays it (the "
                              "default: see --ball-rule)")
     add_ball_rule(sample)
-    sample.add_argument("--no-cleanup", action="store_true",
-                        help="show the model's raw frames, without the motion cleanup (seam inertialization, "
-                             "pose and ball smoothing, foot lock) the server applies")
+    add_no_cleanup(sample, "show")
     sample.add_argument("--steps", metavar="T", type=int, choices=ALLOWED_STEPS,
                         help="denoising steps (default: the model's, 8)")
     sample.add_argument("--trajectory", choices=("true", "tgm"), default="true",

@@ -8,7 +8,7 @@ import webbrowser
 from ..motion.cleanup import CleanupConfig
 from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS
 from ..skills import SKILLS
-from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_skill_guidance, \
+from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_no_cleanup, add_skill_guidance, \
     add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
 
 
@@ -65,9 +65,7 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
     add_device(parser)
     add_contact_guidance(parser)
     add_skill_guidance(parser)
-    parser.add_argument("--no-cleanup", action="store_true",
-                        help="send the model's raw frames, without the motion cleanup (seam inertialization, "
-                             "pose and ball smoothing, foot lock)")
+    add_no_cleanup(parser, "send")
     add_ball_rule(parser)
     add_threads(parser)
     parser.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
