@@ -32,9 +32,10 @@ def guid_of(relative_path: str) -> str:
     return hashlib.md5((SALT + relative_path).encode("utf-8")).hexdigest()
 
 
-def meta_text(path: Path, guid: str) -> str:
+def meta_text(path: Path, guid: str, folder: bool = None) -> str:
+    """The .meta Unity writes for `path` (a folder when `folder`, by default when it is one on disk)."""
     head = f"fileFormatVersion: 2\nguid: {guid}\n"
-    if path.is_dir():
+    if path.is_dir() if folder is None else folder:
         return head + "folderAsset: yes\nDefaultImporter:\n  externalObjects: {}\n" + TRAILER
     suffix = path.suffix.lower()
     if suffix == ".cs":

@@ -107,6 +107,7 @@ namespace UnityEditor
         public static void CreateAsset(Object asset, string path) => throw null;
         public static void SaveAssets() => throw null;
         public static T LoadAssetAtPath<T>(string assetPath) where T : Object => throw null;
+        public static string GUIDToAssetPath(string guid) => throw null;
     }
 
     public class EditorGUIUtility

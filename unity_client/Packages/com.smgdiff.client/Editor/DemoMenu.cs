@@ -10,8 +10,9 @@ namespace SMGDiff.Editor
     /// <summary>
     /// The SMGDiff menu, and a first-time help: the demo project opened on an empty untitled
     /// scene opens the demo scene, so a fresh clone is one Play press from a footballer. In any
-    /// other project (the package installed by git URL) GameObject > SMGDiff Player puts the same
-    /// footballer into the open scene.
+    /// other project (the package installed by git URL) Open Demo Scene opens the Demo sample once
+    /// Package Manager has imported it, and GameObject > SMGDiff Player puts the same footballer
+    /// into the open scene.
     /// </summary>
     [InitializeOnLoad]
     static class DemoMenu
@@ -38,13 +39,15 @@ namespace SMGDiff.Editor
         [MenuItem("SMGDiff/Open Demo Scene", priority = 0)]
         static void OpenDemoScene()
         {
-            if (!File.Exists(DemoScenePath))
+            string scene = File.Exists(DemoScenePath) ? DemoScenePath : AssetDatabase.GUIDToAssetPath(PackageAssets.DemoSampleSceneGuid);
+            if (string.IsNullOrEmpty(scene) || !File.Exists(scene))
             {
-                Debug.LogWarning("SMGDiff: this project has no demo scene (it comes with the SMGDiff-RT repository's unity_client/ project). " +
-                                 "GameObject > SMGDiff Player puts the footballer into the open scene.");
+                Debug.LogWarning("SMGDiff: this project has no demo scene yet. Import it with Window > Package Manager > SMGDiff-RT Client > " +
+                                 "Samples > Demo > Import, then choose SMGDiff > Open Demo Scene again; or GameObject > SMGDiff Player " +
+                                 "puts the footballer into the open scene.");
                 return;
             }
-            if (EditorSceneManager.SaveCurrentModifiedScenesIfUserWantsTo()) EditorSceneManager.OpenScene(DemoScenePath);
+            if (EditorSceneManager.SaveCurrentModifiedScenesIfUserWantsTo()) EditorSceneManager.OpenScene(scene);
         }
 
         /// <summary>The drop-in player (DemoBootstrap.CreatePlayer) with the package's input actions and Default preset.</summary>
