@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from smgdiff.control.feel import ControlFeel, feel_schema
+from smgdiff.control.feel import ControlFeel, feel_schema, feel_since
 from smgdiff.skills import SKILLS, skill_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,14 +57,29 @@ def embedded(name: str):
 
 def test_the_clients_builtin_tables_are_generated_from_the_servers():
     """The C# client keeps no ranges or skills of its own: BuiltinFeelSchema.cs is feel_schema()
-    and BuiltinSkillTable.cs is skill_table() as JSON, and both are current (the tool's --check
-    fails when feel.py or skills.py changed and the file did not)."""
+    (each field with the protocol version that added it) and BuiltinSkillTable.cs is
+    skill_table() as JSON, and both are current (the tool's --check fails when feel.py or
+    skills.py changed and the file did not)."""
     result = subprocess.run([sys.executable, str(UNITY / "tools" / "builtins.py"), "--check"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert embedded("BuiltinFeelSchema") == feel_schema()
+    assert embedded("BuiltinFeelSchema") == [{**entry, "since": feel_since()[entry["name"]]} for entry in feel_schema()]
     assert embedded("BuiltinSkillTable") == skill_table()
     assert "Min =" not in FEEL_CS.read_text(encoding="utf-8"), "ranges live in the server's schema only"
+
+
+def test_each_feel_fields_protocol_version_is_the_one_protocol_md_names():
+    """A client leaves a field out of what it sends a server older than the field's `since`; the
+    versions come from PROTOCOL.md's table (section 1): a field a row after 1.0 names (as
+    `ball_return`) is from that version, every other field from 1.0."""
+    text = (ROOT / "protocol" / "PROTOCOL.md").read_text(encoding="utf-8")
+    rows = dict(re.findall(r"^\| (1\.\d+) \| (.*) \|$", text, re.MULTILINE))
+    assert "1.2" in rows, "the version table moved: update this test"
+    names = [field.name for field in dataclasses.fields(ControlFeel)]
+    named = {name: version for version, adds in rows.items() if version != "1.0"
+             for name in re.findall(r"`(\w+)`", adds) if name in names}
+    assert named.get("ball_return") == "1.2"
+    assert feel_since() == {name: named.get(name, "1.0") for name in names}
 
 
 def test_no_csharp_source_names_a_skill_but_the_legacy_input_keys():

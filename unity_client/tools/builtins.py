@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Writes the server's tables that the Unity client carries built in, as C# string constants in
 Runtime/Core/Control/: BuiltinFeelSchema.cs (the ControlFeel schema, the list
-`welcome.feel_schema` carries) and BuiltinSkillTable.cs (the skill table, the list
+`welcome.feel_schema` carries, each field with the protocol version that added it as "since",
+which the wire's schema does not carry) and BuiltinSkillTable.cs (the skill table, the list
 `welcome.skill_table` carries). So the client has ranges, help and its skills' inputs before it
 has talked to a server, or when a server older than the field sends none. The one definitions
 stay in python_server/src/smgdiff/control/feel.py and python_server/src/smgdiff/skills.py; these
@@ -36,12 +37,14 @@ namespace SMGDiff.Core.Control
 
 def tables() -> dict:
     """{C# class name: (source file, summary, the table as JSON data)}."""
-    from smgdiff.control.feel import feel_schema
+    from smgdiff.control.feel import feel_schema, feel_since
     from smgdiff.skills import skill_table
+    since = feel_since()
     return {
         "BuiltinFeelSchema": ("python_server/src/smgdiff/control/feel.py",
-                              "The server's ControlFeel schema at build time, as JSON (the form of `welcome.feel_schema`).",
-                              feel_schema()),
+                              "The server's ControlFeel schema at build time, as JSON (the form of `welcome.feel_schema`, "
+                              "each field with the protocol version that added it, \"since\").",
+                              [{**entry, "since": since[entry["name"]]} for entry in feel_schema()]),
         "BuiltinSkillTable": ("python_server/src/smgdiff/skills.py",
                               "The server's skill table at build time, as JSON (the form of `welcome.skill_table`).",
                               skill_table()),

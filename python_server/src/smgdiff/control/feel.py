@@ -16,10 +16,13 @@ def _default_speeds() -> dict:
     return {skill.name: skill.speeds for skill in SKILL_TABLE}
 
 
-def tunable(default, low, high, unit: str, help: str):
+def tunable(default, low, high, unit: str, help: str, since: str = "1.0"):
     """A ControlFeel field with the range the server accepts (inclusive) and its help: the one
-    definition the checks, `welcome.feel_schema` and every client's sliders come from."""
-    return field(default=default, metadata={"min": low, "max": high, "unit": unit, "help": help})
+    definition the checks, `welcome.feel_schema` and every client's sliders come from. `since`
+    is the protocol version that added the field (PROTOCOL.md section 1): a server older than it
+    refuses the field with `bad_config`, so a client leaves it out of what it sends such a server
+    (the Unity client's built-in schema carries it, unity_client/tools/builtins.py)."""
+    return field(default=default, metadata={"min": low, "max": high, "unit": unit, "help": help, "since": since})
 
 
 @dataclass
@@ -62,12 +65,12 @@ class ControlFeel:
         "to two thirds of that over the next half second and holds while shoot stays pressed."))
     # "off" by default so that a session, a client or a recording made before the field existed
     # plays exactly as it did; the interactive clients (web page, Unity) ask for "auto".
-    ball_return: str = field(default="off", metadata={"options": ("off", "auto"), "help": (
+    ball_return: str = field(default="off", metadata={"options": ("off", "auto"), "since": "1.2", "help": (
         '"auto": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put '
         'at the feet; "off": a new ball only when the client asks (control.new_ball).')})
     ball_return_delay: float = tunable(1.0, 0.0, 10.0, "s", (
         'With ball_return "auto": how long the ball must lie at rest out of reach before a new one '
-        "is put at the feet."))
+        "is put at the feet."), since="1.2")
 
     def __post_init__(self):
         self.validate()
@@ -121,6 +124,11 @@ class ControlFeel:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def feel_since() -> dict:
+    """{field name: the protocol version that added it} ("1.0" for the first fields)."""
+    return {spec.name: spec.metadata.get("since", "1.0") for spec in fields(ControlFeel)}
 
 
 def feel_schema() -> list[dict]:

@@ -57,7 +57,7 @@ namespace SMGDiff.Unity
         /// <summary>Where the latest recording went, for the HUD; null before one.</summary>
         public string LastRecording { get; private set; }
 
-        bool feelEdited, failureLogged;
+        bool feelEdited, failureLogged, fallbackLogged;
         string loggedNotes = "";
 
         void Awake()
@@ -171,6 +171,11 @@ namespace SMGDiff.Unity
                 // The HUD shows it too; the console keeps it after Play mode ends.
                 failureLogged = true;
                 Debug.LogError("SMGDiff: " + Connection.LastProblem + ". Not retrying: fix the cause and press Play again.", this);
+            }
+            if (Connection.FeelFallback != null && !fallbackLogged)
+            {
+                fallbackLogged = true;
+                Debug.LogWarning("SMGDiff: " + Connection.FeelFallback + ". A newer smgdiff serve plays them.", Feel);
             }
             if (Session.Welcome == null) return;
 

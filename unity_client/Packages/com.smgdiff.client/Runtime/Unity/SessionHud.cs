@@ -49,6 +49,7 @@ namespace SMGDiff.Unity
                         session.Buffer.Position, session.Buffer.QueuedFrames - 1, session.LeadFrames, Client.AdaptiveLead ? ", adaptive" : "",
                         session.Buffer.StarvedRenderFrames, session.Pose.BallControl));
                 GUILayout.Label(FeelStatus(session));
+                if (connection.FeelFallback != null) GUILayout.Label(connection.FeelFallback);
                 if (session.LatestError != null) GUILayout.Label("server: " + session.LatestError);
             }
             if (Client.IsRecording) GUILayout.Label("recording to " + Client.RecordingPath);

@@ -43,11 +43,11 @@ namespace SMGDiff.Tests
             Assert.IsNull(server.Problem, "the fake server's thread");
         }
 
-        ServerConnection Connect()
+        ServerConnection Connect(MsgValue feel = null)
         {
             var opened = new ServerConnection(new ConnectionSettings
             {
-                Port = server.Port, Client = "tests", Seed = 3, RetryInitialSeconds = 0.05, RetryMaxSeconds = 0.2,
+                Port = server.Port, Client = "tests", Seed = 3, RetryInitialSeconds = 0.05, RetryMaxSeconds = 0.2, Feel = feel,
             });
             opened.Start();
             return opened;
@@ -113,6 +113,38 @@ namespace SMGDiff.Tests
             PlayUntil(FakeMotionServer.ForwardHeld, () => PelvisZ > 1f, "the new player walks 1 m");
             Assert.AreEqual(0, server.Resumes);
             Assert.AreEqual(2, server.Connections);
+        }
+    
+        [Test]
+        public void APresetWithAFieldNewerThanA11ServerOpensASessionThereAndWalks()
+        {
+            connection.Dispose();
+            connection.WaitForExit(TimeSpan.FromSeconds(5));
+            server.Dispose();
+            server = new FakeMotionServer("1.1");
+            // As the shipped presets ask (ball_return is from protocol 1.2), sent as SessionClient sends a preset.
+            var preset = new ControlFeel { BallReturn = "auto", ApplyFrames = 12 };
+            connection = Connect(session.Feel.HelloFeel(preset));
+            PlayUntil(FakeMotionServer.ForwardHeld, () => PelvisZ > 1f, "the pelvis has walked 1 m");
+            Assert.AreEqual(1, server.Refusals, "the first hello refused, the second opened the session");
+            Assert.AreEqual(1, server.Connections);
+            StringAssert.Contains("ball_return", connection.FeelFallback);
+            Assert.IsNull(session.Feel.Schema.Find("ball_return"), "the 1.1 server's own schema");
+
+            // What SessionClient does at every new session and edit: the preset, as far as the server's schema goes.
+            Assert.IsNull(session.Feel.ChangesFor(preset), "the server plays all it knows of the preset already");
+            CollectionAssert.Contains(session.Feel.Notes, "ball_return: the server has no such feel field; not sent");
+            preset.ApplyFrames = 20;
+            MsgValue changes = session.Feel.ChangesFor(preset);
+            Assert.AreEqual("{\"apply_frames\": 20}", Json.Write(changes));
+            Assert.GreaterOrEqual(connection.SendConfig(changes), 0);
+            PlayUntil(FakeMotionServer.ForwardHeld, () => session.Feel.Accepted == 1, "the edit is accepted");
+
+            server.DropConnection();
+            PlayUntil(FakeMotionServer.ForwardHeld, () => connection.Reconnects == 1 && connection.InSession, "the connection is open again");
+            Assert.AreEqual(1, server.Resumes);
+            Assert.AreEqual(1, server.Refusals, "no hello refused after the first");
+            Assert.IsNull(session.Feel.Refusal);
         }
     }
 }

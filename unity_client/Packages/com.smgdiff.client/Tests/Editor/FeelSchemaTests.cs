@@ -111,7 +111,51 @@ namespace SMGDiff.Tests
             CollectionAssert.AreEqual(new[] { "turn_rate", "apply_frames" }, hello.Entries.Select(e => e.Key.AsString()));
 
             sync.Receive(FakeServer.Welcome("s", 1));
-            Assert.AreSame(FeelSchema.Builtin, sync.Schema, "a 1.0 server sends no schema: the built-in one applies");
+            Assert.AreSame(FeelSchema.Builtin, sync.Schema, "a welcome without a schema: the built-in one applies");
+        }
+
+        [Test]
+        public void TheBuiltinSchemaSaysWhichProtocolVersionAddedEachField()
+        {
+            Assert.AreEqual("1.0", FeelSchema.Builtin.Find("apply_frames").Since);
+            Assert.AreEqual("1.2", FeelSchema.Builtin.Find("ball_return").Since);
+            CollectionAssert.AreEqual(new[] { "ball_return", "ball_return_delay" }, FeelSchema.Builtin.NewerThan("1.0"));
+            CollectionAssert.AreEqual(new[] { "ball_return", "ball_return_delay" }, FeelSchema.Builtin.NewerThan("1.1"));
+            CollectionAssert.IsEmpty(FeelSchema.Builtin.NewerThan("1.2"));
+            FeelSchema older = FeelSchema.Builtin.AsOf("1.1");
+            Assert.IsNull(older.Find("ball_return"));
+            Assert.AreEqual(FeelSchema.Builtin.Fields.Count - 2, older.Fields.Count);
+            Assert.AreSame(FeelSchema.Builtin, FeelSchema.Builtin.AsOf("1.2"));
+            // A server's schema does not say (its fields are all its own): the first version.
+            var sent = FeelSchema.FromValue(Feel("[{\"name\": \"apply_frames\", \"type\": \"int\", \"min\": 4.0, \"max\": 30.0}]"));
+            Assert.AreEqual("1.0", sent.Fields[0].Since);
+        }
+
+        [TestCase("1.0", false)]
+        [TestCase("1.1", false)]
+        [TestCase("1.2", true)]
+        [TestCase("1.3", true)]
+        public void WithoutASchemaInWelcomeTheFieldsNewerThanTheServerAreLeftOutAndSaidSo(string version, bool sent)
+        {
+            var sync = new FeelSync();
+            Welcome welcome = FakeServer.Welcome("s", 1);
+            welcome.Version = version;
+            sync.Receive(welcome);
+            MsgValue changes = sync.ChangesFor(new ControlFeel { BallReturn = "auto", ApplyFrames = 12 });
+            Assert.AreEqual(12, changes["apply_frames"].AsLong());
+            Assert.AreEqual(sent, changes.TryGet("ball_return", out _), "ball_return is from protocol 1.2");
+            if (!sent) CollectionAssert.Contains(sync.Notes, "ball_return: the server has no such feel field; not sent");
+            else CollectionAssert.IsEmpty(sync.Notes);
+        }
+
+        [TestCase("1.1", "1.2", false)]
+        [TestCase("1.2", "1.2", true)]
+        [TestCase("1.10", "1.2", true)]
+        [TestCase("2.3", "1.2", false)]
+        [TestCase("1.x", "1.0", false)]
+        public void AVersionHasWhatItsMajorAddedUpToItsMinor(string version, string since, bool has)
+        {
+            Assert.AreEqual(has, ProtocolVersion.Has(version, since));
         }
 
         [Test]

@@ -169,6 +169,55 @@ namespace SMGDiff.Tests
             }
         }
 
+        const string NewerFeel = "{\"apply_frames\": 12, \"ball_return\": \"auto\", \"ball_return_delay\": 2.0}";
+
+        [Test]
+        public void AHelloRefusedForItsFeelIsAskedOnceMoreWithoutTheFieldsNewerThanProtocol10()
+        {
+            Connect(settings => settings.Feel = Json.Parse(NewerFeel));
+            var peer = server.Accept();
+            Assert.AreEqual(NewerFeel, Json.Write(peer.Receive<Hello>().Feel));
+            // A 1.1 server: it does not know ball_return (1.2) and opens no session, the connection stays.
+            peer.Send(new ServerError { Code = ErrorCodes.BadConfig, Text = "hello.feel names unknown ControlFeel fields ['ball_return', 'ball_return_delay']", Fatal = false });
+            Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(peer.Receive<Hello>().Feel), "the same connection, the fields from 1.0 only");
+            Welcome welcome = FakeServer.Welcome("s-1", 7);
+            welcome.Version = "1.1";
+            peer.Send(welcome);
+            FakeServer.Eventually(() => connection.InSession, "the session is open");
+            StringAssert.Contains("protocol 1.1", connection.FeelFallback);
+            StringAssert.Contains("ball_return, ball_return_delay", connection.FeelFallback);
+            Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(connection.FeelChanges), "what a recording's header says the session plays");
+            Assert.IsTrue(connection.TryReceive(out Message first) && first is Welcome, "the refusal it answered is not delivered as the session's error");
+            Assert.IsFalse(server.HasPendingConnection, "no new connection for it");
+            peer.Dispose();
+
+            using (var again = server.Accept())
+            {
+                var hello = again.Receive<Hello>();
+                Assert.AreEqual("s-1", hello.Resume);
+                Assert.AreEqual("{\"apply_frames\": 12}", Json.Write(hello.Feel), "a reconnect is not refused again");
+            }
+        }
+
+        [Test]
+        public void AHelloRefusedAgainWithoutTheNewerFieldsStops()
+        {
+            Connect(settings => settings.Feel = Json.Parse(NewerFeel));
+            using (var peer = server.Accept())
+            {
+                peer.Receive<Hello>();
+                peer.Send(new ServerError { Code = ErrorCodes.BadConfig, Text = "hello.feel names unknown ControlFeel fields ['ball_return']", Fatal = false });
+                peer.Receive<Hello>();
+                peer.Send(new ServerError { Code = ErrorCodes.BadConfig, Text = "hello.feel.apply_frames must be 4-30 frames, got 12", Fatal = false });
+                FakeServer.Eventually(() => connection.State == ConnectionState.Failed, "the connection gives up");
+                StringAssert.Contains("must be 4-30 frames", connection.LastProblem, "the second refusal's words");
+                Assert.IsNull(connection.FeelFallback);
+                Assert.IsTrue(connection.TryReceive(out Message refusal) && refusal is ServerError, "the refusal is delivered");
+                Thread.Sleep(300);
+                Assert.IsFalse(server.HasPendingConnection, "not asked a third time");
+            }
+        }
+
         [TestCase(ErrorCodes.ServerFull, "all 4 sessions are in use; try again later", true)]
         [TestCase(ErrorCodes.RateLimited, "too many wrong tokens from 127.0.0.1: wait 2.0 s", false)]
         public void AFullOrThrottlingServerIsAskedAgain(string code, string reason, bool fatal)

@@ -1,4 +1,5 @@
 using System;
+using System.Linq;
 using System.Net;
 using System.Net.Sockets;
 using System.Threading;
@@ -14,8 +15,12 @@ namespace SMGDiff.Tests
     /// It answers hello with FakeServer's one-joint welcome and every control with the frames it
     /// asks for, the pelvis walking the control's direction at intensity x WalkSpeed; a hello that
     /// resumes the session goes on from the frame and the place it had reached. DropConnection cuts
-    /// the link as a lost network would. One background thread does all of it and never throws:
-    /// what went wrong there is kept in Problem for the test to assert on.
+    /// the link as a lost network would. Made with an older protocol version it answers as a server
+    /// of that version: its welcome says that version and lists (from 1.1) only the feel fields the
+    /// version has, and a hello or config naming another feel field is refused with bad_config, the
+    /// session left unopened, as smgdiff serve refuses a field it does not know. One background
+    /// thread does all of it and never throws: what went wrong there is kept in Problem for the test
+    /// to assert on.
     /// </summary>
     public sealed class FakeMotionServer : IDisposable
     {
@@ -34,7 +39,8 @@ namespace SMGDiff.Tests
         volatile bool stopping;
         Socket current;
         string problem;
-        int connections, resumes, byes;
+        int connections, resumes, byes, refusals;
+        readonly FeelSchema feelSchema;
 
         // The session, touched only by the server's thread.
         bool started;
@@ -43,8 +49,11 @@ namespace SMGDiff.Tests
         int fps;
         MsgValue feel;
 
-        public FakeMotionServer()
+        /// <summary>A server of protocol `version` (this client's own by default).</summary>
+        public FakeMotionServer(string version = ProtocolVersion.Current)
         {
+            Version = version;
+            feelSchema = FeelSchema.Builtin.AsOf(version);
             listener.Start();
             Port = ((IPEndPoint)listener.LocalEndpoint).Port;
             thread = new Thread(Serve) { IsBackground = true, Name = "fake-motion-server" };
@@ -52,6 +61,12 @@ namespace SMGDiff.Tests
         }
 
         public int Port { get; }
+
+        /// <summary>The protocol version it speaks.</summary>
+        public string Version { get; }
+
+        /// <summary>Hellos and configs refused for a feel field this version does not have.</summary>
+        public int Refusals => Volatile.Read(ref refusals);
 
         /// <summary>Connections accepted so far.</summary>
         public int Connections => Volatile.Read(ref connections);
@@ -136,9 +151,9 @@ namespace SMGDiff.Tests
 
         Message Answer(Message message)
         {
-            if (message is Hello hello) return Open(hello);
+            if (message is Hello hello) return (Message)Refused("hello", hello.Feel, null) ?? Open(hello);
             if (message is ControlMessage control) return Walk(control);
-            if (message is Config config) return new Configured { Seq = config.Seq, Feel = config.Feel };
+            if (message is Config config) return (Message)Refused("config", config.Feel, config.Seq) ?? new Configured { Seq = config.Seq, Feel = config.Feel };
             if (message is Ping ping) return new Pong { Seq = ping.Seq, Time = ping.Time, ServerTime = 0 };
             if (message is Reset reset)
             {
@@ -154,6 +169,20 @@ namespace SMGDiff.Tests
             throw new ProtocolException("FakeMotionServer does not answer " + message.Type);
         }
 
+        /// <summary>bad_config when `feel` names a field this version does not have, else null.</summary>
+        ServerError Refused(string message, MsgValue feel, long? seq)
+        {
+            if (feel == null) return null;
+            string[] unknown = feel.Entries.Select(entry => entry.Key.AsString()).Where(name => feelSchema.Find(name) == null).ToArray();
+            if (unknown.Length == 0) return null;
+            Interlocked.Increment(ref refusals);
+            return new ServerError
+            {
+                Code = ErrorCodes.BadConfig, Seq = seq, Fatal = false,
+                Text = message + ".feel names unknown ControlFeel fields ['" + string.Join("', '", unknown) + "']",
+            };
+        }
+
         Welcome Open(Hello hello)
         {
             bool resumed = started && hello.Resume == SessionId;
@@ -165,6 +194,10 @@ namespace SMGDiff.Tests
                 x = z = 0;
             }
             Welcome welcome = FakeServer.Welcome(SessionId, hello.Seed ?? 0, resumed);
+            welcome.Version = Version;
+            // The schema came with 1.1, as a server writes it (without the built-in one's "since").
+            if (ProtocolVersion.Has(Version, "1.1"))
+                welcome.FeelSchema = MsgValue.Array(feelSchema.ToValue().Items.Select(entry => entry.Without("since")));
             // The session plays the client's preset, as smgdiff serve does with hello.feel.
             if (!resumed) feel = hello.Feel ?? welcome.Feel;
             welcome.Feel = feel;

@@ -2,7 +2,7 @@
 // Do not edit: change feel.py and run the tool again (CI fails while this file is out of date).
 namespace SMGDiff.Core.Control
 {
-    /// <summary>The server's ControlFeel schema at build time, as JSON (the form of `welcome.feel_schema`).</summary>
+    /// <summary>The server's ControlFeel schema at build time, as JSON (the form of `welcome.feel_schema`, each field with the protocol version that added it, "since").</summary>
     static class BuiltinFeelSchema
     {
         public const string Json = @"[
@@ -38,7 +38,8 @@ namespace SMGDiff.Core.Control
     7.0
    ]
   },
-  ""help"": ""Per skill, (slowest, fastest) speed for a press of intensity just above zero and 1.""
+  ""help"": ""Per skill, (slowest, fastest) speed for a press of intensity just above zero and 1."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""intensity_curve"",
@@ -46,7 +47,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.2,
   ""max"": 4.0,
   ""default"": 1.5,
-  ""help"": ""Speed follows intensity**curve between the two speeds: above 1, light presses stay gentle.""
+  ""help"": ""Speed follows intensity**curve between the two speeds: above 1, light presses stay gentle."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""intensity_deadzone"",
@@ -54,7 +56,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.0,
   ""max"": 0.5,
   ""default"": 0.05,
-  ""help"": ""Intensities below this mean no movement (stick noise, a key just released).""
+  ""help"": ""Intensities below this mean no movement (stick noise, a key just released)."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""acceleration"",
@@ -63,7 +66,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.5,
   ""max"": 20.0,
   ""default"": 4.5,
-  ""help"": ""How fast the wished path speeds up: higher feels snappier, lower heavier.""
+  ""help"": ""How fast the wished path speeds up: higher feels snappier, lower heavier."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""deceleration"",
@@ -72,7 +76,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.5,
   ""max"": 30.0,
   ""default"": 6.5,
-  ""help"": ""How fast the wished path brakes when the input lets go or reverses.""
+  ""help"": ""How fast the wished path brakes when the input lets go or reverses."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""turn_rate"",
@@ -81,7 +86,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.5,
   ""max"": 20.0,
   ""default"": 4.0,
-  ""help"": ""How fast the wished direction may turn: how quickly the player answers a new direction.""
+  ""help"": ""How fast the wished direction may turn: how quickly the player answers a new direction."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""waypoint_horizon"",
@@ -90,7 +96,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.2,
   ""max"": 1.5,
   ""default"": 1.5,
-  ""help"": ""How far ahead the wished path is followed; beyond it the path holds its last point.""
+  ""help"": ""How far ahead the wished path is followed; beyond it the path holds its last point."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""hfte_bias"",
@@ -98,7 +105,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.05,
   ""max"": 2.0,
   ""default"": 0.4,
-  ""help"": ""HFTE position blend: future point i follows the new wish by 1 - (1 - i/45)**bias. Smaller hands over to the new trajectory later (smoother); CAMDM's demo uses 0.7.""
+  ""help"": ""HFTE position blend: future point i follows the new wish by 1 - (1 - i/45)**bias. Smaller hands over to the new trajectory later (smoother); CAMDM's demo uses 0.7."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""hfte_heading_exponent"",
@@ -106,7 +114,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.2,
   ""max"": 5.0,
   ""default"": 2.2,
-  ""help"": ""The same blend for headings; the larger exponent hands facing over sooner than position.""
+  ""help"": ""The same blend for headings; the larger exponent hands facing over sooner than position."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""apply_frames"",
@@ -115,7 +124,8 @@ namespace SMGDiff.Core.Control
   ""min"": 4.0,
   ""max"": 30.0,
   ""default"": 15,
-  ""help"": ""Frames played from each generation before the next. Fewer: more responsive, more generations per second.""
+  ""help"": ""Frames played from each generation before the next. Fewer: more responsive, more generations per second."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""regenerate_angle"",
@@ -124,7 +134,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.1,
   ""max"": 3.2,
   ""default"": 0.8,
-  ""help"": ""A direction change of more than this regenerates at once.""
+  ""help"": ""A direction change of more than this regenerates at once."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""regenerate_intensity"",
@@ -132,7 +143,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.05,
   ""max"": 1.0,
   ""default"": 0.4,
-  ""help"": ""An intensity jump of more than this regenerates at once.""
+  ""help"": ""An intensity jump of more than this regenerates at once."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""skill_switch"",
@@ -142,7 +154,8 @@ namespace SMGDiff.Core.Control
    ""next""
   ],
   ""default"": ""immediate"",
-  ""help"": ""\""immediate\"": a new skill regenerates at once; \""next\"": it waits for the next generation.""
+  ""help"": ""\""immediate\"": a new skill regenerates at once; \""next\"": it waits for the next generation."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""shot_brake"",
@@ -151,7 +164,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.2,
   ""max"": 3.0,
   ""default"": 1.0,
-  ""help"": ""How long a shot's run brakes, from the moment the shot begins (or the ball comes into reach) to the strike (the built-in data's shots slow over about a second before it).""
+  ""help"": ""How long a shot's run brakes, from the moment the shot begins (or the ball comes into reach) to the strike (the built-in data's shots slow over about a second before it)."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""shot_strike_speed"",
@@ -159,7 +173,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.0,
   ""max"": 1.0,
   ""default"": 0.35,
-  ""help"": ""The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases to two thirds of that over the next half second and holds while shoot stays pressed.""
+  ""help"": ""The run's speed at the strike, as a share of the press's speed (the data: 0.37); it eases to two thirds of that over the next half second and holds while shoot stays pressed."",
+  ""since"": ""1.0""
  },
  {
   ""name"": ""ball_return"",
@@ -169,7 +184,8 @@ namespace SMGDiff.Core.Control
    ""auto""
   ],
   ""default"": ""off"",
-  ""help"": ""\""auto\"": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put at the feet; \""off\"": a new ball only when the client asks (control.new_ball).""
+  ""help"": ""\""auto\"": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put at the feet; \""off\"": a new ball only when the client asks (control.new_ball)."",
+  ""since"": ""1.2""
  },
  {
   ""name"": ""ball_return_delay"",
@@ -178,7 +194,8 @@ namespace SMGDiff.Core.Control
   ""min"": 0.0,
   ""max"": 10.0,
   ""default"": 1.0,
-  ""help"": ""With ball_return \""auto\"": how long the ball must lie at rest out of reach before a new one is put at the feet.""
+  ""help"": ""With ball_return \""auto\"": how long the ball must lie at rest out of reach before a new one is put at the feet."",
+  ""since"": ""1.2""
  }
 ]";
     }

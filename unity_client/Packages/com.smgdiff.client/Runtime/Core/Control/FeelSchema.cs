@@ -24,6 +24,13 @@ namespace SMGDiff.Core.Control
         public string[] Options = new string[0];
         public MsgValue Default;
         public string Help = "";
+        /// <summary>
+        /// The protocol version that added the field ("since"; the built-in schema carries it, a
+        /// server's does not): a server older than it refuses the field. "1.0" when not said.
+        /// </summary>
+        public string Since = ProtocolVersion.Oldest;
+        /// <summary>The schema entry as it was read.</summary>
+        public MsgValue Source;
 
         public bool HasRange => Kind == FeelFieldKind.Float || Kind == FeelFieldKind.Int || Kind == FeelFieldKind.Speeds;
 
@@ -66,6 +73,22 @@ namespace SMGDiff.Core.Control
         /// <summary>The field named `name`, or null when this schema has none.</summary>
         public FeelFieldSpec Find(string name) => fields.FirstOrDefault(field => field.Name == name);
 
+        /// <summary>
+        /// This schema less the fields newer than `version` (by their Since): what a server of that
+        /// version knows when it sends no schema of its own (a 1.0 server).
+        /// </summary>
+        public FeelSchema AsOf(string version)
+        {
+            List<FeelFieldSpec> known = fields.Where(field => ProtocolVersion.Has(version, field.Since)).ToList();
+            return known.Count == fields.Count ? this : new FeelSchema(known);
+        }
+
+        /// <summary>The names of the fields `version` does not have (by their Since), in schema order.</summary>
+        public IEnumerable<string> NewerThan(string version) => fields.Where(field => !ProtocolVersion.Has(version, field.Since)).Select(field => field.Name);
+
+        /// <summary>The schema in the form of `welcome.feel_schema`, each entry as it was read (for a stand-in server).</summary>
+        public MsgValue ToValue() => MsgValue.Array(fields.Select(field => field.Source));
+
         /// <summary>The server's defaults as a feel map (the form of `welcome.feel`): what "server defaults" means.</summary>
         public MsgValue Defaults()
         {
@@ -93,6 +116,8 @@ namespace SMGDiff.Core.Control
                     Unit = fields.OptionalString("unit") ?? "",
                     Help = fields.OptionalString("help") ?? "",
                     Default = fields.Optional("default"),
+                    Since = fields.OptionalString("since") ?? ProtocolVersion.Oldest,
+                    Source = entry,
                 };
                 spec.Kind = KindOf(spec.TypeName);
                 if (spec.HasRange)

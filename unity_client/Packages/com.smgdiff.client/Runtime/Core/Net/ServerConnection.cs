@@ -3,9 +3,11 @@ using System.Collections.Concurrent;
 using System.Collections.Generic;
 using System.Diagnostics;
 using System.IO;
+using System.Linq;
 using System.Net;
 using System.Net.Sockets;
 using System.Threading;
+using SMGDiff.Core.Control;
 using SMGDiff.Core.Protocol;
 
 namespace SMGDiff.Core.Net
@@ -21,6 +23,12 @@ namespace SMGDiff.Core.Net
     /// again with the session id (resume), seed and every ControlFeel change the server accepted,
     /// so the player goes on where it was or, if the server lost it, starts over with the same feel.
     /// Each welcome is delivered to the caller: `Resumed` false means frame numbers start again at 0.
+    ///
+    /// Hello goes out before the welcome says which protocol version the server speaks, and a
+    /// server refuses a feel field newer than itself (bad_config). So a hello refused with
+    /// bad_config that carried feel fields newer than protocol 1.0 (the built-in schema's "since")
+    /// is sent once more, on the same connection, without them (FeelFallback says so); any other
+    /// refused hello, and a second one, stops the connection.
     /// </summary>
     public sealed class ServerConnection : IDisposable
     {
@@ -43,6 +51,7 @@ namespace SMGDiff.Core.Net
         volatile Link link;
         volatile Welcome welcome;
         volatile string lastProblem;
+        volatile string feelFallback;
         volatile InputRecorder recorder;
         double recordingStart;
         long nextSeq = -1;
@@ -62,6 +71,12 @@ namespace SMGDiff.Core.Net
         public Welcome Welcome => welcome;
         /// <summary>Why the latest connection failed or what went wrong last, in words; null when nothing did.</summary>
         public string LastProblem => lastProblem;
+        /// <summary>
+        /// Set once a server refused hello's feel and opened the session without the fields newer
+        /// than protocol 1.0 (an older server): what was left out and why, in words; null otherwise.
+        /// </summary>
+        public string FeelFallback => feelFallback;
+
         /// <summary>Sessions opened after the first one (resumed or not).</summary>
         public int Reconnects => Volatile.Read(ref reconnects);
         /// <summary>Server messages that could not be read (dropped). Should stay 0.</summary>
@@ -268,18 +283,27 @@ namespace SMGDiff.Core.Net
         Outcome RunSession(Link current, ref bool everConnected, RetryDelay retry)
         {
             state = (int)ConnectionState.Handshaking;
-            Hello hello;
-            lock (sessionGate)
+            string[] leftOut = null;
+            while (true)
             {
-                hello = new Hello { Client = settings.Client, Token = settings.Token, Seed = seed, Feel = feelChanges, Resume = sessionId };
-            }
-            if (!current.Send(Framing.Frame(MessageCodec.Encode(hello)))) return Outcome.Lost;
-            double deadline = Now + settings.HandshakeTimeoutSeconds;
-            WaitUntil(deadline, () => stopRequested || current.Welcome != null || current.HandshakeError != null || current.Broken);
-            if (stopRequested) return Outcome.Stopped;
-            if (current.HandshakeError != null)
-            {
+                Hello hello;
+                lock (sessionGate)
+                {
+                    hello = new Hello { Client = settings.Client, Token = settings.Token, Seed = seed, Feel = feelChanges, Resume = sessionId };
+                }
+                if (!current.Send(Framing.Frame(MessageCodec.Encode(hello)))) return Outcome.Lost;
+                double deadline = Now + settings.HandshakeTimeoutSeconds;
+                WaitUntil(deadline, () => stopRequested || current.Welcome != null || current.HandshakeError != null || current.Broken);
+                if (stopRequested) return Outcome.Stopped;
                 var error = current.HandshakeError;
+                if (error == null) break;
+                if (leftOut == null && error.Code == ErrorCodes.BadConfig && (leftOut = LeaveOutNewerFeel()) != null)
+                {
+                    current.HandshakeError = null;
+                    lastProblem = "the server refused hello's feel (" + error + "); asking again without " + string.Join(", ", leftOut);
+                    continue;
+                }
+                inbound.Enqueue(error);
                 lastProblem = "the server refused the session: " + error;
                 // The same hello gets the same answer (a feel field it does not know, a wrong
                 // token, another major), so only a full, throttling (rate_limited: the hello was
@@ -294,6 +318,9 @@ namespace SMGDiff.Core.Net
                 return Outcome.Lost;
             }
 
+            if (leftOut != null)
+                feelFallback = "the server (protocol " + current.Welcome.Version + ") refused the feel fields newer than protocol " +
+                               ProtocolVersion.Oldest + " (" + string.Join(", ", leftOut) + "); the session plays without them";
             // Whatever was queued for an earlier connection belongs to a state the caller no longer sees.
             while (outgoing.TryDequeue(out _)) { }
             if (everConnected) Interlocked.Increment(ref reconnects);
@@ -350,6 +377,23 @@ namespace SMGDiff.Core.Net
         }
 
         /// <summary>Waits on `wake` until `done` or the deadline; `wake` is set by every event that could make `done` true.</summary>
+        /// <summary>
+        /// Drops the feel fields newer than protocol 1.0 from what hello sends (for good: an older
+        /// server would refuse them on every reconnect). Their names, or null when hello carries none.
+        /// The server's words are for people, so they are not read for the field it named.
+        /// </summary>
+        string[] LeaveOutNewerFeel()
+        {
+            lock (sessionGate)
+            {
+                if (feelChanges == null) return null;
+                string[] newer = FeelSchema.Builtin.NewerThan(ProtocolVersion.Oldest).Where(name => feelChanges.TryGet(name, out _)).ToArray();
+                if (newer.Length == 0) return null;
+                feelChanges = feelChanges.Without(newer);
+                return newer;
+            }
+        }
+
         void WaitUntil(double deadline, Func<bool> done)
         {
             while (!done() && Now < deadline) wake.WaitOne(Milliseconds(deadline - Now));
@@ -401,9 +445,15 @@ namespace SMGDiff.Core.Net
             }
             else if (message is ServerError error)
             {
+                // An answer to hello is the worker's to act on (and to deliver, unless it asks again).
+                if (current.Welcome == null)
+                {
+                    current.HandshakeError = error;
+                    wake.Set();
+                    return;
+                }
                 if (error.Seq.HasValue) lock (sessionGate) pendingConfigs.Remove(error.Seq.Value);
                 lastProblem = "the server said " + error;
-                if (current.Welcome == null) current.HandshakeError = error;
                 inbound.Enqueue(error);
             }
             else if (message is Bye)

@@ -19,8 +19,9 @@ namespace SMGDiff.Core.Session
         public ControlFeel Confirmed { get; } = new ControlFeel();
 
         /// <summary>
-        /// The schema changes are checked against: the server's from its welcome, or the built-in
-        /// one before a welcome and with a 1.0 server, which sends none.
+        /// The schema changes are checked against: the server's from its welcome; the built-in one
+        /// before a welcome; and with a 1.0 server, which sends none, the built-in one less the
+        /// fields newer than the server (FeelSchema.AsOf), which it would refuse.
         /// </summary>
         public FeelSchema Schema { get; private set; } = FeelSchema.Builtin;
 
@@ -63,7 +64,7 @@ namespace SMGDiff.Core.Session
 
         FeelSchema SchemaOf(Welcome welcome)
         {
-            if (welcome.FeelSchema == null) return FeelSchema.Builtin;
+            if (welcome.FeelSchema == null) return FeelSchema.Builtin.AsOf(welcome.Version);
             try
             {
                 return FeelSchema.FromValue(welcome.FeelSchema);
@@ -72,7 +73,7 @@ namespace SMGDiff.Core.Session
             {
                 // A schema this client cannot read must not stop play: the built-in one still checks.
                 notes = new List<string> { "the server's feel schema could not be read (" + error.Message + "); using the built-in one" };
-                return FeelSchema.Builtin;
+                return FeelSchema.Builtin.AsOf(welcome.Version);
             }
         }
 
