@@ -13,8 +13,8 @@ from smgdiff.errors import UserError
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import decode_features
 from smgdiff.motion.layout import Slices
-from smgdiff.motion.physics import advance_free_ball
-from smgdiff.motion.played_ball import NEW_BALL_AHEAD, lies_still
+from smgdiff.motion.physics import ROLLING_DECELERATION, advance_free_ball, on_the_ground, resting_point
+from smgdiff.motion.played_ball import NEW_BALL_AHEAD, OUT_OF_PLAY_DISTANCE, PITCH_LENGTH, lies_still, out_of_play
 from smgdiff.rotations import heading_of, rotation_6d_to_matrix
 from smgdiff.server.protocol import encode
 from smgdiff.skeleton import Skeleton
@@ -92,16 +92,83 @@ def test_the_automatic_return_waits_its_delay_after_the_ball_comes_to_rest_out_o
     assert new_ball_frames(lying, 30) == [2 + round(0.5 * FPS)]
     assert np.linalg.norm((lying.ball_position - lying.history[-1, Slices.ROOT_POS].numpy())[[0, 2]]) < 2.0
 
+    # a ball out of reach rolling on to rest nearer than OUT_OF_PLAY_DISTANCE is not given up while
+    # it rolls: physics alone says when it comes to rest; not a frame before that and the delay
     rolling = engine.new_controller(seed=1, feel=feel)
     rolling.step(STAND, 2)
-    resting_far(rolling, (0.0, 0.0, 3.0))
-    # physics alone says when the rolling ball comes to rest; not a frame before that and the delay
+    rolling.ball_position = np.array([0.0, BALL_RADIUS, 10.0])
+    rolling.ball_velocity = np.array([0.0, 0.0, 3.0])      # comes to rest 6 m on, 16 m ahead
     position, velocity, rolled = rolling.ball_position.copy(), rolling.ball_velocity.copy(), 0
     while not lies_still(position, velocity):
         position, velocity = advance_free_ball(position, velocity)
         rolled += 1
     assert rolled > 30
     assert new_ball_frames(rolling, rolled + 20) == [2 + rolled - 1 + round(0.5 * FPS)]
+
+
+def test_a_ball_rolling_on_to_rest_far_off_is_out_of_play_at_once_and_the_delay_counts_frames(engine):
+    feel = ControlFeel(ball_return="auto", ball_return_delay=0.5)
+    found = []
+    for frames_per_control in (1, 7):   # the frames played, however they are asked for, count the delay
+        rolling = engine.new_controller(seed=1, feel=feel)
+        rolling.step(STAND, 2)
+        rolling.ball_position = np.array([0.0, BALL_RADIUS, 40.0])
+        rolling.ball_velocity = np.array([0.0, 0.0, 3.0])   # rolling on, to rest 46 m ahead: gone
+        frames = []
+        while rolling.frame < 40:
+            chunk = rolling.step(STAND, frames_per_control)
+            frames += [chunk.start_frame + index for index in chunk.new_balls]
+        found.append(frames)
+    assert found[0] == found[1] == [2 + round(0.5 * FPS)], "the delay starts on the first frame it is gone"
+
+
+def test_a_dribble_touch_that_rolls_the_ball_3_m_ahead_brings_no_new_ball(engine):
+    controller = engine.new_controller(seed=1, feel=ControlFeel(ball_return="auto", ball_return_delay=0.2))
+    controller.step(STAND, 2)
+    root = controller.history[-1, Slices.ROOT_POS].double().numpy()
+    # the ball at the feet (NEW_BALL_AHEAD ahead), touched to come to rest 3 m ahead of the pelvis
+    controller.ball_position = root * [1, 0, 1] + [0.0, BALL_RADIUS, NEW_BALL_AHEAD]
+    speed = math.sqrt(2 * ROLLING_DECELERATION * (3.0 - NEW_BALL_AHEAD))
+    controller.ball_velocity = np.array([0.0, 0.0, speed])
+    rest = resting_point(controller.ball_position, controller.ball_velocity)
+    assert np.linalg.norm((rest - root)[[0, 2]]) == pytest.approx(3.0, abs=0.01)
+    position, velocity, rolled = controller.ball_position.copy(), controller.ball_velocity.copy(), 0
+    while not lies_still(position, velocity):
+        position, velocity = advance_free_ball(position, velocity)
+        rolled += 1
+    assert rolled > 30
+    # not given up while it rolls (at rest 3 m off, out of reach, it would be: the test above)
+    assert new_ball_frames(controller, rolled) == [], "a ball the player has just touched ahead is not gone"
+
+
+def test_out_of_play_reads_where_the_ball_comes_to_rest():
+    root = np.zeros(3)
+    ahead = lambda metres, speed=0.0, height=BALL_RADIUS: (np.array([0.0, height, metres]),   # noqa: E731
+                                                           np.array([0.0, 0.0, speed]))
+    def gone(metres, speed=0.0, height=BALL_RADIUS):
+        return bool(out_of_play(*ahead(metres, speed, height), root))
+    # the furthest the data's dribbles head (29.5 m on the validation players): in play, while it rolls
+    speed = math.sqrt(2 * ROLLING_DECELERATION * 29.0)
+    position, velocity = ahead(0.5, speed)
+    while not lies_still(position, velocity):
+        assert not out_of_play(position, velocity, root)
+        position, velocity = advance_free_ball(position, velocity)
+    assert not gone(1.5) and gone(2.5), "a ball at rest: out of reach is out of play"
+    assert gone(0.5, math.sqrt(2 * ROLLING_DECELERATION * (OUT_OF_PLAY_DISTANCE + 0.1)))
+    assert not gone(0.5, math.sqrt(2 * ROLLING_DECELERATION * (OUT_OF_PLAY_DISTANCE - 0.6)))
+    # a ball in the air is read once it lies on the pitch, unless it is a pitch's length off
+    assert not gone(5.0, 20.0, height=1.0) and gone(PITCH_LENGTH + 1.0, 0.0, height=3.0)
+    assert gone(1000.0, 0.0)
+
+
+def test_the_resting_point_is_where_the_rolling_ball_stops():
+    position, velocity = np.array([[1.0, BALL_RADIUS, 2.0], [0.0, BALL_RADIUS, 0.0]]), np.array(
+        [[3.0, 0.0, -4.0], [0.0, 0.0, 0.0]])
+    rest = resting_point(position, velocity)
+    for _ in range(10 * FPS):
+        position, velocity = advance_free_ball(position, velocity)
+    assert not velocity.any() and np.allclose(rest, position, atol=1e-9)
+    assert np.linalg.norm(rest[0] - [1.0, BALL_RADIUS, 2.0]) == pytest.approx(25.0 / (2 * ROLLING_DECELERATION), abs=0.01)
 
 
 def test_no_automatic_return_when_off_or_with_the_ball_in_reach(engine):
@@ -190,12 +257,24 @@ def test_shoot_new_ball_dribble_shoot_again_strikes_twice(demo_server):
     assert np.array_equal(ball[:first_new], before_ball[:first_new]), "the frames before the new ball are unchanged"
 
 
-def test_the_automatic_return_comes_after_the_shot_ball_rests_out_of_reach(demo_server):
+def frames_to_land(speed: float, elevation: float) -> int:
+    """Frames from a strike at `speed` m/s, `elevation` rad up, until free-ball physics has the ball
+    lying on the pitch (on the ground and not rising)."""
+    position = np.array([0.0, BALL_RADIUS, 0.0])
+    velocity = speed * np.array([0.0, math.sin(elevation), math.cos(elevation)])
+    frames = 0
+    while frames == 0 or not on_the_ground(position, velocity):
+        position, velocity = advance_free_ball(position, velocity)
+        frames += 1
+    return frames
+
+
+def test_the_automatic_return_comes_soon_after_a_shot_once_its_ball_lands_far_off(demo_server):
     delay = 0.5
     with demo_server.session("ws", seed=0, feel={"ball_return": "auto", "ball_return_delay": delay}) as client:
         replies = [reply for step in SCRIPT[:2] for reply in held(client, *step)]
-        assert gathered(replies)[3] == [], "no new ball while the player has the ball"
-        for _ in range(40):          # standing until the shot's ball has come to rest and the new one is there
+        assert gathered(replies)[3] == [], "no new ball while the player dribbles and shoots"
+        for _ in range(20):          # standing until the new ball is there
             replies += held(client, 30, (0.0, 0.0), 0.0, "stand")
             if replies[-1].new_balls:
                 break
@@ -203,17 +282,19 @@ def test_the_automatic_return_comes_after_the_shot_ball_rests_out_of_reach(demo_
     ball, root, skills, new = gathered(replies)
     assert len(new) == 1, "a new ball came back by itself"
     assert max(shots(ball, skills, new)) > STRIKE, "the shot struck"
-    # the served ball before it: at rest (under 0.5 m/s, on the pitch) beyond the 2 m control radius
-    # for exactly the delay's frames, and still rolling on the frame before those (read from the
-    # positions, whose frame-to-frame speed is the ball's mean over the frame: within one frame's
-    # rolling deceleration, 0.025 m/s, of the speed the server reads at the frame's end)
-    speed = np.r_[np.inf, np.linalg.norm(np.diff(ball, axis=0), axis=1) * FPS]
-    away = np.linalg.norm((ball - root)[:, [0, 2]], axis=1) > 2.0
-    on_pitch = ball[:, 1] <= BALL_RADIUS + 1e-3
+    speed = np.r_[0.0, np.linalg.norm(np.diff(ball, axis=0), axis=1) * FPS]
+    strike = int(np.argmax(np.diff(speed[:new[0]])))      # the frame before the ball flies off
     waited = round(delay * FPS)
-    rest = slice(new[0] - waited, new[0])
-    assert (speed[rest] < 0.5 + 0.025).all() and on_pitch[rest].all() and away[rest].all()
-    assert speed[new[0] - waited - 1] > 0.5 - 0.025, "not before the ball came to rest"
+    # within the delay and the time the slowest shot of the data's range (30 m/s, 0.42 rad up) takes
+    # to come down to the pitch, where the rule before waited for the ball to stop (over 10 s)
+    assert new[0] - strike <= waited + frames_to_land(30.0, 0.42), (strike, new)
+    # the delay began on the frame the shot's ball came down to the pitch for good, far off and
+    # still rolling fast (its resting point far beyond OUT_OF_PLAY_DISTANCE), and counted frames
+    on_pitch = ball[:, 1] <= BALL_RADIUS + 1e-4
+    landed = int(np.flatnonzero(~on_pitch[:new[0]]).max()) + 1
+    assert landed > strike and new[0] == landed + waited, (strike, landed, new)
+    assert (np.linalg.norm((ball - root)[landed:new[0], [0, 2]], axis=1) > 2.0).all()
+    assert (speed[landed + 1:new[0]] > 0.5).all(), "not at rest: the rule before would still wait"
     assert np.linalg.norm((ball[new[0]] - root[new[0] - 1])[[0, 2]]) == pytest.approx(NEW_BALL_AHEAD, abs=0.05)
 
 

@@ -24,7 +24,7 @@ a shot flies on from its strike and a loose ball rolls to rest where the player 
 again. The frames kept as the model's past always carry the ball where it really is.
 
 A new ball (`Controller.new_ball`: the protocol's `control.new_ball`, or the feel's automatic
-`ball_return` once the ball has lain at rest out of reach for `ball_return_delay`) replaces the
+`ball_return` once the ball has been out of play for `ball_return_delay`) replaces the
 ball: it lies still at the feet of the last frame played (played_ball.ball_at_feet), the past the
 model sees shows it lying there (played_ball.with_still_ball), and a new generation starts at
 once, so the model plays with it from the next frame.
@@ -46,7 +46,7 @@ from ..motion.cleanup import CleanupConfig, CleanupResult, FootLockState, Motion
 from ..motion.clip import FPS
 from ..motion.features import ball_in_reach, decode_features
 from ..motion.layout import Slices
-from ..motion.played_ball import (DEFAULT_BALL_RULE, PlayedBalls, ball_at_feet, lies_still, off_ball, touch_plan,
+from ..motion.played_ball import (DEFAULT_BALL_RULE, PlayedBalls, ball_at_feet, off_ball, out_of_play, touch_plan,
                                   with_ball, with_still_ball, without_ball)
 from ..motion.trajectory import to_canonical_trajectory, to_world_trajectory, trajectory_from_features
 from ..rotations import matrix_to_quaternion, yaw_matrix
@@ -188,7 +188,7 @@ class Controller:
         self._generated_for: Control | None = None   # the input the newest generation answers
         self._ball_changed = False     # a new ball since the newest generation: generate again
         self._shows_new_ball = False   # the next frame played is the first with a new ball
-        self.resting_frames = 0        # frames the ball has lain at rest out of reach (ball_return)
+        self.gone_frames = 0           # frames the ball has been out of play (ball_return)
 
     def configure(self, changes: dict) -> ControlFeel:
         """Apply a live `config` change (raises UserError, leaving the feel as it was)."""
@@ -210,18 +210,19 @@ class Controller:
         self.balls.put(position)
         self.shot_brake_from = None
         self._ball_changed = self._shows_new_ball = True
-        self.resting_frames = 0
+        self.gone_frames = 0
 
     def _return_the_ball(self) -> None:
-        """After a frame played, with the feel's ball_return "auto": a ball that has lain at rest
-        (played_ball.lies_still) out of reach (beyond the control radius, where the model cannot
-        touch it) for ball_return_delay seconds of frames is replaced by a new one at the feet."""
+        """After a frame played, with the feel's ball_return "auto": a ball that has been out of
+        play (played_ball.out_of_play: at rest out of reach, or on the pitch coming to rest far
+        away, as a shot's ball does once it lands, or a pitch's length off) for ball_return_delay
+        seconds of frames played is replaced by a new one at the feet."""
         if self.feel.ball_return != "auto":
-            self.resting_frames = 0
+            self.gone_frames = 0
             return
-        resting = bool(lies_still(self.ball_position, self.ball_velocity)) and not self.ball_in_reach()
-        self.resting_frames = self.resting_frames + 1 if resting else 0
-        if resting and self.resting_frames >= round(self.feel.ball_return_delay * FPS):
+        gone = bool(out_of_play(self.ball_position, self.ball_velocity, self.history[-1, Slices.ROOT_POS].numpy()))
+        self.gone_frames = self.gone_frames + 1 if gone else 0
+        if gone and self.gone_frames >= round(self.feel.ball_return_delay * FPS):
             self.new_ball()
 
     def needs_generation(self) -> bool:

@@ -4,6 +4,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from ..errors import UserError
+from ..motion.played_ball import OUT_OF_PLAY_DISTANCE
 from ..skills import SKILL_TABLE, SKILLS
 
 
@@ -66,11 +67,13 @@ class ControlFeel:
     # "off" by default so that a session, a client or a recording made before the field existed
     # plays exactly as it did; the interactive clients (web page, Unity) ask for "auto".
     ball_return: str = field(default="off", metadata={"options": ("off", "auto"), "since": "1.2", "help": (
-        '"auto": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put '
-        'at the feet; "off": a new ball only when the client asks (control.new_ball).')})
+        '"auto": once the ball has been out of play for ball_return_delay (at rest out of reach, or '
+        f"on the pitch coming to rest over {OUT_OF_PLAY_DISTANCE:.0f} m away, as a shot's ball once it "
+        'lands), a new ball is put at the feet; "off": a new ball only when the client asks '
+        "(control.new_ball).")})
     ball_return_delay: float = tunable(1.0, 0.0, 10.0, "s", (
-        'With ball_return "auto": how long the ball must lie at rest out of reach before a new one '
-        "is put at the feet."), since="1.2")
+        'With ball_return "auto": how long the ball must be out of play before a new one is put at '
+        "the feet."), since="1.2")
 
     def __post_init__(self):
         self.validate()

@@ -62,12 +62,20 @@ def rolled_path(position: np.ndarray, velocity: np.ndarray, frames: int,
     return _rolled(p, v, deceleration, steps[..., 0], 1.0 / (FPS * SUBSTEPS))[0]
 
 
+def resting_point(position: np.ndarray, velocity: np.ndarray,
+                  deceleration: float = ROLLING_DECELERATION) -> np.ndarray:
+    """[..., 3]: where balls on the ground (`on_the_ground`) at `position` with `velocity`
+    ([..., 3]) come to rest, in closed form (the end of `rolled_path`); `deceleration` > 0."""
+    return _rolled(np.asarray(position, np.float64), np.asarray(velocity, np.float64), deceleration, np.inf,
+                   1.0 / (FPS * SUBSTEPS))[0]
+
+
 def _rolled(p: np.ndarray, v: np.ndarray, deceleration: float, substeps, dt: float):
-    """What `substeps` steps (a number, or an array broadcast against the balls' [...]) of rolling
-    do to balls that are all on the ground, in closed form
-    (the same sums as the step loop, without the loop: the server plays one ball a frame, and the
-    loop's small numpy calls cost about 1 ms a frame): the speed falls by deceleration * dt a step
-    down to 0, and each step moves the ball by dt times its speed after the step."""
+    """What `substeps` steps (a number, np.inf for all of them, or an array broadcast against the
+    balls' [...]) of rolling do to balls that are all on the ground, in closed form (the same sums
+    as the step loop, without the loop: the server plays one ball a frame, and the loop's small
+    numpy calls cost about 1 ms a frame): the speed falls by deceleration * dt a step down to 0,
+    and each step moves the ball by dt times its speed after the step."""
     speed = np.hypot(v[..., 0], v[..., 2])
     fall = deceleration * dt
     moving = np.minimum(np.floor(speed / fall), substeps) if fall > 0 else np.full_like(speed, substeps)

@@ -31,7 +31,7 @@ from .clip import BALL_RADIUS, FPS
 from .features import (ContactParams, ball_control_weight, ball_in_reach, decode_ball, decode_features,
                        feet_low, foot_ball_contacts)
 from .layout import Slices
-from .physics import advance_free_ball, roll_velocity
+from .physics import advance_free_ball, on_the_ground, resting_point, roll_velocity
 from ..skeleton import FOOT_JOINTS, Skeleton
 from ..skills import OFF_BALL_SKILLS, skills_among
 
@@ -79,6 +79,16 @@ ON_PITCH = BALL_RADIUS + 1e-3   # m: a ball centre this low lies on the pitch
 # 0.57 m ahead and 0.02 m to the right, which is the mid-line within the data's spread;
 # python_server/docs/ball-physics.md, "A new ball").
 NEW_BALL_AHEAD = 0.57
+# m from the pelvis (on the ground) beyond which a ball on the pitch that will come to rest there
+# (physics.resting_point) is out of play (`out_of_play`): between the furthest a dribble's ball of
+# the built-in data heads (29.5 m: the validation players' 13625 dribble frames with the ball on
+# the pitch, their resting points at the rolling deceleration played here) and the nearest a shot
+# of the data's range comes to rest from its striker once it lies on the pitch (40.8 m: 15-30 m/s,
+# 3-24 degrees up; python_server/docs/ball-physics.md, "A new ball", and
+# python_server/tools/ball_reach.py).
+OUT_OF_PLAY_DISTANCE = 35.0
+# m from the pelvis beyond which a ball anywhere, in the air too, is out of play: a pitch's length.
+PITCH_LENGTH = 105.0
 
 
 def foot_touches(joints: np.ndarray, ball: np.ndarray, params: ContactParams = ContactParams()) -> np.ndarray:
@@ -95,6 +105,21 @@ def lies_still(position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     """[...] bool: a ball at `position` moving at `velocity` ([..., 3]) lies on the pitch, slower
     than REST_SPEED."""
     return (np.asarray(position)[..., 1] <= ON_PITCH) & (np.linalg.norm(velocity, axis=-1) < REST_SPEED)
+
+
+def out_of_play(position: np.ndarray, velocity: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """[...] bool: the ball at `position` moving at `velocity` ([..., 3]) is gone for the player
+    whose pelvis is at `root` ([..., 3]): it lies at rest out of reach (`lies_still`, beyond the
+    control radius, where the model cannot touch it), or it is on the pitch and comes to rest
+    further than OUT_OF_PLAY_DISTANCE from the pelvis (physics.resting_point), or it is further
+    than PITCH_LENGTH from it, in the air or not. A ball still rolling towards a resting point
+    nearer than that is not given up."""
+    position, velocity, root = (np.asarray(value, np.float64) for value in (position, velocity, root))
+    reach = ball_in_reach(torch.from_numpy(position), torch.from_numpy(root)).numpy()
+    ground = np.linalg.norm((resting_point(position, velocity) - root)[..., [0, 2]], axis=-1)
+    away = np.linalg.norm((position - root)[..., [0, 2]], axis=-1)
+    heading_away = on_the_ground(position, velocity) & (ground > OUT_OF_PLAY_DISTANCE)
+    return (lies_still(position, velocity) & ~reach) | heading_away | (away > PITCH_LENGTH)
 
 
 def _capped(velocity: np.ndarray) -> np.ndarray:

@@ -4,8 +4,9 @@
 // `welcome.feel` holds, each number on a slider from 0 to three times its value, and says so.
 
 // What the page asks for in hello on top of the server's defaults: a player wants the ball back
-// after a shot, so the ball returns by itself once it has come to rest out of reach (the server's
-// default is "off", so that older clients and recordings play as they did; protocol 1.2).
+// after a shot, so the ball returns by itself once it is out of play (a shot's ball once it has
+// landed; the server's default is "off", so that older clients and recordings play as they did;
+// protocol 1.2).
 export const PAGE_FEEL = { ball_return: "auto" };
 
 // Presets as changes from the server's defaults; clamped to the schema's ranges before sending.

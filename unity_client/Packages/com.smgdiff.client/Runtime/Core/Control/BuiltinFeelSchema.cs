@@ -184,7 +184,7 @@ namespace SMGDiff.Core.Control
    ""auto""
   ],
   ""default"": ""off"",
-  ""help"": ""\""auto\"": once the ball has lain at rest out of reach for ball_return_delay, a new ball is put at the feet; \""off\"": a new ball only when the client asks (control.new_ball)."",
+  ""help"": ""\""auto\"": once the ball has been out of play for ball_return_delay (at rest out of reach, or on the pitch coming to rest over 35 m away, as a shot's ball once it lands), a new ball is put at the feet; \""off\"": a new ball only when the client asks (control.new_ball)."",
   ""since"": ""1.2""
  },
  {
@@ -194,7 +194,7 @@ namespace SMGDiff.Core.Control
   ""min"": 0.0,
   ""max"": 10.0,
   ""default"": 1.0,
-  ""help"": ""With ball_return \""auto\"": how long the ball must lie at rest out of reach before a new one is put at the feet."",
+  ""help"": ""With ball_return \""auto\"": how long the ball must be out of play before a new one is put at the feet."",
   ""since"": ""1.2""
  }
 ]";
