@@ -202,7 +202,7 @@ def test_the_sample_check_fails_on_a_drifted_or_extra_file_and_the_tool_repairs_
     extra.write_text("left behind", encoding="utf-8")
     result = subprocess.run(tool + ["--check"], capture_output=True, text=True)
     assert result.returncode == 1
-    assert "Samples~/Demo/Demo.unity is out of date" in result.stderr and "Samples~/Demo/Notes.txt is not part" in result.stderr
+    assert "Samples~/Demo/Demo.unity is out of date" in result.stderr and "Samples~/Demo/Notes.txt is not one of the files" in result.stderr
     assert subprocess.run(tool, capture_output=True, text=True).returncode == 0
     assert not extra.exists()
     assert "m_Name: SMGDiff Player" in (project / "Packages/com.smgdiff.client/Samples~/Demo/Demo.unity").read_text(encoding="utf-8")

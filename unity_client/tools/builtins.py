@@ -14,10 +14,11 @@ C# client keeps no ranges or skills of its own.
 
 Needs the smgdiff package importable (the repository's .venv, or PYTHONPATH=python_server/src).
 """
-import argparse
 import json
 import sys
 from pathlib import Path
+
+from generated import check_wanted, sync
 
 PROJECT = Path(__file__).resolve().parent.parent
 CONTROL = PROJECT / "Packages" / "com.smgdiff.client" / "Runtime" / "Core" / "Control"
@@ -62,26 +63,14 @@ def generated() -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is out of date")
-    args = parser.parse_args()
+    check = check_wanted(__doc__)
     try:
         files = generated()
     except ImportError as error:
         print(f"builtins.py: cannot import smgdiff ({error}); run it with the repository's .venv "
               "or PYTHONPATH=python_server/src", file=sys.stderr)
         return 2
-    stale = [path for path, text in files.items() if not path.exists() or path.read_text(encoding="utf-8") != text]
-    if args.check:
-        for path in stale:
-            print(f"{path.relative_to(PROJECT)} is out of date with the server's tables; run python3 unity_client/tools/builtins.py",
-                  file=sys.stderr)
-        return 1 if stale else 0
-    for path in stale:
-        path.write_text(files[path], encoding="utf-8")
-        print(f"wrote {path.relative_to(PROJECT)}")
-    return 0
+    return sync(files, check, PROJECT, "builtins.py", "the server's tables")
 
 
 if __name__ == "__main__":

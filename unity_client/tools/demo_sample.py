@@ -19,11 +19,11 @@ by git URL is read-only).
     python3 unity_client/tools/demo_sample.py           # write the sample
     python3 unity_client/tools/demo_sample.py --check   # exit 1 if the sample differs from what it would write
 """
-import argparse
 import re
 import sys
 from pathlib import Path
 
+from generated import check_wanted, sync
 from unity_meta import guid_of, meta_text
 
 PROJECT = Path(__file__).resolve().parent.parent
@@ -63,30 +63,10 @@ def generated() -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if the sample is out of date")
-    args = parser.parse_args()
+    check = check_wanted(__doc__)
     files = generated()
     present = {path for path in SAMPLE.rglob("*") if path.is_file()} if SAMPLE.exists() else set()
-    stale = sorted(path for path, text in files.items() if path not in present or path.read_text(encoding="utf-8") != text)
-    extra = sorted(present - set(files))
-    if args.check:
-        for path in stale:
-            print(f"{relative(path)} is out of date with the demo project; run python3 unity_client/tools/demo_sample.py",
-                  file=sys.stderr)
-        for path in extra:
-            print(f"{relative(path)} is not part of the generated sample; run python3 unity_client/tools/demo_sample.py",
-                  file=sys.stderr)
-        return 1 if stale or extra else 0
-    for path in stale:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(files[path], encoding="utf-8", newline="\n")
-        print(f"wrote {relative(path)}")
-    for path in extra:
-        path.unlink()
-        print(f"removed {relative(path)}")
-    return 0
+    return sync(files, check, PROJECT, "demo_sample.py", "the demo project", extra=sorted(present - set(files)))
 
 
 if __name__ == "__main__":

@@ -244,15 +244,10 @@ namespace SMGDiff.Unity
         }
 
         /// <summary>
-        /// In the editor, the repository's tests/recordings/ (where a recording becomes a CI test
-        /// once committed); in a player build, the player's data folder.
+        /// In the editor of the repository's demo project, the repository's tests/recordings/ (where
+        /// a recording becomes a CI test once committed); in a player build or any other project,
+        /// the persistent data folder (RecordingLocation).
         /// </summary>
-        public static string RecordingFolder()
-        {
-            string repository = Path.GetFullPath(Path.Combine(Application.dataPath, "..", ".."));
-            if (Application.isEditor && Directory.Exists(Path.Combine(repository, "tests")))
-                return Path.Combine(repository, "tests", "recordings");
-            return Path.Combine(Application.persistentDataPath, "recordings");
-        }
+        public static string RecordingFolder() => RecordingLocation.Folder(Application.dataPath, Application.isEditor, Application.persistentDataPath);
     }
 }
