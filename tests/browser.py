@@ -7,6 +7,7 @@ import re
 import shutil
 import subprocess
 import time
+import urllib.parse
 import urllib.request
 from contextlib import ExitStack
 
@@ -55,7 +56,8 @@ class Browser:
         self.drain = subprocess.Popen(["cat"], stdin=self.process.stderr, stdout=subprocess.DEVNULL)
 
     def open(self, url: str) -> "Page":
-        request = urllib.request.Request(f"{self.http}/json/new?{url}", method="PUT")
+        # escaped, so that a fragment (#token=...) is the page's and not cut off the request's
+        request = urllib.request.Request(f"{self.http}/json/new?{urllib.parse.quote(url, safe=':/?=&')}", method="PUT")
         with urllib.request.urlopen(request, timeout=30) as reply:
             target = json.loads(reply.read())
         return Page(target["webSocketDebuggerUrl"])

@@ -88,6 +88,12 @@ def test_wrong_tokens_from_one_address_are_throttled_on_every_transport(guarded_
         client.bye()
 
 
+@pytest.mark.parametrize("seconds", ["0", "-1"])
+def test_serve_refuses_a_token_retry_that_is_not_positive(tiny_model_dir, seconds, capsys):
+    assert main(["serve", "--model", str(tiny_model_dir), "--token", TOKEN, "--token-retry", seconds]) == 2
+    assert f"--token-retry must be positive, got {float(seconds)}" in capsys.readouterr().err
+
+
 def test_token_failures_hold_back_only_the_address_that_failed():
     failures = TokenFailures(retry_s=60.0, burst=2)
     assert failures.wait_s("10.0.0.1") == 0.0

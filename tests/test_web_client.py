@@ -21,6 +21,8 @@ from PIL import Image
 from browser import Browser
 from server_process import ServerProcess
 from smgdiff.cli import main
+from smgdiff.server.client import ClientError
+from smgdiff.server.protocol import TOKEN_BURST
 from smgdiff.skills import skill_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -352,6 +354,43 @@ def test_the_page_says_when_the_server_is_gone_keeps_running_and_reconnects(tiny
             second.stop(signal.SIGTERM)
     finally:
         tab.close()
+
+
+def test_a_throttled_hello_is_asked_again_after_the_backoff_and_the_page_gets_its_session(
+        tiny_model_dir, browser, tmp_path):
+    token, retry_s = "the-pages-token", 10.0
+    server = ServerProcess(tiny_model_dir, tmp_path / "guarded.log", "--token", token, "--token-retry", str(retry_s))
+    try:
+        for attempt in range(TOKEN_BURST):   # wrong tokens from this address, the page's too (127.0.0.1)
+            with server.connect("tcp") as client:
+                with pytest.raises(ClientError) as refused:
+                    client.hello(token=f"guess-{attempt}")
+                assert refused.value.code == "unauthorized"
+        tab = browser.open(f"http://127.0.0.1:{server.ports['ws']}/#token={token}")
+        try:
+            # its hello is held back (not acted on; the connection stays open) until one more
+            # wrong token would be allowed, retry_s after the last: the banner says so
+            tab.wait_for("window.smgdiff && window.smgdiff.state.status === 'throttled'", what="the hello held back")
+            assert tab.evaluate("window.smgdiff.state.welcome") is None
+            banner = tab.evaluate("document.getElementById('banner').textContent")
+            assert "too many wrong tokens from 127.0.0.1" in banner and "asking again in" in banner, banner
+            error = tab.evaluate("window.smgdiff.state.errors.find(e => e.code === 'rate_limited')")
+            assert error["fatal"] is False
+            # asked again after the wait the server named, on the same connection: the session opens
+            tab.wait_for("window.smgdiff.state.status === 'open' && window.smgdiff.state.pose !== null",
+                         timeout_s=60, what="the session after the throttle, and its frames")
+            assert tab.evaluate("document.getElementById('banner').hidden")
+            # it waited, rather than asking again and again while held back
+            assert tab.evaluate("window.smgdiff.state.errors.filter(e => e.code === 'rate_limited').length") <= 3
+            assert tab.evaluate("window.smgdiff.state.sessions") == 1
+            assert tab.errors() == []
+        finally:
+            tab.close()
+    finally:
+        log = server.stop(signal.SIGTERM)
+    assert log.count("opened for 'smgdiff-web") == 1 and "Traceback" not in log
+    connected = [line for line in log.splitlines() if line.split()[3:4] == ["ws"] and line.endswith("connected")]
+    assert len(connected) == 1, "one WebSocket: the hello went again on the connection it was refused on"
 
 
 def test_play_prints_the_pages_address_and_serves_it(tiny_model_dir, tmp_path):

@@ -6,7 +6,7 @@ import time
 import webbrowser
 
 from ..motion.cleanup import CleanupConfig
-from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS
+from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS, TOKEN_BURST, TOKEN_RETRY_S
 from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_no_cleanup, add_skill_guidance, \
     add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
@@ -52,6 +52,9 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
     parser.add_argument("--token", default=os.environ.get("SMGDIFF_TOKEN"),
                         help="shared secret clients must send in hello (default: $SMGDIFF_TOKEN); required "
                              "off loopback")
+    parser.add_argument("--token-retry", type=float, default=TOKEN_RETRY_S, metavar="SECONDS",
+                        help=f"after {TOKEN_BURST} wrong tokens from one address, one more per this many seconds; "
+                             f"a hello from it meanwhile gets rate_limited (default {TOKEN_RETRY_S:g})")
     parser.add_argument("--max-sessions", type=int, default=MAX_SESSIONS,
                         help=f"sessions at once; the next hello gets server_full (default {MAX_SESSIONS})")
     parser.add_argument("--max-pending", type=int, default=MAX_PENDING, metavar="N",
@@ -96,6 +99,7 @@ def run_serve(args, announce=None) -> int:
     settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
                               origins=tuple(args.origin), page=PAGE, token=args.token,
                               max_sessions=args.max_sessions, max_pending=args.max_pending, idle_timeout_s=args.idle_timeout,
+                              token_retry_s=args.token_retry,
                               max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every)
     settings.validate()   # before the model loads: a mistake in the options shows at once
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,

@@ -37,8 +37,8 @@ from ..control.controller import Controller, Engine, FrameChunk
 from ..control.feel import ControlFeel
 from ..errors import UserError
 from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_MESSAGE_BYTES, MAX_PENDING,
-                       MAX_SESSIONS, VERSION, Bye, Config, Configured, Control, Error, Frames, FramingError, Hello, Limits,
-                       Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
+                       MAX_SESSIONS, TOKEN_BURST, TOKEN_RETRY_S, VERSION, Bye, Config, Configured, Control, Error,
+                       Frames, FramingError, Hello, Limits, Message, ModelIds, Ping, Pong, ProtocolError, Ready, Reset, Timings, Trajectory,
                        build_welcome, encode_message, major, parse_client)
 from .transport import QUEUE_FULL, Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
 from .websocket import WebSocketEndpoint
@@ -50,8 +50,6 @@ READ_BUDGET = 4096       # reads per socket per tick, so a flood cannot hold bac
 MAX_WAITING = 64         # requests a connection may have waiting for their replies
 GENERATIONS_PER_ROUND = 1   # a session's share of a round: a longer control goes on next round
 MAX_WAIT_S = 0.25        # the loop wakes at least this often (stop signals, idle timeouts)
-TOKEN_BURST = 10         # wrong tokens an address may send at once ...
-TOKEN_RETRY_S = 2.0      # ... then one per this many seconds
 
 
 @dataclass
@@ -79,6 +77,8 @@ class ServerSettings:
                 raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
         if not self.idle_timeout_s > 0:
             raise UserError(f"--idle-timeout must be positive, got {self.idle_timeout_s}")
+        if not self.token_retry_s > 0:
+            raise UserError(f"--token-retry must be positive, got {self.token_retry_s}")
         for origin in self.origins:
             if not origin.startswith(("http://", "https://")) or origin.endswith("/"):
                 raise UserError(f"--origin {origin!r} must be a page's origin as a browser sends it: scheme, "

@@ -7,6 +7,7 @@ const STATUS_TEXT = {
   lost: () => "The connection to the server was lost; reconnecting…",
   restarted: () => "The server was restarted (or dropped the session): a new session began at the kick-off spot.",
   refused: (detail) => `The server refused the session: ${detail.code}: ${detail.message}`,
+  throttled: (detail) => `The server held back this hello (${detail.message}); asking again in ${detail.wait_s.toFixed(1)} s…`,
   open: () => "",
 };
 

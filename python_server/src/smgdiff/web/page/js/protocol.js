@@ -68,10 +68,20 @@ function floatArrays(value) {
 const RETRY_S = [0.5, 1, 2, 4];           // waits between reconnection tries, the last repeating
 const GIVE_UP = new Set(["version_mismatch", "unauthorized"]);   // refusals another try cannot mend
 
+// The wait a `rate_limited` hello asks for: the backoff's next step, or longer where the server's
+// message names a longer wait ("... try again in 1.9 s": the wrong-token throttle, PROTOCOL.md
+// section 7; the text is for people, so a message without it still gets the backoff).
+export function throttleWaitS(message, tries) {
+  const named = /try again in ([0-9]+(?:\.[0-9]+)?) s/.exec(message ?? "");
+  return Math.max(RETRY_S[Math.min(tries, RETRY_S.length - 1)], named ? Number(named[1]) : 0);
+}
+
 // Events (each a callback in `handlers`):
 //   status(state, detail): "connecting", "open" (welcome; detail.resumed), "restarted" (the server
 //     no longer had our session: a new one began), "lost" (will retry), "refused" (fatal error,
-//     detail.code), "unreachable" (no server answers; will retry)
+//     detail.code), "unreachable" (no server answers; will retry), "throttled" (the hello was
+//     answered rate_limited and not acted on: it is sent again on the same connection after
+//     detail.wait_s seconds; detail.message is the server's)
 //   message(message): every server message after the welcome, `error` included
 export class ServerLink {
   constructor(url, { seed = 0, feel, token, handlers = {}, WebSocketClass = WebSocket } = {}) {
@@ -88,6 +98,8 @@ export class ServerLink {
     this.closed = false;
     this.socket = null;
     this.retryTimer = null;
+    this.helloTimer = null;           // a throttled hello waiting to be sent again
+    this.throttles = 0;               // rate_limited hellos since the last welcome
   }
 
   emit(name, ...args) { if (this.handlers[name]) this.handlers[name](...args); }
@@ -107,7 +119,7 @@ export class ServerLink {
       this.tries = 0;
       this.welcome = null;
       this.sent.clear();
-      socket.send(encodeMessage(hello({ ...this.hello, resume: this.session ?? undefined })));
+      this.sendHello(socket);
     };
     socket.onmessage = (event) => this.receive(new Uint8Array(event.data));
     socket.onclose = () => {
@@ -118,6 +130,23 @@ export class ServerLink {
       this.emit("status", opened ? "lost" : "unreachable", { url: this.url });
       this.retry();
     };
+  }
+
+  sendHello(socket) {
+    socket.send(encodeMessage(hello({ ...this.hello, resume: this.session ?? undefined })));
+  }
+
+  // A hello answered rate_limited was not acted on and the connection stays open (PROTOCOL.md
+  // section 7): the same hello goes again on it after the backoff, as a full server is asked again.
+  helloThrottled(message) {
+    const socket = this.socket;
+    const wait = throttleWaitS(message.message, this.throttles++);
+    this.emit("status", "throttled", { wait_s: wait, message: message.message });
+    clearTimeout(this.helloTimer);
+    this.helloTimer = setTimeout(() => {
+      this.helloTimer = null;
+      if (!this.closed && this.socket === socket && socket.readyState === 1 && this.welcome === null) this.sendHello(socket);
+    }, wait * 1000);
   }
 
   retry() {
@@ -141,6 +170,7 @@ export class ServerLink {
       if (this.roundTrips.length > RTT_WINDOW) this.roundTrips.shift();
     }
     if (message.type === "welcome") {
+      this.throttles = 0;
       const restarted = this.session !== null && !message.resumed;
       this.welcome = message;
       this.session = message.session;
@@ -151,6 +181,8 @@ export class ServerLink {
       this.emit("status", "refused", { code: message.code, message: message.message });
       if (GIVE_UP.has(message.code)) this.closed = true;   // server_full and idle_timeout try again
       if (message.code === "idle_timeout") this.session = null;
+    } else if (message.type === "error" && message.code === "rate_limited" && this.welcome === null) {
+      this.helloThrottled(message);   // before the welcome the only request out is the hello
     }
     this.emit("message", message);
   }
@@ -176,6 +208,8 @@ export class ServerLink {
   close(forget = true) {
     this.closed = true;
     if (this.retryTimer !== null) { clearTimeout(this.retryTimer); this.retryTimer = null; }
+    clearTimeout(this.helloTimer);
+    this.helloTimer = null;
     if (this.ready) this.socket.send(encodeMessage(bye()));
     if (this.socket) this.socket.close();
     this.socket = null;
