@@ -8,7 +8,7 @@ import torch
 
 from smgdiff.data.soccerx import read_tree
 from smgdiff.data.synth.dataset import write_dataset
-from smgdiff.motion.ball_checks import (NEAR_FOOT_DISTANCE, ball_on_foot_share, free_flight_deviation,
+from smgdiff.motion.ball_checks import (NEAR_FOOT_DISTANCE, ball_on_foot_share, dribble_lead, free_flight_deviation,
                                       ghost_touches, near_foot, strike_figures, touch_distance,
                                       unexplained_velocity_change)
 from smgdiff.motion.clip import BALL_RADIUS, FPS
@@ -184,6 +184,35 @@ def test_strike_figures_of_a_constructed_strike_and_of_a_bent_one():
     assert all(math.isnan(values[2].item()) for values in figures.values())
 
 
+def facing(yaw: float, frames: int) -> torch.Tensor:
+    """(joints [1, frames, 24, 3], forward, left): a body at the origin facing `yaw` (atan2(x, z)),
+    its hips 20 cm apart (the left one on its left), its feet far off any ball."""
+    joints = body_away(1, frames)
+    forward = torch.tensor([math.sin(yaw), 0.0, math.cos(yaw)], dtype=torch.float64)
+    left = torch.tensor([math.cos(yaw), 0.0, -math.sin(yaw)], dtype=torch.float64)
+    joints[..., JOINT_INDEX["pelvis"], :] = torch.tensor([0.0, 0.9, 0.0], dtype=torch.float64)
+    joints[..., JOINT_INDEX["l_hip"], :] = joints[..., 0, :] + 0.1 * left
+    joints[..., JOINT_INDEX["r_hip"], :] = joints[..., 0, :] - 0.1 * left
+    return joints, forward, left
+
+
+@pytest.mark.parametrize("yaw", [0.0, 2.0])
+def test_the_dribble_lead_reads_the_ball_ahead_along_the_pelvis_heading_within_reach(yaw):
+    frames = 6
+    joints, forward, left = facing(yaw, frames)
+    # ahead 0.6, 0.8 and 0.4 m (beside by 0.3 m on one frame: only the part along the heading
+    # counts), behind by 0.5 m, 3 m ahead (beyond the control radius: not read), unknown
+    ahead = [0.6 * forward, 0.8 * forward + 0.3 * left, 0.4 * forward, -0.5 * forward, 3.0 * forward, 0.6 * forward]
+    ball = torch.stack([torch.tensor([0.0, BALL_RADIUS, 0.0], dtype=torch.float64) + offset for offset in ahead])[None]
+    known = torch.tensor([[True, True, True, True, True, False]])
+    joints[0, 2, JOINT_INDEX["r_foot"]] = at_ball(ball[0, 2].numpy())     # a foot at the ball on frame 2
+    lead = dribble_lead(joints, ball, known)
+    assert lead["lead"].item() == pytest.approx((0.6 + 0.8 + 0.4 - 0.5) / 4)
+    assert lead["at_touch"].item() == pytest.approx(0.4)
+    none = dribble_lead(joints, ball, torch.zeros_like(known))
+    assert none["lead"].isnan().all() and none["at_touch"].isnan().all()
+
+
 @pytest.fixture(scope="module")
 def builtin(tmp_path_factory):
     """(joints, ball, known, skills) of a tiny built-in set, its clips padded to one length with
@@ -229,3 +258,14 @@ def test_the_built_in_shots_strike_hard_fly_straight_off_a_planted_foot(builtin)
     assert (figures["contact_frames"][shots] >= 1).all()
     for skill in ("dribble", "stand", "move"):
         assert not struck[torch.tensor([s == skill for s in skills])].any(), skill
+
+
+def test_the_built_in_dribbles_keep_the_ball_ahead_of_the_body(builtin):
+    joints, ball, known, skills = builtin
+    lead = dribble_lead(joints, ball, known)
+    dribbles = [i for i, skill in enumerate(skills) if skill == "dribble"]
+    assert dribbles
+    for item in dribbles:     # 0.61 m on the built-in set's validation players, 0.51 m at a touch
+        assert 0.3 < lead["lead"][item].item() < 0.9 and 0.3 < lead["at_touch"][item].item() < 0.8
+    assert np.mean([lead["lead"][i].item() - lead["at_touch"][i].item() for i in dribbles]) > 0, \
+        "between touches the ball runs on ahead of where the foot meets it"

@@ -413,3 +413,19 @@ def test_eval_ball_prints_every_rule_and_the_datas_ball_has_no_ghost(tiny_model_
                                     "touches ball, CGM to the played ball", "touches ball, w/o CGM"}
     for name in ("Ground truth", "touches ball (default)"):   # the data's ball obeys its physics; touches by construction
         assert figures["rows"][name]["figures"]["ghost_touch_rate"]["value"] == 0.0, name
+
+
+def test_eval_ball_reads_the_dribble_lead_with_its_interval(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
+    # the tiny set's train players hold its dribble (its validation player has none)
+    assert main(["eval", "ball", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator",
+                 str(evaluator_dir), "--split", "train", "--subset", "2", "--json", str(tmp_path / "ball.json")]) == 0
+    header = next(line for line in capsys.readouterr().out.splitlines() if "Ghost touches (% frames)" in line)
+    assert "Dribble lead (m)" in header and "Lead at a touch (m)" in header
+    figures = json.loads((tmp_path / "ball.json").read_text())
+    assert any("dribble" in name for name in figures["names"]), figures["names"]
+    truth = figures["rows"]["Ground truth"]["figures"]
+    for metric in ("dribble_lead", "dribble_lead_at_touch"):   # the data's dribbler keeps the ball ahead
+        lead = truth[metric]
+        assert 0.3 < lead["value"] < 0.9 and lead["low"] <= lead["value"] <= lead["high"], (metric, lead)
+    assert "vs_baseline" in figures["rows"]["carried ball"]["figures"]["dribble_lead"]
+

@@ -105,7 +105,7 @@ def test_the_report_measures_how_fast_the_ball_flies_near_a_shot():
     shot_late = ["dribble"] * 20 + ["shoot"] * 5 + ["dribble"] * 35      # struck 15 frames after the shot
     figures = measure(frames_of(joints, ball, shot_late), budget_ms=33.3)
     assert figures["shot_ball_speed_m_s"] == pytest.approx(18.0)
-    never = measure(frames_of(joints, ball[:30], ["dribble"] * 10 + ["shoot"] * 20), budget_ms=33.3)
+    never = measure(frames_of(joints[:30], ball[:30], ["dribble"] * 10 + ["shoot"] * 20), budget_ms=33.3)
     assert never["shot_ball_speed_m_s"] == pytest.approx(3.0)           # a shot that never struck
     assert measure(frames_of(joints, ball, ["dribble"] * frames), budget_ms=33.3)["shot_ball_speed_m_s"] is None
     check = lambda figures: check_assertions(Assertions(min_shot_ball_speed_m_s=8.0), figures)[0]["passed"]  # noqa: E731
@@ -142,6 +142,32 @@ def test_the_report_reads_the_ball_physics_of_the_served_frames():
     assert all(check["passed"] for check in check_assertions(wanted, straight))
     failed = {check["assertion"] for check in check_assertions(wanted, bent) if not check["passed"]}
     assert failed == {"max_ghost_touches", "max_flight_deviation_m", "max_strike_bend_deg"}
+
+
+def test_the_report_reads_the_dribbles_lead_ahead_of_the_pelvis():
+    """A body running along +x (its hips across z) with the ball 0.7 m ahead on its dribble frames
+    and a foot at the ball on every fourth of them (0.5 m ahead there), then standing with the ball
+    behind: the lead reads the dribble frames only; without a dribble there is none."""
+    from smgdiff.skeleton import JOINT_INDEX
+    frames = 40
+    joints = np.full((frames, 24, 3), 0.0)
+    joints[:, :, 0] = np.arange(frames)[:, None] * 0.1
+    joints[:, JOINT_INDEX["pelvis"], 1] = 0.9
+    joints[:, JOINT_INDEX["l_hip"]] = joints[:, 0] + [0.0, 0.0, -0.1]     # facing +x: the left hip at -z
+    joints[:, JOINT_INDEX["r_hip"]] = joints[:, 0] + [0.0, 0.0, 0.1]
+    for foot in ("l_ankle", "r_ankle", "l_foot", "r_foot"):
+        joints[:, JOINT_INDEX[foot]] = joints[:, 0] + [0.0, -0.88, 0.5]   # feet off the ball but for touches
+    ball = joints[:, 0] + [0.7, -0.79, 0.0]
+    touches = np.arange(0, 30, 4)
+    ball[touches] = joints[touches, 0] + [0.5, -0.79, 0.0]
+    joints[touches, JOINT_INDEX["r_foot"]] = ball[touches] - [0.13, 0.0, 0.0]
+    ball[30:] = joints[30:, 0] + [-1.0, -0.79, 0.0]                        # behind, standing
+    skills = ["dribble"] * 30 + ["stand"] * 10
+    figures = measure(frames_of(joints, ball, skills), budget_ms=33.3)
+    assert figures["dribble_lead_m"] == pytest.approx((0.7 * (30 - len(touches)) + 0.5 * len(touches)) / 30, abs=1e-3)
+    assert figures["dribble_lead_at_touch_m"] == pytest.approx(0.5, abs=1e-3)
+    standing = measure(frames_of(joints, ball, ["stand"] * frames), budget_ms=33.3)
+    assert standing["dribble_lead_m"] is None and standing["dribble_lead_at_touch_m"] is None
 
 
 def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):

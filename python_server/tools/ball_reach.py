@@ -12,12 +12,16 @@ The figures behind the out-of-play rule of the automatic ball return
 - the shots: each of those players' shots carried on by free-ball physics from its release until
   it lies on the pitch, and the corners of the generator's range (15-30 m/s, 0.06-0.42 rad up):
   the frames from the strike until then, and how far from the striker it then comes to rest;
+- with --lead: the data's dribble lead (smgdiff.motion.ball_checks.dribble_lead) on the segments
+  `smgdiff eval ball` scores (the same --subset and seed, the same bootstrap): its data row's
+  figure without running a model;
 - with --model: a scripted session through the controller (dribble 2 s ahead, shoot 1.5 s, then
   stand; seed 0, ball_return "auto"): the strike, the first frame the ball is out of play, the
   frame the new ball shows, and the frame the rule before (only a ball at rest out of reach) would
   have started the delay on.
 
     PYTHONPATH=python_server/src .venv/bin/python python_server/tools/ball_reach.py
+    PYTHONPATH=python_server/src .venv/bin/python python_server/tools/ball_reach.py --lead --subset 90
     PYTHONPATH=python_server/src .venv/bin/python python_server/tools/ball_reach.py --model models/demo
 """
 import argparse
@@ -127,6 +131,25 @@ def data_figures(data: Path, split: str, out=print) -> None:
         f"{elevations[nearest]:.2f} rad); OUT_OF_PLAY_DISTANCE is {OUT_OF_PLAY_DISTANCE} m")
 
 
+def lead_figures(data: Path, split: str, subset: int | None, out=print) -> None:
+    from smgdiff.data.soccerx import read_tree
+    from smgdiff.data.splits import load_split
+    from smgdiff.data.windows import PAST
+    from smgdiff.eval.harness import SEGMENT_FRAMES, segment_conditions
+    from smgdiff.eval.intervals import mean_interval, resamples
+    from smgdiff.eval.scoring import BOOTSTRAP_SEED, RESAMPLES, dribble_figures, physics_path
+    clips = load_split(data, read_tree(data, progress=False).clips).group(split)
+    conditions = segment_conditions(clips, SEGMENT_FRAMES, subset, seed=0)
+    figures = dribble_figures(conditions.skill, *physics_path(conditions.features, conditions.skeleton,
+                                                              conditions.ball_path, PAST))
+    indices = resamples(len(conditions.skill), RESAMPLES, BOOTSTRAP_SEED)
+    dribbles = int((~figures["dribble_lead"].isnan()).sum())
+    line = ", ".join(f"{name} {interval.value:.3f} [{interval.low:.3f}, {interval.high:.3f}] m"
+                     for name, interval in ((name, mean_interval(values, indices)) for name, values in figures.items()))
+    out(f"the data's dribble lead on {len(conditions)} segments of the {split} players "
+        f"({dribbles} dribbles; `smgdiff eval ball --split {split} --subset {subset or 0}` scores the same): {line}")
+
+
 def first_run_end(flags: list[bool], frames: int) -> int | None:
     """The first frame that ends `frames` consecutive True flags, or None."""
     run = 0
@@ -188,11 +211,17 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=Path("data/builtin"), help="the built-in set (default: %(default)s)")
     parser.add_argument("--split", default="validation", choices=("train", "validation", "test"),
                         help="whose clips (default: %(default)s: every choice is made on them)")
+    parser.add_argument("--lead", action="store_true", help="also the data's dribble lead on eval ball's segments")
+    parser.add_argument("--subset", type=int, default=90,
+                        help="with --lead: segments, drawn evenly over the skills, as eval ball's --subset "
+                             "(default: %(default)s; 0: every one)")
     parser.add_argument("--model", type=Path, help="also play the scripted session on this model directory")
     parser.add_argument("--delay", type=float, default=1.0, help="ball_return_delay, s (default: %(default)s)")
     args = parser.parse_args(argv)
     try:
         data_figures(args.data, args.split)
+        if args.lead:
+            lead_figures(args.data, args.split, args.subset or None)
         if args.model:
             served_figures(args.model, args.delay)
     except UserError as error:

@@ -89,7 +89,8 @@ def register(commands):
                     "(smgdiff.motion.played_ball: 'touches', the default: free-ball physics always moves the "
                     "ball and the model only touches it where a foot is at it; 'carried': the model's own ball "
                     "while it has it), with the same noise, and print the motion's headline figures and the ball "
-                    "physics checks (ghost touches, bent flights, ball on foot per skill, strikes), each with its "
+                    "physics checks (ghost touches, bent flights, ball on foot per skill, strikes, the dribble's lead "
+                    "ahead of the pelvis), each with its "
                     "95% interval and a mark where the paired difference from the default rule excludes 0, and "
                     "the ms the rule adds per generation. Options go after `ball`.",
         epilog="Example: smgdiff eval ball --split validation --subset 120")

@@ -25,7 +25,9 @@ PHYSICS_COLUMNS = (("Ghost touches (% frames)", "ghost_touch_rate", "percent2"),
                    ("Strike contact (frames)", "strike_contact_frames", "{:.1f}"),
                    ("Release speed (m/s)", "strike_release_speed", "{:.1f}"),
                    ("Flight bend (°)", "strike_flight_bend", "{:.1f}"),
-                   ("Support foot (m/s)", "strike_support_foot_speed", "{:.2f}"))
+                   ("Support foot (m/s)", "strike_support_foot_speed", "{:.2f}"),
+                   ("Dribble lead (m)", "dribble_lead", "{:.2f}"),
+                   ("Lead at a touch (m)", "dribble_lead_at_touch", "{:.2f}"))
 CONTACT_COLUMNS = (("Contact err (cm)", "contact_error", "cm"), ("Foot on ball (label rule)", "ball_touch_share", "percent"),
                    ("Foot penetration (cm)", "foot_penetration", "cm2"),
                    ("Ball penetration (cm)", "ball_penetration", "cm2"), ("Ball accel (m/s²)", "ball_acceleration", "{:.1f}"),

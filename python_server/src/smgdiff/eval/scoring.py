@@ -63,6 +63,27 @@ def per_item_windows(measure, windows: WindowSet, items: int, *tensors: torch.Te
                          else math.nan for i in range(items)], dtype=torch.float64)
 
 
+def physics_path(motion: torch.Tensor, skeleton: Skeleton, ball_path: torch.Tensor | None, given: int = 10):
+    """(joints [N, F', 24, 3], ball [N, F', 3], known [N, F'], float64) the ball checks
+    (smgdiff.motion.ball_checks) read of `motion` [N, F, 160]: from the last given frame on (the
+    first generated frame's change of velocity needs the frame before it), the ball `ball_path`
+    (NaN where not known; None: the features' ball, known only within the control radius)."""
+    first = max(given - 1, 0)
+    path = decode_features(motion[:, first:], skeleton)
+    ball = (ball_path[:, first:] if ball_path is not None else path.ball).double()
+    known = torch.isfinite(ball).all(dim=-1)
+    return path.joints.double(), torch.nan_to_num(ball), known
+
+
+def dribble_figures(skill: torch.Tensor, joints: torch.Tensor, ball: torch.Tensor, known: torch.Tensor) -> dict:
+    """{"dribble_lead", "dribble_lead_at_touch"}: ball_checks.dribble_lead of the items [N] played
+    as a dribble (`skill` [N]), NaN for the others."""
+    lead = ball_checks.dribble_lead(joints, ball, known)
+    dribbles = skill == SKILL_INDEX["dribble"]
+    return {f"dribble_{name}": torch.where(dribbles, value, torch.full_like(value, math.nan))
+            for name, value in (("lead", lead["lead"]), ("lead_at_touch", lead["at_touch"]))}
+
+
 def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, windows: WindowSet,
                 wished: torch.Tensor, ball_path: torch.Tensor | None, other_windows: torch.Tensor | None = None,
                 given: int = 10) -> ItemScores:
@@ -78,13 +99,7 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
     joints, ball, known = decoded.joints, decoded.ball, decoded.ball_known
     trajectory = trajectory_from_features(motion)[:, given:]
     target = wished[:, given:]
-    # The physics checks see the ball from the last given frame on: the first generated frame's
-    # change of velocity needs the frame before it.
-    first = max(given - 1, 0)
-    path = decode_features(motion[:, first:], skeleton)
-    path_ball = (ball_path[:, first:] if ball_path is not None else path.ball).double()
-    path_known = torch.isfinite(path_ball).all(dim=-1)
-    path_ball, path_joints = torch.nan_to_num(path_ball), path.joints.double()
+    path_joints, path_ball, path_known = physics_path(motion, skeleton, ball_path, given)
     ghost, checked = ball_checks.ghost_touches(path_joints, path_ball, path_known)
     flight = ball_checks.free_flight_deviation(path_joints, path_ball, path_known)
     strikes = ball_checks.strike_figures(path_joints, path_ball, path_known)
@@ -115,6 +130,7 @@ def score_items(motion: torch.Tensor, skill: torch.Tensor, skeleton: Skeleton, w
         "touch_distance": ball_checks.touch_distance(path_joints, path_ball, path_known),
         **{f"strike_{name}": torch.where(shots, value.double(), torch.full_like(value.double(), math.nan))
            for name, value in strikes.items()},
+        **dribble_figures(skill, path_joints, path_ball, path_known),
     }
     counts = {"contact_events": sum(events for _, events in contacts),
               "ghost_touches": int(ghost.nansum()), "checked_frames": int(checked.nansum()),

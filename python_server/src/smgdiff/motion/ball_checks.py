@@ -20,7 +20,7 @@ import torch
 
 from .clip import BALL_RADIUS, FPS
 from .physics import advance_free_ball
-from ..skeleton import FOOT_JOINTS
+from ..skeleton import FOOT_JOINTS, JOINT_INDEX
 from .contact import TOE_JOINTS
 
 # A foot joint this far from the ball's surface (m) is at the ball: it counts every touch of the
@@ -45,6 +45,9 @@ FIT_STEPS = 3
 STRIKE_SPEED_RISE = 8.0
 # m/s: below this horizontal speed the ball has no direction of travel to bend.
 MOVING_SPEED = 0.5
+# m: the control radius (smgdiff.motion.features.ball_control_weight): a ball further from the
+# pelvis is not being dribbled, so the dribble lead reads only frames within it.
+LEAD_RADIUS = 2.0
 
 
 def _known_positions(ball: torch.Tensor, known: torch.Tensor) -> np.ndarray:
@@ -304,3 +307,38 @@ def strike_figures(joints: torch.Tensor, ball: torch.Tensor, known: torch.Tensor
             figures["flight_bend"][item] = _horizontal_angle(velocities[item, strike + 1], last_free)
         figures["support_foot_speed"][item] = np.linalg.norm(support_step[[0, 2]]) * FPS / 2
     return {name: _per_item(values) for name, values in figures.items()}
+
+
+def _ahead_of_pelvis(joints: torch.Tensor, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """([N, T] m the ball lies ahead of the pelvis along the body's heading, [N, T] m between
+    them on the ground). The heading is the ground direction square to the hip line (from the
+    right hip to the left, turned a quarter to the front), as the pelvis faces."""
+    joints = joints.detach().to("cpu", torch.float64).numpy()
+    across = joints[..., JOINT_INDEX["l_hip"], :] - joints[..., JOINT_INDEX["r_hip"], :]
+    forward = np.stack([-across[..., 2], np.zeros_like(across[..., 0]), across[..., 0]], axis=-1)
+    forward /= np.maximum(np.linalg.norm(forward, axis=-1, keepdims=True), 1e-9)
+    offset = positions - joints[..., JOINT_INDEX["pelvis"], :]
+    offset[..., 1] = 0.0
+    return (offset * forward).sum(axis=-1), np.linalg.norm(offset, axis=-1)
+
+
+def dribble_lead(joints: torch.Tensor, ball: torch.Tensor, known: torch.Tensor,
+                 radius: float = LEAD_RADIUS, distance: float = NEAR_FOOT_DISTANCE) -> dict[str, torch.Tensor]:
+    """How far ahead of the body a dribble keeps its ball, per item, metres (call it on dribble
+    items; NaN where an item has no frame to read):
+    - lead: the mean, over the known frames with the ball within `radius` of the pelvis on the
+      ground, of the ball's distance ahead of the pelvis along the body's heading. The figure for
+      a ball pushed ahead: between touches the ball runs on ahead of the feet (0.61 m on the data's
+      validation dribbles), and a ball that wanders close to the body, or falls behind it, reads less;
+    - at_touch: the same mean over those frames with a foot at the ball (`near_foot`). That is
+      where the foot meets the ball, so it reads the stride more than the push (0.51 m on the data).
+    The heading is the pelvis's own (square to the hip line), not the direction of travel."""
+    positions = _known_positions(ball, known)
+    ahead, apart = _ahead_of_pelvis(joints, positions)
+    read = np.isfinite(ahead) & (apart <= radius)
+    touching = read & (_nearest_gap(joints, positions) <= distance)
+
+    def mean(where):
+        counts = where.sum(axis=1)
+        return _per_item(np.where(counts > 0, np.where(where, ahead, 0.0).sum(axis=1) / np.maximum(counts, 1), np.nan))
+    return {"lead": mean(read), "at_touch": mean(touching)}

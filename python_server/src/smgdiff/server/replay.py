@@ -6,7 +6,7 @@ at contact events (the evaluation's own metrics), the skills played, how far the
 the fastest the ball flew while a shot was played or within a second after (a shot that never
 strikes leaves it at dribbling pace), the evaluation's ball physics checks on the served ball
 (smgdiff.motion.ball_checks: ghost touches, free-flight deviation, ball on a foot, the strongest
-strike's speed and flight bend), and each of the recording's assertions with what was measured.
+strike's speed and flight bend, the dribble's lead ahead of the pelvis), and each of the recording's assertions with what was measured.
 `passed` is false when an assertion fails. The ball's figures are read between resets and new
 balls (`control.new_ball`, the feel's ball_return): a new ball is a new ball, not a touch.
 """
@@ -142,7 +142,21 @@ def measure(played: Played, budget_ms: float) -> dict:
         "shot_ball_speed_m_s": None if shot_speed is None else round(shot_speed, 2),
         "new_balls": list(played.new_balls),
         **_pooled_physics(physics),
+        **_dribble_lead(joints, ball, played.skills),
     }
+
+
+def _dribble_lead(joints: np.ndarray, ball: np.ndarray, skills: list[str]) -> dict:
+    """The evaluation's dribble lead (ball_checks.dribble_lead) over the frames played as a dribble:
+    how far ahead of the pelvis the ball runs, on every such frame with the ball within the control
+    radius and at a foot's touch; None without one."""
+    dribbling = torch.tensor([skill == "dribble" for skill in skills], dtype=torch.bool)
+    if not len(ball) or not bool(dribbling.any()):
+        return {"dribble_lead_m": None, "dribble_lead_at_touch_m": None}
+    lead = ball_checks.dribble_lead(torch.from_numpy(joints).double()[None], torch.from_numpy(ball).double()[None],
+                                    dribbling[None])
+    return {"dribble_lead_m": _rounded(float(lead["lead"][0]), 3),
+            "dribble_lead_at_touch_m": _rounded(float(lead["at_touch"][0]), 3)}
 
 
 def _ball_physics(joints: torch.Tensor, ball: torch.Tensor) -> dict:
@@ -261,7 +275,8 @@ def summary_lines(report: dict) -> list[str]:
              f"  ball physics: {report['ghost_touches']} ghost touches in {report['ghost_checked_frames']} frames "
              f"checked, largest free-flight deviation {report['flight_deviation_m']} m over "
              f"{report['flight_stretches']} flights, ball on a foot {report['ball_on_foot']}, strike {strike}, each "
-             f"ball's strike {report['strikes_m_s']} m/s"]
+             f"ball's strike {report['strikes_m_s']} m/s, dribble lead {report['dribble_lead_m']} m "
+             f"({report['dribble_lead_at_touch_m']} m at a touch)"]
     for check in report["assertions"]:
         verdict = "ok  " if check["passed"] else "FAIL"
         lines.append(f"  {verdict} {check['assertion']}: expected {check['expected']}, measured {check['measured']}")
