@@ -177,7 +177,7 @@ def test_bench_server_prints_a_row_per_client_count(tiny_model_dir, capsys):
     rows = [line.split() for line in printed.splitlines() if line.strip()[:1].isdigit()]
     assert [row[0] for row in rows] == ["1", "3"]
     assert all(row[1] == "eager" and int(row[2]) > 0 for row in rows)   # the path; controls answered
-    assert float(rows[1][-2]) > 1.0                      # three clients share generation batches
+    assert float(rows[1][-3]) > 1.0                      # three clients share generation batches
 
 
 def test_bench_transports_prints_a_row_per_transport(tiny_model_dir, capsys):

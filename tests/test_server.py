@@ -25,19 +25,22 @@ TOKEN = "s3cret"
 IDLE_S = 2.0          # the strict server's idle timeout
 
 
-@pytest.fixture(scope="module")
-def server(tiny_model_dir, tmp_path_factory):
+# Every test of a server runs against the in-process server and one with two worker processes:
+# the front answers every protocol error the same way whichever holds the sessions.
+@pytest.fixture(scope="module", params=["1", "2"], ids=lambda workers: f"workers{workers}")
+def server(tiny_model_dir, tmp_path_factory, request):
     process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("server") / "serve.log",
-                            "--max-message-bytes", str(LIMIT))
+                            "--max-message-bytes", str(LIMIT), "--workers", request.param)
     yield process
     log = process.stop(signal.SIGTERM)
     assert "Traceback" not in log, "bad input must never reach the server's exception handler"
 
 
-@pytest.fixture(scope="module")
-def strict_server(tiny_model_dir, tmp_path_factory):
+@pytest.fixture(scope="module", params=["1", "2"], ids=lambda workers: f"workers{workers}")
+def strict_server(tiny_model_dir, tmp_path_factory, request):
     process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("strict") / "serve.log",
-                            "--max-message-bytes", str(LIMIT), "--token", TOKEN, "--max-sessions", "2", "--idle-timeout", str(IDLE_S))
+                            "--max-message-bytes", str(LIMIT), "--token", TOKEN, "--max-sessions", "2", "--idle-timeout", str(IDLE_S),
+                            "--workers", request.param)
     yield process
     process.stop(signal.SIGINT)
 

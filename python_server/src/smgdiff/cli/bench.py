@@ -2,7 +2,7 @@
 from pathlib import Path
 
 from ..bench.model import DEFAULT_PATHS, run_model_bench
-from ..bench.server import FLOOD_KINDS, run_server_bench
+from ..bench.server import DEFAULT_LEAD, FLOOD_KINDS, run_server_bench
 from ..bench.soak import BAD_EVERY_S, RECONNECT_S, run_soak_bench, write_report
 from ..bench.train import STAGES, run_train_bench
 from ..bench.transports import run_transport_bench
@@ -94,12 +94,23 @@ def register_server(bench_commands):
                         help="run every row beside one more client that floods: 'controls' pipelines one-frame "
                              "controls, 'frames' 45-frame ones, as fast as the server takes them; compare the "
                              "rows' round trips with a run without it (the server's fairness)")
+    server.add_argument("--lead", metavar="FRAMES", type=int, default=DEFAULT_LEAD,
+                        help="frames of playback each client keeps queued, for its late frames: frame k plays "
+                             f"(k + FRAMES)/30 s after the client asked for its first (default {DEFAULT_LEAD}, "
+                             "the Unity client's most)")
+    server.add_argument("--workers", metavar="N", type=int, default=None,
+                        help="passed on to the server: its worker processes (default: the server's default)")
+    server.add_argument("--test-generation-delay", type=float, default=0.0, metavar="MS",
+                        help="passed on to the server: every generation takes this many ms longer, as on a "
+                             "slower machine (default 0; to see late frames appear)")
     server.set_defaults(run=run_server)
 
 
 def run_server(args) -> int:
     if min(args.clients) < 1 or args.seconds <= 0:
         raise UserError("--clients must be at least 1 and --seconds positive")
+    if args.lead < 0:
+        raise UserError(f"--lead must be 0 or more frames, got {args.lead}")
     device = check_device(args)
     threads = apply_threads(args)
     if not (args.model / "motion.pt").is_file():
@@ -107,7 +118,10 @@ def run_server(args) -> int:
     run_server_bench(args.model, args.clients, args.seconds, args.transport, threads, not args.no_guidance,
                      executions=executions(args, device),
                      flood_kind=args.flood, device=device,
-                     cuda_graphs=args.cuda_graphs == "on")
+                     cuda_graphs=args.cuda_graphs == "on", lead=args.lead,
+                     server_options=(("--test-generation-delay", f"{args.test_generation_delay:g}")
+                                     if args.test_generation_delay else ())
+                     + (("--workers", str(args.workers)) if args.workers is not None else ()))
     return 0
 
 

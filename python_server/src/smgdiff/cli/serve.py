@@ -4,12 +4,16 @@ import os
 import sys
 import time
 import webbrowser
+from functools import partial
 
+from ..errors import UserError
 from ..motion.cleanup import CleanupConfig
 from ..server.protocol import IDLE_TIMEOUT_S, MAX_MESSAGE_BYTES, MAX_PENDING, MAX_SESSIONS, TOKEN_BURST, TOKEN_RETRY_S
 from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_no_cleanup, add_skill_guidance, \
     add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
+
+DEFAULT_WORKERS = 1   # measured: python_server/docs/performance.md, "Worker processes"
 
 
 def register(commands):
@@ -71,8 +75,16 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
     add_no_cleanup(parser, "send")
     add_ball_rule(parser)
     add_threads(parser)
+    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS, metavar="N",
+                        help="worker processes that play the sessions, each with its own model and sessions "
+                             "(sticky: a session stays on its worker), so generations run on N cores at once; "
+                             f"0 or 1: all in this process (default {DEFAULT_WORKERS}; "
+                             "python_server/docs/performance.md has the measurements)")
     parser.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
                         help="seconds between tick statistics log lines (default 10)")
+    parser.add_argument("--test-generation-delay", type=float, default=0.0, metavar="MS",
+                        help="for tests and benchmarks only: every generation call takes this many milliseconds "
+                             "longer, as on a slower machine (default 0)")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info",
                         help="logging detail (default info)")
 
@@ -90,20 +102,41 @@ def run_play(args) -> int:
 
 
 def run_serve(args, announce=None) -> int:
-    from ..control.controller import Control, Engine
     from ..server.server import Server, ServerSettings
     from ..web import PAGE
 
     device = check_device(args)
-    apply_threads(args)
     settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
                               origins=tuple(args.origin), page=PAGE, token=args.token,
                               max_sessions=args.max_sessions, max_pending=args.max_pending, idle_timeout_s=args.idle_timeout,
                               token_retry_s=args.token_retry,
                               max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every)
     settings.validate()   # before the model loads: a mistake in the options shows at once
+    if args.test_generation_delay < 0:
+        raise UserError(f"--test-generation-delay must be 0 or more milliseconds, got {args.test_generation_delay:g}")
+    if args.workers < 0:
+        raise UserError(f"--workers must be 0 or more, got {args.workers}")
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(levelname)-7s %(message)s")
+    log = logging.getLogger("smgdiff.server")
+    if args.workers >= 2:
+        from ..server.workers import WorkerPool
+        began = time.perf_counter()
+        log.info("starting %d worker processes, each with its own model", args.workers)
+        engine = WorkerPool(args.workers, partial(load_engine, args, device), args.log_level.upper())
+        log.info("%d workers ready in %.1f s", args.workers, time.perf_counter() - began)
+    else:
+        engine = load_engine(args, device)
+    server = Server(engine, settings)
+    server.run(on_ready=announce)   # `play` prints the page's address once the server can be stopped
+    return 0
+
+
+def load_engine(args, device: str):
+    """The engine `args` ask for, warmed up (in this process, or in each worker process)."""
+    from ..control.controller import Control, Engine
+
+    apply_threads(args)
     log = logging.getLogger("smgdiff.server")
     began = time.perf_counter()
     engine = Engine.load(args.model, execution=executions(args, device)[0], guidance=contact_guidance(args),
@@ -120,8 +153,10 @@ def run_serve(args, announce=None) -> int:
     # for every skill at batch 1 before the first client does.
     for skill in SKILLS:
         engine.new_controller().step(Control((0.0, 1.0), 0.5, skill))
+    engine.generation_delay_s = args.test_generation_delay / 1000.0
+    if engine.generation_delay_s:
+        log.warning("every generation is slowed by %g ms (--test-generation-delay: for tests and benchmarks)",
+                    args.test_generation_delay)
     log.info("model %s loaded and warmed up (one generation of each skill, %s on %s) in %.1f s", args.model,
              pipeline.execution, device, time.perf_counter() - began)
-    server = Server(engine, settings)
-    server.run(on_ready=announce)   # `play` prints the page's address once the server can be stopped
-    return 0
+    return engine

@@ -11,7 +11,9 @@ Per generation (all in the canonical frame of the last frame played):
   -> motion denoiser (+ contact guidance) -> 45 frames, back in the world -> motion cleanup
   (smgdiff.motion.cleanup: seam inertialization, pose and ball smoothing, foot lock), whose state
   (which toe is pinned where) carries on from the last frame played.
-A generation falls due after `feel.apply_frames` frames, when the 45 frames run out, or at once
+A generation falls due after `feel.apply_frames` frames (the first after a start or reset
+`phase` frames later: the server spreads sessions that start together over its ticks), when the
+45 frames run out, or at once
 on a sharp input change (a new skill, a large turn, a jump in intensity). A shot's wished run
 brakes into the strike over `feel.shot_brake` seconds, from the frame the shot began or, when
 the ball was out of reach then, from the first generation that has it in reach: the model
@@ -152,6 +154,7 @@ class _Generation:
     trajectory: dict
     cleanup: CleanupResult | None   # its cleanup (the foot lock before and after each frame)
     played: int = 0
+    later: int = 0                  # frames it plays beyond feel.apply_frames (the controller's phase)
 
 
 @dataclass
@@ -166,9 +169,12 @@ class _Output:
 class Controller:
     """One player. Create it with `Engine.new_controller`."""
 
-    def __init__(self, engine: "Engine", seed: int = 0, feel: ControlFeel | None = None):
+    def __init__(self, engine: "Engine", seed: int = 0, feel: ControlFeel | None = None, phase: int = 0):
+        """`phase`: the first generation after a start or reset plays this many frames more before
+        the next falls due (0: none), so that players started together regenerate in different ticks."""
         self.engine = engine
         self.feel = feel or ControlFeel()
+        self.phase = phase
         self.unplayable_generations = 0    # generations refused as not finite (Engine.generate), ever
         self.reset(seed)
 
@@ -182,6 +188,7 @@ class Controller:
                                  self.engine.skeleton, self.engine.ball_rule)
         self.frame = 0
         self.generation: _Generation | None = None
+        self._phase_left = self.phase      # for the first generation from here
         self.control = Control((0.0, 0.0), 0.0, "stand")
         self.playing_skill = "stand"       # the skill of the newest generation
         self.shot_brake_from: int | None = None   # the frame the shot being played began to brake
@@ -229,7 +236,7 @@ class Controller:
         generation = self.generation
         if self._ball_changed:
             return True
-        if generation is None or generation.played >= min(self.feel.apply_frames, FUTURE):
+        if generation is None or generation.played >= min(self.feel.apply_frames + generation.later, FUTURE):
             return True
         return generation.played > 0 and self._sharp_change()
 
@@ -352,6 +359,9 @@ class Engine:
         self.cleanup = MotionCleanup(cleanup, self.skeleton) if cleanup is not None else None
         self.start = standing_start()
         self.start_ball = decode_features(self.start[-1:], self.skeleton).ball[0].double().numpy()
+        # For tests and benchmarks only (`smgdiff serve --test-generation-delay`): every generation
+        # call takes this much longer, as on a slower machine, so late replies can be produced at will.
+        self.generation_delay_s = 0.0
 
     @staticmethod
     def load(model_dir, execution: str = "eager", guidance: GuidanceConfig | None = GuidanceConfig(),
@@ -367,8 +377,8 @@ class Engine:
                for kind, file in (("trajectory", TRAJECTORY_FILE), ("motion", MOTION_FILE))}
         return Engine(pipeline, ids, cleanup, ball_rule)
 
-    def new_controller(self, seed: int = 0, feel: ControlFeel | None = None) -> Controller:
-        return Controller(self, seed, feel)
+    def new_controller(self, seed: int = 0, feel: ControlFeel | None = None, phase: int = 0) -> Controller:
+        return Controller(self, seed, feel, phase)
 
     def step_many(self, requests: list[tuple[Controller, Control, int]],
                   generations_each: int | None = None) -> list[FrameChunk]:
@@ -398,6 +408,8 @@ class Engine:
             if due:
                 began = time.perf_counter()
                 self.generate([requests[i][0] for i in due])
+                if self.generation_delay_s:
+                    time.sleep(self.generation_delay_s)
                 milliseconds = (time.perf_counter() - began) * 1000.0
                 for i in due:
                     generations[i] += 1
@@ -473,7 +485,9 @@ class Engine:
                 features=future[i], root=root[i], rotations=rotations[i], joints=joints[i], ball=ball[i],
                 ball_velocity=ball_velocity[i], ball_weight=ball_weight[i], contacts=contacts[i],
                 trajectory={"frame": controller.frame, **{name: value[i] for name, value in world.items()}},
-                cleanup=cleaned.item(i) if cleaned is not None and not held else None)
+                cleanup=cleaned.item(i) if cleaned is not None and not held else None,
+                later=controller._phase_left)
+            controller._phase_left = 0
             generation = controller.generation
             # a held generation leaves the ball to physics, as one played off the ball
             controller.balls.start_generation(controller.history[-1:], (off | unplayable)[i:i + 1],

@@ -1,6 +1,7 @@
 """`smgdiff serve` as a child process on free ports: for the server benchmark and the tests."""
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -10,6 +11,10 @@ from ..errors import UserError
 
 # The server's start-up log line.
 READY = re.compile(r"serving on zeromq port (\d+) and tcp port (\d+) and websocket port (\d+)")
+# Its statistics line's timings (server.Stats.log_period).
+STATS = re.compile(r"last \d+ s: .*?batch step (?P<step>p50 [\d.]+ ms p99 [\d.]+ ms|-), "
+                   r"tick (?P<tick>p50 [\d.]+ ms p99 [\d.]+ ms|-);")
+PERCENTILES = re.compile(r"p50 ([\d.]+) ms p99 ([\d.]+) ms")
 STARTUP_S = 180.0
 
 
@@ -38,6 +43,22 @@ class ServerProcess:
 
     def address(self, transport: str) -> str:
         return f"{transport}://127.0.0.1:{self.ports[transport]}"
+
+    def statistics(self, timeout_s: float = 30.0) -> dict:
+        """Asks the server for its statistics line now (SIGUSR1), which also starts a new period;
+        returns {"step": (p50, p99), "tick": (p50, p99)} in ms since the last ask (None: none)."""
+        seen = len(STATS.findall(self.log()))
+        self.process.send_signal(signal.SIGUSR1)
+        deadline = time.monotonic() + timeout_s
+        while len(lines := list(STATS.finditer(self.log()))) <= seen:
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                raise UserError(f"the server did not log its statistics when asked:\n{self.log()[-2000:]}")
+            time.sleep(0.05)
+        figures = {}
+        for name in ("step", "tick"):
+            found = PERCENTILES.fullmatch(lines[-1][name])
+            figures[name] = (float(found[1]), float(found[2])) if found else None
+        return figures
 
     def stop(self, number: int, timeout_s: float = 30.0) -> int:
         """Sends signal `number`, waits (killing it after `timeout_s`); returns the exit code."""

@@ -40,7 +40,7 @@ ERROR_CODES = {
     "no_session": False, "already_open": False, "bad_config": False, "version_mismatch": True,
     "unauthorized": True, "server_full": True, "too_large": False, "idle_timeout": True,
     "internal": False, "not_reading": True,
-    "shutting_down": True, "rate_limited": False,
+    "shutting_down": True, "rate_limited": False, "worker_failed": True,
 }
 
 

@@ -42,13 +42,13 @@ from .protocol import (ERROR_CODES, IDLE_TIMEOUT_S, MAX_FRAMES_PER_CONTROL, MAX_
                        build_welcome, encode_message, major, parse_client)
 from .transport import QUEUE_FULL, Event, Peer, TcpEndpoint, ZmqEndpoint, is_loopback
 from .websocket import WebSocketEndpoint
+from .workers import WorkerPool, step_each
 
 log = logging.getLogger("smgdiff.server")
 
 SERVER_NAME = f"smgdiff-rt {__version__}"
 READ_BUDGET = 4096       # reads per socket per tick, so a flood cannot hold back the replies
 MAX_WAITING = 64         # requests a connection may have waiting for their replies
-GENERATIONS_PER_ROUND = 1   # a session's share of a round: a longer control goes on next round
 MAX_WAIT_S = 0.25        # the loop wakes at least this often (stop signals, idle timeouts)
 
 
@@ -127,6 +127,7 @@ class Turn:
     control: Control
     left: int                                        # frames still to play
     chunks: list = field(default_factory=list)       # FrameChunks played so far
+    in_flight: bool = False                          # with a worker (--workers N), its answer not yet back
 
 
 def percentiles(values: list[float]) -> str:
@@ -147,15 +148,18 @@ class Stats:
     batches: list = field(default_factory=list)      # sessions per step_many call
     reply_ms: list = field(default_factory=list)     # control arrival -> its frames sent
     step_ms: list = field(default_factory=list)      # one step_many call
+    # One pass of the loop that did something, from the end of its wait for input to its last
+    # reply sent (the wait itself left out): what a reply can be held up by.
+    tick_ms: list = field(default_factory=list)
     last_log: float = field(default_factory=time.monotonic)
 
-    def log_period(self, now: float, sessions: int, connections: int) -> None:
-        if self.batches:
-            log.info("last %.0f s: %d controls in %d batches (mean %.1f sessions), reply %s, batch step %s; "
-                     "%d sessions, %d connections", now - self.last_log, sum(self.batches), len(self.batches),
-                     np.mean(self.batches), percentiles(self.reply_ms), percentiles(self.step_ms),
-                     sessions, connections)
-        self.batches, self.reply_ms, self.step_ms, self.last_log = [], [], [], now
+    def log_period(self, now: float, sessions: int, connections: int, always: bool = False) -> None:
+        if self.batches or always:
+            log.info("last %.0f s: %d controls in %d batches (mean %.1f sessions), reply %s, batch step %s, "
+                     "tick %s; %d sessions, %d connections", now - self.last_log, sum(self.batches),
+                     len(self.batches), np.mean(self.batches) if self.batches else 0.0, percentiles(self.reply_ms),
+                     percentiles(self.step_ms), percentiles(self.tick_ms), sessions, connections)
+        self.batches, self.reply_ms, self.step_ms, self.tick_ms, self.last_log = [], [], [], [], now
 
     def error_counts(self) -> str:
         return ", ".join(f"{code} {count}" for code, count in sorted(self.errors.items())) or "none"
@@ -236,9 +240,11 @@ def feel_change(change, seq: int | None = None):
 
 
 class Server:
-    def __init__(self, engine: Engine, settings: ServerSettings):
+    def __init__(self, engine: Engine | WorkerPool, settings: ServerSettings):
+        """`engine`: the models in this process, or a pool of worker processes that hold them."""
         settings.validate()
         self.engine, self.settings = engine, settings
+        self.pool = engine if isinstance(engine, WorkerPool) else None
         self.context = zmq.Context()
         self.endpoints = {}
         web = {"origins": settings.origins, "page": settings.page}
@@ -255,6 +261,8 @@ class Server:
         self.poller = zmq.Poller()
         for endpoint in self.endpoints.values():
             self.poller.register(endpoint.socket, zmq.POLLIN)
+        if self.pool:
+            self.pool.watch(self.poller)
         self.limits = Limits(max_message_bytes=settings.max_message_bytes, max_sessions=settings.max_sessions,
                              idle_timeout_s=settings.idle_timeout_s, max_frames_per_control=MAX_FRAMES_PER_CONTROL,
                              max_waiting=MAX_WAITING)
@@ -262,6 +270,7 @@ class Server:
         self.sessions: dict[str, Session] = {}
         self.stats = Stats()
         self.stopping = False
+        self.stats_asked = False     # SIGUSR1: log the statistics line now
         # Every session id ends with this run's own mark, so a resume after a restart is told
         # apart from one of a session that ended.
         self.instance = secrets.token_hex(4)
@@ -283,6 +292,8 @@ class Server:
         if threading.current_thread() is threading.main_thread():
             for number in (signal.SIGINT, signal.SIGTERM):
                 previous[number] = signal.signal(number, self._on_signal)
+            if hasattr(signal, "SIGUSR1"):   # not on Windows
+                previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, self._on_stats_signal)
         if on_ready is not None:
             on_ready(self)
         log.info("serving on zeromq port %d and tcp port %d and websocket port %d (host %s, protocol %s, "
@@ -302,6 +313,9 @@ class Server:
         log.info("%s received: stopping", signal.Signals(number).name)
         self.stopping = True
 
+    def _on_stats_signal(self, _number, _frame):
+        self.stats_asked = True
+
     def say_goodbye(self) -> None:
         """Every open session is told the server is stopping (a fatal error), then ends."""
         for connection in list(self.connections.values()):
@@ -315,19 +329,27 @@ class Server:
         for endpoint in self.endpoints.values():
             endpoint.close()
         self.context.term()
+        if self.pool:
+            self.pool.close()
 
     def tick(self) -> None:
-        waiting = any(connection.queue or connection.turn for connection in self.connections.values())
+        waiting = any((connection.queue or connection.turn) and not (connection.turn and connection.turn.in_flight)
+                      for connection in self.connections.values())
         self.poller.poll(0 if waiting else MAX_WAIT_S * 1000)
-        now = time.monotonic()
+        now = woke = time.monotonic()
+        events = self.from_workers() if self.pool else 0
         for endpoint in self.endpoints.values():
             for event in endpoint.receive(READ_BUDGET):
                 self.on_event(event, now)
-        self.answer_all()
+                events += 1
+        played = self.answer_all()
         now = time.monotonic()
+        if events or played:
+            self.stats.tick_ms.append((now - woke) * 1000.0)
         self.expire_idle(now)
-        if now - self.stats.last_log >= self.settings.stats_every_s:
-            self.stats.log_period(now, len(self.sessions), len(self.connections))
+        if now - self.stats.last_log >= self.settings.stats_every_s or self.stats_asked:
+            self.stats.log_period(now, len(self.sessions), len(self.connections), always=self.stats_asked)
+            self.stats_asked = False
             left_out = self.error_lines.suppressed + self.connection_lines.suppressed
             if left_out:
                 log.warning("%d more lines left out of the log in the last %.0f s (%d of errors, %d of connections "
@@ -369,15 +391,17 @@ class Server:
 
     # -- answering, in arrival order --------------------------------------------------------------
 
-    def answer_all(self) -> None:
-        """One round: each connection's requests up to its next control, then those controls."""
+    def answer_all(self) -> bool:
+        """One round: each connection's requests up to its next control, then those controls;
+        True when a control was played. A connection whose control is with a worker waits."""
         batch = []
         for connection in list(self.connections.values()):
             turn = self.answer_until_control(connection)
-            if turn:
+            if turn and not turn.in_flight:
                 batch.append((connection, turn))
         if batch:
             self.play(batch)
+        return bool(batch)
 
     def answer_until_control(self, connection: Connection) -> Turn | None:
         """Answers queued requests up to the next control of a session; returns its turn (the
@@ -500,8 +524,11 @@ class Server:
                 raise ProtocolError("server_full", f"all {self.settings.max_sessions} sessions are in use; "
                                     "try again later")
             feel = feel_change(lambda: ControlFeel().updated(hello.feel)) if hello.feel else None
-            session = Session(secrets.token_hex(16) + self.instance, hello.client,
-                              self.engine.new_controller(hello.seed, feel), time.monotonic())
+            session_id = secrets.token_hex(16) + self.instance
+            phase = self.free_phase(feel or ControlFeel())
+            controller = (self.pool.new_controller(session_id, hello.seed, feel, phase) if self.pool
+                          else self.engine.new_controller(hello.seed, feel, phase))
+            session = Session(session_id, hello.client, controller, time.monotonic())
             self.sessions[session.id] = session
             self.stats.sessions += 1
         session.connection, connection.session, session.detached = connection, session, None
@@ -509,9 +536,17 @@ class Server:
         self.send(connection, build_welcome(
             server=SERVER_NAME, model=ModelIds(**self.engine.model_ids), session=session.id, resumed=resumed,
             seed=controller.seed, feel=controller.feel.to_dict(), limits=self.limits, resume_failed=resume_failed))
-        self.note("%s: %s for %r (seed %d, frame %d)%s", connection.name, "resumed" if resumed else "opened",
+        self.note("%s: %s for %r (seed %d, frame %d%s)%s", connection.name, "resumed" if resumed else "opened",
                  hello.client, controller.seed, controller.frame,
+                 f", worker {controller.worker.index}" if self.pool else "",
                  f"; resume refused: {resume_failed}" if resume_failed else "")
+
+    def free_phase(self, feel: ControlFeel) -> int:
+        """The regeneration phase (Controller's `phase`) least used among the open sessions, lowest
+        first: sessions that start together regenerate in different ticks instead of all in one,
+        and a session alone on the server gets 0, playing as it always did."""
+        used = Counter(session.controller.phase % feel.apply_frames for session in self.sessions.values())
+        return min(range(feel.apply_frames), key=lambda phase: (used[phase], phase))
 
     def take_over(self, session_id: str, connection: Connection) -> tuple[Session | None, str | None]:
         """The session `session_id` for a reconnected client, or None and why not (RESUME_FAILURES):
@@ -552,15 +587,28 @@ class Server:
 
     def play(self, batch: list) -> None:
         """One round: each session's turn in `batch` through the engine at once, up to one
-        generation each; a turn whose frames are all played is answered."""
+        generation each (with workers: sent to each session's worker, answered as they come back)."""
         requests = [(connection.session.controller,
                      Input(tuple(turn.control.direction), turn.control.intensity, turn.control.skill), turn.left)
                     for connection, turn in batch]
+        if self.pool:
+            for _, turn in batch:
+                turn.in_flight = True
+            self.pool.submit([request + (handle,) for request, handle in zip(requests, batch)])
+            return
         began = time.perf_counter()
-        chunks = self.step(requests)
-        self.stats.step_ms.append((time.perf_counter() - began) * 1000.0)
-        self.stats.batches.append(len(batch))
-        for (connection, turn), chunk in zip(batch, chunks):
+        chunks = step_each(self.engine, requests)
+        self.played(list(zip(batch, chunks)), (time.perf_counter() - began) * 1000.0)
+
+    def played(self, answers: list, step_ms: float) -> None:
+        """[((connection, turn), chunk or exception)] of one step: a turn whose frames are all
+        played is answered, the others play on next round."""
+        self.stats.step_ms.append(step_ms)
+        self.stats.batches.append(len(answers))
+        for (connection, turn), chunk in answers:
+            turn.in_flight = False
+            if connection.turn is not turn:
+                continue   # its connection went meanwhile
             if not isinstance(chunk, Exception):
                 turn.chunks.append(chunk)
                 turn.left -= chunk.count
@@ -569,6 +617,30 @@ class Server:
                 chunk = FrameChunk.joined(turn.chunks)
             connection.turn = None
             self.guarded(connection, turn.control, lambda: self.send_frames(connection, turn.arrival, turn.control, chunk))
+
+    def from_workers(self) -> int:
+        """The workers' answers that have arrived, and the sessions of any worker that died; returns
+        how many answers and deaths there were."""
+        events = 0
+        for worker, session_ids, handles in self.pool.failed():
+            events += 1
+            for connection, _ in handles:
+                connection.turn = None
+            for session_id in session_ids:
+                session = self.sessions.get(session_id)
+                if session is None:
+                    continue
+                if session.connection is not None and session.connection.open:
+                    self.refuse(session.connection, ProtocolError(
+                        "worker_failed", f"the worker process that played this session (worker {worker.index}) "
+                        "died, and the session's player with it; the server started the worker again: start "
+                        "a new session"))
+                if session.id in self.sessions:   # no connection to tell, or a ZeroMQ peer kept by refuse
+                    self.end(session, repr(session.client), f"worker {worker.index} died")
+        for answers, step_ms in self.pool.collect():
+            events += 1
+            self.played(answers, step_ms)
+        return events
 
     def send_frames(self, connection: Connection, arrival: float, control: Control, chunk) -> None:
         if isinstance(chunk, Exception):
@@ -587,23 +659,6 @@ class Server:
         if connection.session:
             connection.session.controls += 1
 
-    def step(self, requests: list) -> list:
-        """step_many for all; if that fails, each session alone, so a bad session fails alone
-        (its exception takes the place of its chunk)."""
-        try:
-            return self.engine.step_many(requests, GENERATIONS_PER_ROUND)
-        except Exception as error:
-            if len(requests) == 1:
-                return [error]
-            log.exception("a batch of %d sessions failed; stepping each alone", len(requests))
-        results = []
-        for request in requests:
-            try:
-                results.append(self.engine.step_many([request], GENERATIONS_PER_ROUND)[0])
-            except Exception as error:
-                results.append(error)
-        return results
-
     # -- ending sessions and connections ----------------------------------------------------------
 
     def end_session(self, connection: Connection, reason: str) -> None:
@@ -615,6 +670,8 @@ class Server:
     def end(self, session: Session, name: str, reason: str) -> None:
         del self.sessions[session.id]
         session.connection = None
+        if self.pool:
+            session.controller.close()
         unplayable = session.controller.unplayable_generations
         self.note("%s: session %s ended (%s) after %d controls, %.0f s%s", name, session.id[:8], reason,
                  session.controls, time.monotonic() - session.opened,

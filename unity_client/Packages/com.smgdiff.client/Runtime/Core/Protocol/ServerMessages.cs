@@ -396,5 +396,6 @@ namespace SMGDiff.Core.Protocol
         public const string NotReading = "not_reading";
         public const string ShuttingDown = "shutting_down";
         public const string RateLimited = "rate_limited";
+        public const string WorkerFailed = "worker_failed";
     }
 }
