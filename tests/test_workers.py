@@ -56,14 +56,16 @@ def test_frames_that_never_arrived_before_the_client_stopped_are_late():
 
 @pytest.fixture(scope="module")
 def one_process(tiny_model_dir, tmp_path_factory):
-    process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("one") / "serve.log", "--workers", "1")
+    process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("one") / "serve.log", "--workers", "1",
+                            "--spread-regenerations")
     yield process
     assert "Traceback" not in process.stop(signal.SIGTERM)
 
 
 @pytest.fixture(scope="module")
 def two_workers(tiny_model_dir, tmp_path_factory):
-    process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("two") / "serve.log", "--workers", "2")
+    process = ServerProcess(tiny_model_dir, tmp_path_factory.mktemp("two") / "serve.log", "--workers", "2",
+                            "--spread-regenerations")
     yield process
     process.stop(signal.SIGTERM)
 

@@ -100,6 +100,8 @@ def register_server(bench_commands):
                              "the Unity client's most)")
     server.add_argument("--workers", metavar="N", type=int, default=None,
                         help="passed on to the server: its worker processes (default: the server's default)")
+    server.add_argument("--spread-regenerations", action="store_true",
+                        help="passed on to the server: sessions started together regenerate in different ticks")
     server.add_argument("--test-generation-delay", type=float, default=0.0, metavar="MS",
                         help="passed on to the server: every generation takes this many ms longer, as on a "
                              "slower machine (default 0; to see late frames appear)")
@@ -121,7 +123,8 @@ def run_server(args) -> int:
                      cuda_graphs=args.cuda_graphs == "on", lead=args.lead,
                      server_options=(("--test-generation-delay", f"{args.test_generation_delay:g}")
                                      if args.test_generation_delay else ())
-                     + (("--workers", str(args.workers)) if args.workers is not None else ()))
+                     + (("--workers", str(args.workers)) if args.workers is not None else ())
+                     + (("--spread-regenerations",) if args.spread_regenerations else ()))
     return 0
 
 

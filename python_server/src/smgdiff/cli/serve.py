@@ -80,6 +80,10 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
                              "(sticky: a session stays on its worker), so generations run on N cores at once; "
                              f"0 or 1: all in this process (default {DEFAULT_WORKERS}; "
                              "python_server/docs/performance.md has the measurements)")
+    parser.add_argument("--spread-regenerations", action="store_true",
+                        help="give each new session the regeneration phase least used among the open ones, so "
+                             "sessions that start together regenerate in different ticks (its frames then depend "
+                             "on the sessions open beside it; a session alone plays as without it)")
     parser.add_argument("--stats-every", type=float, default=10.0, metavar="SECONDS",
                         help="seconds between tick statistics log lines (default 10)")
     parser.add_argument("--test-generation-delay", type=float, default=0.0, metavar="MS",
@@ -106,11 +110,13 @@ def run_serve(args, announce=None) -> int:
     from ..web import PAGE
 
     device = check_device(args)
+    apply_threads(args)   # here too: a bad --threads shows before any worker starts
     settings = ServerSettings(host=args.host, port=args.port, tcp_port=args.tcp_port, ws_port=args.ws_port,
                               origins=tuple(args.origin), page=PAGE, token=args.token,
                               max_sessions=args.max_sessions, max_pending=args.max_pending, idle_timeout_s=args.idle_timeout,
                               token_retry_s=args.token_retry,
-                              max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every)
+                              max_message_bytes=args.max_message_bytes, stats_every_s=args.stats_every,
+                              spread_regenerations=args.spread_regenerations)
     settings.validate()   # before the model loads: a mistake in the options shows at once
     if args.test_generation_delay < 0:
         raise UserError(f"--test-generation-delay must be 0 or more milliseconds, got {args.test_generation_delay:g}")

@@ -236,7 +236,7 @@ class Controller:
         generation = self.generation
         if self._ball_changed:
             return True
-        if generation is None or generation.played >= min(self.feel.apply_frames + generation.later, FUTURE):
+        if generation is None or generation.played >= min(self.feel.apply_frames + generation.later % self.feel.apply_frames, FUTURE):
             return True
         return generation.played > 0 and self._sharp_change()
 

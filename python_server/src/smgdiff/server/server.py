@@ -67,6 +67,7 @@ class ServerSettings:
     token_retry_s: float = TOKEN_RETRY_S
     max_message_bytes: int = MAX_MESSAGE_BYTES
     stats_every_s: float = 10.0
+    spread_regenerations: bool = False   # give new sessions regeneration phases (Server.free_phase)
 
     def validate(self):
         if not is_loopback(self.host) and not self.token:
@@ -525,7 +526,7 @@ class Server:
                                     "try again later")
             feel = feel_change(lambda: ControlFeel().updated(hello.feel)) if hello.feel else None
             session_id = secrets.token_hex(16) + self.instance
-            phase = self.free_phase(feel or ControlFeel())
+            phase = self.free_phase(feel or ControlFeel()) if self.settings.spread_regenerations else 0
             controller = (self.pool.new_controller(session_id, hello.seed, feel, phase) if self.pool
                           else self.engine.new_controller(hello.seed, feel, phase))
             session = Session(session_id, hello.client, controller, time.monotonic())
@@ -544,7 +545,8 @@ class Server:
     def free_phase(self, feel: ControlFeel) -> int:
         """The regeneration phase (Controller's `phase`) least used among the open sessions, lowest
         first: sessions that start together regenerate in different ticks instead of all in one,
-        and a session alone on the server gets 0, playing as it always did."""
+        and a session alone on the server gets 0, playing as it always did. Off by default
+        (--spread-regenerations): a session's frames then depend on the sessions open beside it."""
         used = Counter(session.controller.phase % feel.apply_frames for session in self.sessions.values())
         return min(range(feel.apply_frames), key=lambda phase: (used[phase], phase))
 
