@@ -2,6 +2,10 @@
 the feel's automatic `ball_return`, what the model's past sees, and scripted sessions on real
 sockets against the shipped model (shoot, new ball, dribble, shoot again)."""
 import math
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,6 +195,21 @@ def test_the_feel_refuses_a_bad_ball_return():
         ControlFeel(ball_return="sometimes")
     with pytest.raises(UserError, match="ball_return_delay"):
         ControlFeel(ball_return_delay=-1.0)
+
+
+def test_the_ball_reach_tool_finds_the_out_of_play_distance_between_dribbles_and_shots(tiny_data, tmp_path):
+    """python_server/tools/ball_reach.py, which the distance is chosen by, on a tiny built-in set
+    (its train players: a dribble and a shot-free stand) and the generator's shots."""
+    tool = Path(__file__).resolve().parents[1] / "python_server" / "tools" / "ball_reach.py"
+    done = subprocess.run([sys.executable, str(tool), "--data", str(tiny_data), "--split", "train"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    dribble = next(line for line in done.stdout.splitlines() if line.strip().startswith("dribble"))
+    furthest = float(dribble.split("/")[2].split()[0])
+    nearest_shot = float(re.search(r"at rest ([0-9.]+)-", done.stdout.splitlines()[-1])[1])
+    assert 0.5 < furthest < OUT_OF_PLAY_DISTANCE < nearest_shot, done.stdout
+    missing = subprocess.run([sys.executable, str(tool), "--data", str(tmp_path)], capture_output=True, text=True)
+    assert missing.returncode == 2 and "manifest.json is missing" in missing.stderr
 
 
 # -- real sockets, the shipped model ---------------------------------------------------------------

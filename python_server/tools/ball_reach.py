@@ -112,12 +112,15 @@ def data_figures(data: Path, split: str, out=print) -> None:
         out(f"  {skill:9s} {len(values):6d} frames  {np.median(values):6.2f} / {np.quantile(values, 0.99):6.2f} / "
             f"{values.max():6.2f}  ({worst[1]})")
     # the shots of the data, and the generator's range: carried on from the release
-    starts = np.array([release for release, _, _ in shots])
-    frames, rest = settled(starts, np.array([velocity for _, velocity, _ in shots]))
-    away = np.linalg.norm((rest - np.array([pelvis for _, _, pelvis in shots]))[:, [0, 2]], axis=1)
-    out(f"their {len(shots)} shots, carried on from the release until the ball lies on the pitch: "
-        f"{frames.min() + 1}-{frames.max() + 1} frames after the strike, coming to rest "
-        f"{away.min():.1f}-{away.max():.1f} m from the striker's pelvis")
+    if shots:
+        starts = np.array([release for release, _, _ in shots])
+        frames, rest = settled(starts, np.array([velocity for _, velocity, _ in shots]))
+        away = np.linalg.norm((rest - np.array([pelvis for _, _, pelvis in shots]))[:, [0, 2]], axis=1)
+        out(f"their {len(shots)} shots, carried on from the release until the ball lies on the pitch: "
+            f"{frames.min() + 1}-{frames.max() + 1} frames after the strike, coming to rest "
+            f"{away.min():.1f}-{away.max():.1f} m from the striker's pelvis")
+    else:
+        out("their clips hold no shot")
     speeds, elevations = np.meshgrid(np.linspace(*SHOT_SPEEDS, 16), np.linspace(*SHOT_ELEVATIONS, 13))
     speeds, elevations = speeds.ravel(), elevations.ravel()
     velocity = np.stack([np.zeros_like(speeds), speeds * np.sin(elevations), speeds * np.cos(elevations)], -1)
