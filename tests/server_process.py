@@ -38,7 +38,9 @@ class ServerProcess(process.ServerProcess):
 
     def stop(self, number: int) -> str:
         """Stops it with signal `number`; returns the log after checking it stopped cleanly."""
-        assert super().stop(number) == 0
+        # 90 s, not the default 30: a server with workers joins each of them on the way out, which
+        # has taken over 30 s on a 2-core machine loaded by other work.
+        assert super().stop(number, timeout_s=90.0) == 0
         log = self.log()
         assert f"{signal.Signals(number).name} received: stopping" in log and "stopped; served" in log
         return log

@@ -132,6 +132,10 @@ def test_a_killed_worker_is_started_again_and_its_session_ends_with_worker_faile
     for start in range(3, 9):
         frames = b.control((1.0, 0.0), 0.5, "move")
         assert isinstance(frames, Frames) and frames.start_frame == start
+    # Goodbye before the wait below: a restart can take longer than the idle timeout (30 s) on a
+    # loaded machine, and the server ends an idle session then.
+    b.bye()
+    b.close()
     # The worker is started again and takes new sessions.
     deadline = time.monotonic() + 120
     while worker_pids(two_workers)[victim] == old_pid:
@@ -143,8 +147,6 @@ def test_a_killed_worker_is_started_again_and_its_session_ends_with_worker_faile
         assert client.control((0.0, 1.0), 0.5, "dribble", frames=2).count == 2
         client.bye()
         client.close()
-    b.bye()
-    b.close()
     log = two_workers.log()
     assert f"worker {victim} (pid {old_pid}) died" in log and "worker_failed (fatal)" in log
     assert "Traceback" not in log
