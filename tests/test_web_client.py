@@ -252,9 +252,12 @@ def test_a_recorded_session_downloads_and_smgdiff_replay_accepts_it(page, server
     time.sleep(1.2)
     page.key("KeyW", False)
     page.evaluate("window.smgdiff.stopRecording()")
+    # Chromium makes the file before it has written all of it: wait until it holds what the page saved.
+    saved = page.evaluate("window.smgdiff.state.recording")
+    assert saved, "the page kept no recording"
     deadline = time.monotonic() + 30
-    while not (files := [path for path in downloads.glob("*.jsonl")]):
-        assert time.monotonic() < deadline, "the recording was not downloaded"
+    while not (files := [path for path in downloads.glob("*.jsonl") if path.read_text() == saved]):
+        assert time.monotonic() < deadline, f"the recording was not downloaded whole: {list(downloads.iterdir())}"
         time.sleep(0.1)
     recording = files[0]
     lines = recording.read_text().splitlines()
