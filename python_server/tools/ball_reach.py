@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from smgdiff.data.soccerx import read_clip_in_tree
 from smgdiff.errors import UserError
 from smgdiff.motion.clip import BALL_RADIUS, FPS
 from smgdiff.motion.features import ball_in_reach
@@ -47,16 +46,24 @@ SETTLE_LIMIT = 20 * FPS      # frames a shot's ball is followed at most
 
 
 def clips_of(data: Path, split: str):
-    """The clips of the `split` players named in the dataset's manifest, with their segments."""
+    """The clips of the `split` players (the group `smgdiff.data.splits` gives, as training and
+    eval use), each with its segments from the built-in set's manifest."""
+    from smgdiff.data.soccerx import read_tree
+    from smgdiff.data.splits import load_split
     manifest_path = data / "manifest.json"
     if not manifest_path.is_file():
-        raise UserError(f"{manifest_path} is missing; make the built-in set with `make data`")
-    manifest = json.loads(manifest_path.read_text())
-    players = set(manifest.get("split", {}).get(split, []))
-    if not players:
-        raise UserError(f"{manifest_path} names no {split} players")
-    entries = [entry for entry in manifest["clips"] if entry["player"] in players]
-    return [(read_clip_in_tree(data / entry["file"]), entry["segments"]) for entry in entries], len(players)
+        raise UserError(f"{manifest_path} is missing (the segments are named there); make the built-in set "
+                        "with `make data`")
+    segments = {entry["name"]: entry["segments"] for entry in json.loads(manifest_path.read_text())["clips"]}
+    split_of = load_split(data, read_tree(data, progress=False).clips)
+    clips = split_of.group(split)
+    if not clips:
+        raise UserError(f"{data} has no {split} players")
+    missing = [clip.name for clip in clips if clip.name not in segments]
+    if missing:
+        raise UserError(f"{manifest_path} names no segments for {len(missing)} clips, e.g. {missing[0]}; "
+                        "rewrite the set with `make data`")
+    return [(clip, segments[clip.name]) for clip in clips], len(split_of.players(split))
 
 
 def strike_frame(ball: np.ndarray) -> int | None:
