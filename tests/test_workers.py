@@ -198,3 +198,36 @@ def test_a_phase_delays_only_the_first_regeneration_after_a_start_or_reset(tiny_
     assert phased.step(control, 40).seams == [0, 19, 34]
     phased.reset()
     assert phased.step(control, 25).seams == [0, 19]
+
+
+def test_a_worker_answers_every_step_when_one_sessions_open_failed_and_keeps_serving(tiny_model_dir, one_thread):
+    """_serve, the worker's loop body, over a real PAIR socket: a session whose player could not be
+    made (a bad seed in its "open") and a change to it are logged, not fatal; its control is answered
+    with an error in its chunk's place, and the other session's control in the same batch plays."""
+    import zmq
+    from smgdiff.server.workers import _serve
+    engine = Engine.load(tiny_model_dir)
+    context = zmq.Context()
+    front, worker = context.socket(zmq.PAIR), context.socket(zmq.PAIR)
+    try:
+        port = front.bind_to_random_port("tcp://127.0.0.1")
+        worker.connect(f"tcp://127.0.0.1:{port}")
+        controllers = {}
+        control = Input((0.0, 1.0), 0.6, "dribble")
+        assert _serve(engine, controllers, [("open", "good-session", 3, None, 0),
+                                            ("open", "bad-session", "not a seed", None, 0),
+                                            ("configure", "bad-session", {"turn_rate": 7.0}),
+                                            ("step", [("bad-session", control, 6), ("good-session", control, 6)])],
+                      worker)
+        assert front.poll(5000)
+        kind, played, step_ms = front.recv_pyobj()
+        assert kind == "played" and [sid for sid, _, _ in played] == ["bad-session", "good-session"]
+        assert isinstance(played[0][1], RuntimeError) and "no player" in str(played[0][1])
+        local = engine.new_controller(seed=3).step(control, 6)
+        np.testing.assert_array_equal(played[1][1].root, local.root)
+        assert set(controllers) == {"good-session"} and step_ms >= 0.0
+        assert not _serve(engine, controllers, [("stop",)], worker)
+    finally:
+        front.close(linger=0)
+        worker.close(linger=0)
+        context.term()

@@ -96,10 +96,15 @@ def _serve(engine: Engine, controllers: dict, messages: list, socket) -> bool:
     def play():
         if steps:
             began = time.perf_counter()
-            chunks = step_each(engine, [(controllers[sid], control, frames) for sid, control, frames in steps])
+            known = [step for step in steps if step[0] in controllers]
+            chunks = iter(step_each(engine, [(controllers[sid], control, frames) for sid, control, frames in known]))
             step_ms = (time.perf_counter() - began) * 1000.0
-            socket.send_pyobj(("played", [(sid, _portable(chunk), controllers[sid].unplayable_generations)
-                                          for (sid, _, _), chunk in zip(steps, chunks)], step_ms))
+            # every step is answered, in order: one whose session has no player here (its "open"
+            # failed) gets an error in its chunk's place, which ends only that control
+            socket.send_pyobj(("played", [(sid, _portable(next(chunks)), controllers[sid].unplayable_generations)
+                                          if sid in controllers else
+                                          (sid, RuntimeError(f"session {sid[:8]} has no player on this worker"), 0)
+                                          for sid, _, _ in steps], step_ms))
             steps.clear()
 
     for kind, *rest in messages:
@@ -112,16 +117,20 @@ def _serve(engine: Engine, controllers: dict, messages: list, socket) -> bool:
         sid = rest[0]
         if any(sid == step[0] for step in steps):
             play()
-        if kind == "open":
-            controllers[sid] = engine.new_controller(*rest[1:])
-        elif kind == "close":
-            controllers.pop(sid, None)
-        elif kind == "configure":
-            controllers[sid].configure(rest[1])
-        elif kind == "reset":
-            controllers[sid].reset(rest[1])
-        elif kind == "new_ball":
-            controllers[sid].new_ball()
+        try:
+            if kind == "open":
+                controllers[sid] = engine.new_controller(*rest[1:])
+            elif kind == "close":
+                controllers.pop(sid, None)
+            elif kind == "configure":
+                controllers[sid].configure(rest[1])
+            elif kind == "reset":
+                controllers[sid].reset(rest[1])
+            elif kind == "new_ball":
+                controllers[sid].new_ball()
+        except Exception:
+            # one session's failure must not take the worker, and every session on it, down
+            log.exception("session %s: %r failed in the worker", sid[:8], kind)
     play()
     return True
 
