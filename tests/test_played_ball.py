@@ -352,3 +352,14 @@ def test_a_rollout_of_a_skill_off_the_ball_leaves_the_ball_to_physics(tiny_clips
     hidden = without_ball(features[:, :10].expand(2, -1, -1), torch.tensor([True, False]))
     assert torch.equal(hidden[0, :, Slices.BALL_WEIGHT], torch.zeros(10, 1)) and torch.equal(hidden[1], features[0, :10])
     assert torch.equal(hidden[0, :, Slices.BALL_VEL], features[0, :10, Slices.BALL_VEL])
+
+
+def test_the_next_touch_start_is_the_first_frame_at_or_after_each_frame_where_a_touch_begins():
+    """PlayedBalls._aimed reads the next touch from this table, made once per generation."""
+    from smgdiff.motion.played_ball import _next_touch_starts
+    touching = np.array([[0, 1, 1, 0, 0, 1, 0],     # touches begin at 1 and 5
+                         [1, 1, 0, 0, 0, 0, 0],     # at 0 only
+                         [0, 0, 0, 0, 0, 0, 0]], bool)
+    np.testing.assert_array_equal(_next_touch_starts(touching), [[1, 1, 5, 5, 5, 5, 7, 7],
+                                                                 [0, 7, 7, 7, 7, 7, 7, 7],
+                                                                 [7, 7, 7, 7, 7, 7, 7, 7]])

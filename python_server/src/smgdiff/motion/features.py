@@ -26,7 +26,7 @@ class ContactParams:
 
 def ball_control_weight(ball: torch.Tensor, root: torch.Tensor, radius: float = 2.0) -> torch.Tensor:
     """w_b = clip(1 - |b_xz - h_xz| / radius, 0, 1), shape [..., T]."""
-    ground = (ball[..., [0, 2]] - root[..., [0, 2]]).norm(dim=-1)
+    ground = (ball - root)[..., ::2].norm(dim=-1)   # x and z (a slice: the server calls this every frame)
     return (1.0 - ground / radius).clamp(0.0, 1.0)
 
 

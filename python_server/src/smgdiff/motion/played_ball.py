@@ -167,10 +167,21 @@ def next_touched_ball(has_ball, weight, model_position, model_velocity, model_be
     rows = _capped(np.asarray(model_velocity, np.float64))
     if aimed is not None:
         rows = np.where(np.isfinite(aimed), aimed, rows)
-    kicked_position, kicked_velocity = advance_free_ball(position, rows)
-    reaches = (foot_gap(joints, position) <= TOUCH_REACH) & (foot_gap(joints, kicked_position) <= TOUCH_REACH)
-    kicks = in_play & ~keeps & (was_at_foot | reaches) & (np.linalg.norm(rows - velocity, axis=-1) > KICK_CHANGE)
-    free_position, free_velocity = advance_free_ball(position, velocity)
+    at_foot_now = foot_gap(joints, position) <= TOUCH_REACH
+    # The physics is worked out only where its result is used (a flight's ten substeps a frame are
+    # most of the played ball's cost): a kick where a foot is or was at the ball, a free ball
+    # where the model does not keep it.
+    if (in_play & ~keeps & (was_at_foot | at_foot_now)).any():
+        kicked_position, kicked_velocity = advance_free_ball(position, rows)
+        reaches = at_foot_now & (foot_gap(joints, kicked_position) <= TOUCH_REACH)
+        kicks = in_play & ~keeps & (was_at_foot | reaches) & (np.linalg.norm(rows - velocity, axis=-1) > KICK_CHANGE)
+    else:
+        kicked_position = kicked_velocity = position
+        kicks = np.zeros_like(keeps)
+    if (keeps | kicks).all():
+        free_position, free_velocity = position, velocity
+    else:
+        free_position, free_velocity = advance_free_ball(position, velocity)
     position = np.where(keeps[..., None], carried, np.where(kicks[..., None], kicked_position, free_position))
     velocity = np.where(keeps[..., None], carry, np.where(kicks[..., None], kicked_velocity, free_velocity))
     return position, velocity, np.where(in_play, weight, 0.0), keeps | kicks
@@ -232,10 +243,10 @@ def with_ball(features: torch.Tensor, position, velocity) -> torch.Tensor:
     """Features [..., 160] with their ball rows (w_b, relative ball, velocity) made from the ball
     at `position` moving at `velocity` ([..., 3])."""
     out = features.clone()
-    ball = torch.as_tensor(position).to(features)
-    reach = ball_control_weight(ball, features[..., Slices.ROOT_POS])
-    out[..., Slices.BALL_WEIGHT] = reach[..., None]
-    out[..., Slices.BALL_REL] = (ball - features[..., Slices.ROOT_POS]) * reach[..., None]
+    ball, root = torch.as_tensor(position).to(features), features[..., Slices.ROOT_POS]
+    reach = ball_control_weight(ball, root)[..., None]
+    out[..., Slices.BALL_WEIGHT] = reach
+    out[..., Slices.BALL_REL] = (ball - root) * reach
     out[..., Slices.BALL_VEL] = torch.as_tensor(velocity).to(features)
     return out
 
@@ -270,6 +281,17 @@ def touch_plan(joints: np.ndarray, ball: np.ndarray, weight: np.ndarray) -> tupl
     ball [B, F, 3] (NaN where the features hold none) and w_b [B, F]."""
     ball = np.nan_to_num(np.asarray(ball, np.float64))
     return ball, (np.asarray(weight) > BALL_KNOWN) & (foot_gap(joints, ball) <= TOUCH_REACH)
+
+
+def _next_touch_starts(touching: np.ndarray) -> np.ndarray:
+    """[B, F + 1]: for each item and frame f, the first frame at or after f on which a touch of
+    `touching` [B, F] begins (F where none does)."""
+    items, frames = touching.shape
+    begins = touching & ~np.pad(touching, ((0, 0), (1, 0)))[:, :-1]
+    index = np.where(begins, np.arange(frames), frames)
+    out = np.full((items, frames + 1), frames)
+    out[:, :frames] = np.minimum.accumulate(index[:, ::-1], axis=1)[:, ::-1]
+    return out
 
 
 class PlayedBalls:
@@ -312,6 +334,7 @@ class PlayedBalls:
             self.has_ball &= ~off.cpu().numpy()
         self.model_before = self.position.copy()
         self.plan, self.frame = plan, 0
+        self._next_start = None if plan is None else _next_touch_starts(plan[1])
 
     def put(self, position: np.ndarray) -> None:
         """A new ball lying still at `position` [B, 3]; the model may touch it from its next
@@ -330,14 +353,13 @@ class PlayedBalls:
         if self.plan is None:
             return None
         ball, touching = self.plan
-        ahead = np.zeros_like(touching)
-        ahead[:, self.frame + NEXT_TOUCH_FRAMES:] = True
-        begins = touching & ~np.pad(touching, ((0, 0), (1, 0)))[:, :-1] & ahead
         aimed = np.full(self.position.shape, np.nan)
-        items = np.flatnonzero(begins.any(axis=1))
+        first = min(self.frame + NEXT_TOUCH_FRAMES, touching.shape[1])
+        frames_of = self._next_start[:, first]
+        items = np.flatnonzero(frames_of < touching.shape[1])
         if len(items) == 0:
             return aimed
-        frames = begins[items].argmax(axis=1)
+        frames = frames_of[items]
         target = ball[items, frames]
         # the ball lies at `position` on the frame before this one: frames - frame + 1 frames to go
         velocity = roll_velocity(self.position[items], target, (frames - self.frame + 1) / FPS)
