@@ -381,3 +381,28 @@ def test_rodrigues_rotation_is_the_axis_angle_rotation():
     angle = torch.cat([4 * torch.randn(496, generator=generator), torch.tensor([0.0, 1e-7, -1e-5, 3.14159265])])
     torch.testing.assert_close(rotation_about(axis, angle), axis_angle_to_matrix(axis * angle[:, None]),
                                rtol=0, atol=2e-6)
+
+
+def test_the_same_frames_tool_finds_a_replayed_script_equal_and_a_changed_frame_different(tiny_model_dir, tmp_path):
+    """python_server/tools/same_frames.py, which the played ball's speed-ups were checked with."""
+    import subprocess
+    import sys
+    tool = Path(__file__).resolve().parents[1] / "python_server" / "tools" / "same_frames.py"
+    first, second, changed = tmp_path / "first.npz", tmp_path / "second", tmp_path / "changed.npz"
+    for out in (first, second):
+        done = subprocess.run([sys.executable, str(tool), "record", str(out), "--model", str(tiny_model_dir),
+                               "--seeds", "1"], capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+    arrays = dict(np.load(first))
+    assert {"seed0/3/ball", "batch3/14/root"} <= set(arrays)
+    arrays["seed0/3/ball"][5, 1] += 0.25
+    np.savez(changed, **arrays)
+
+    def compare(a, b):
+        return subprocess.run([sys.executable, str(tool), "compare", str(a), str(b)], capture_output=True, text=True)
+    same = compare(first, second)
+    assert same.returncode == 0 and "bit for bit" in same.stdout
+    different = compare(first, changed)
+    assert different.returncode == 1 and "seed0/3/ball: differs by up to 0.25" in different.stdout
+    missing = compare(first, tmp_path / "nothing.npz")
+    assert missing.returncode == 2 and "same_frames.py record" in missing.stderr
