@@ -374,6 +374,27 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     assert "Protocol 1, test players:" in printed and "FID floor, real against real" in printed
 
 
+def test_eval_against_the_same_pair_gives_its_row_the_same_figures_and_no_separable_difference(
+        tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
+    """--against runs another pair on the same conditions and noise: the same pair again must read
+    exactly as SMGDiff does, every paired difference 0."""
+    out = tmp_path / "reports"
+    assert main(["eval", "--model", str(tiny_model_dir), "--against", str(tiny_model_dir), "--data", str(tiny_data),
+                 "--evaluator", str(evaluator_dir), "--subset", "2", "--protocol", "true", "--out", str(out)]) == 0
+    report = json.loads((out / "eval.json").read_text())
+    methods = report["true_trajectories"]["methods"]
+    row = f"SMGDiff ({tiny_model_dir})"
+    assert list(methods)[:2] == ["SMGDiff", row] and report["settings"]["against"] == str(tiny_model_dir)
+    for metric in ("fid", "camdm_foot_slide", "skill_accuracy", "trajectory_error", "ball_on_foot"):
+        mine, other = methods["SMGDiff"]["figures"][metric], methods[row]["figures"][metric]
+        assert other["value"] == mine["value"], metric
+        assert not other["vs_baseline"]["separable"] and other["vs_baseline"]["low"] == other["vs_baseline"]["high"] == 0
+    assert f"| {row} |" in (out / "eval.md").read_text()
+    assert main(["eval", "--model", str(tiny_model_dir), "--against", str(tmp_path), "--data", str(tiny_data),
+                 "--evaluator", str(evaluator_dir), "--out", str(out)]) == 2
+    assert "holds no trajectory.pt or motion.pt" in capsys.readouterr().err
+
+
 def test_eval_says_when_the_recordings_are_missing(tiny_model_dir, tiny_data, evaluator_dir, tmp_path, capsys):
     assert main(["eval", "--model", str(tiny_model_dir), "--data", str(tiny_data), "--evaluator", str(evaluator_dir),
                  "--protocol", "recorded", "--recordings", str(tmp_path), "--out", str(tmp_path)]) == 2

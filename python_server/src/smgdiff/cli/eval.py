@@ -63,6 +63,11 @@ def register(commands):
                             help=f"the trained CM baseline's folder (cm.pt; default {EVAL_DEFAULTS.cm}, made by "
                                  "`make train-cm`; without one there the CM row is SMGDiff's denoiser on CAMDM's "
                                  "hand-made trajectory)")
+    evaluation.add_argument("--against", metavar="DIR", type=Path,
+                            help="another model pair (trajectory.pt and motion.pt), run as one more row, "
+                                 "'SMGDiff (DIR)', on the same conditions and noise with the same settings, so "
+                                 "its paired difference from --model is marked: the check before a retrained "
+                                 "pair replaces the shipped one (run it on --split validation)")
     evaluation.add_argument("--out", metavar="DIR", type=Path, default=Path("reports"),
                             help="folder for eval.md and eval.json (default reports)")
     evaluation.add_argument("--protocol", choices=("true", "recorded", "both"), default="both",
@@ -110,7 +115,7 @@ def settings_of(args) -> EvalSettings:
     return EvalSettings(model=args.model, data=args.data, evaluator=getattr(args, "evaluator", EVAL_DEFAULTS.evaluator),
                         split=args.split, subset=args.subset or None, seed=args.seed, batch=args.batch,
                         skill_guidance=skill_guidance(args), guidance=contact_guidance(args),
-                        cm=getattr(args, "cm", None))
+                        cm=getattr(args, "cm", None), against=getattr(args, "against", None))
 
 
 def run_eval(args) -> int:
@@ -120,7 +125,7 @@ def run_eval(args) -> int:
         recording_files(args.recordings)   # missing recordings stop the run before it starts
     setup = prepare(settings)
     evaluator = setup.evaluator.meta
-    options = ("model", "data", "evaluator", "cm", "split", "subset", "seed", "batch", "threads", "protocol",
+    options = ("model", "against", "data", "evaluator", "cm", "split", "subset", "seed", "batch", "threads", "protocol",
                "recordings", "out")
     report = {"settings": {name: str(getattr(args, name)) for name in options},
               "split": setup.split.describe(), "seeds": SEEDS, "machine": machine_info(),

@@ -30,7 +30,7 @@ from ..errors import UserError
 from ..models.cm import CM_FILE, load_cm
 from ..models.diffusion import ALLOWED_STEPS
 from ..models.guidance import GuidanceConfig
-from ..models.pipeline import Pipeline, SkillGuidance
+from ..models.pipeline import MOTION_FILE, TRAJECTORY_FILE, Pipeline, SkillGuidance
 from ..models.rollout import generations_needed
 from ..motion.clip import Clip
 from ..motion.features import encode_clip
@@ -41,7 +41,7 @@ from ..skills import SKILL_INDEX, SKILLS
 from .features import Evaluator, evaluator_input
 from .fid import DEFAULT_DIMENSION as FID_DIMENSIONS
 from .fid import FeatureSpace, Windows, fit_feature_space, floors
-from .methods import KEEP, Method, comparison_methods, step_methods
+from .methods import KEEP, Method, comparison_methods, sampling_view, step_methods
 from .motion_matching import MotionDatabase
 from .scoring import GROUND_TRUTH, ItemScores, WindowSet, score_items
 from .scoring import summarise as summarise_rows
@@ -241,6 +241,8 @@ class EvalSettings:
     # The trained CM baseline's folder (smgdiff.models.cm); None, or the default folder without
     # one: the CM row stands in with SMGDiff's denoiser
     cm: Path | None = DEFAULT_CM
+    # Another model pair's folder, run as the row "SMGDiff (folder)" beside the model's (None: none)
+    against: Path | None = None
 
 
 def load_split(settings: EvalSettings) -> Split:
@@ -307,6 +309,20 @@ def load_baseline_cm(settings: EvalSettings):
     return load_cm(settings.cm)
 
 
+def against_method(settings: EvalSettings) -> Method:
+    """The row of settings.against: that pair as SMGDiff's row runs (its own denoising steps, the
+    same contact guidance and skill guidance options), so the two differ only in their weights
+    and configs."""
+    folder = Path(settings.against)
+    missing = [name for name in (TRAJECTORY_FILE, MOTION_FILE) if not (folder / name).is_file()]
+    if missing:
+        raise UserError(f"--against {folder}: it holds no {' or '.join(missing)} (name a model folder, e.g. "
+                        "models/demo)")
+    other = Pipeline.load(folder, skill_guidance=settings.skill_guidance)
+    steps = other.denoiser.config.steps
+    return Method(f"SMGDiff ({folder})", sampling_view(other, steps, settings.guidance), steps=steps)
+
+
 def prepare(settings: EvalSettings) -> Setup:
     """Load what both protocols need."""
     unknown = [steps for steps in settings.steps if steps not in ALLOWED_STEPS]
@@ -319,9 +335,10 @@ def prepare(settings: EvalSettings) -> Setup:
         print(f"building the motion matching database from {len(split.train)} training clips")
     trained_steps = pipeline.denoiser.config.steps
     train_windows = clip_window_set(evaluator, split.train)
-    return Setup(pipeline, evaluator, split,
-                 comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance,
-                                    load_baseline_cm(settings)),
+    methods = comparison_methods(pipeline, MotionDatabase(split.train), settings.guidance, load_baseline_cm(settings))
+    if settings.against is not None:
+        methods.insert(1, against_method(settings))
+    return Setup(pipeline, evaluator, split, methods,
                  step_methods(pipeline, tuple(s for s in settings.steps if s != trained_steps), settings.guidance),
                  fit_feature_space(train_windows.features, FID_DIMENSIONS), train_windows)
 
