@@ -297,12 +297,12 @@ def test_the_contact_guidance_row_guides_the_other_set_of_skills(tiny_model_dir,
     from smgdiff.models.guidance import GuidanceConfig
     from smgdiff.skills import SKILLS
     methods = {method.name: method for method in comparison_methods(Pipeline.load(tiny_model_dir), database)}
-    assert methods["SMGDiff"].model.contact_guidance == GuidanceConfig() and GuidanceConfig().skills == SKILLS
-    assert methods["CGM w/o dribbles"].model.contact_guidance == GuidanceConfig(skills=SKILLS[1:])
-    assert methods["CGM w/o dribbles"].model.denoiser is methods["SMGDiff"].model.denoiser
-    some = comparison_methods(Pipeline.load(tiny_model_dir), database, GuidanceConfig(skills=("trick",)))
-    assert [m.model.contact_guidance for m in some if m.name == "CGM on every skill"] == [GuidanceConfig()]
-    assert "CGM w/o dribbles" not in [method.name for method in some]
+    assert methods["SMGDiff"].model.contact_guidance == GuidanceConfig() and GuidanceConfig().skills == SKILLS[1:]
+    assert methods["CGM on every skill"].model.contact_guidance == GuidanceConfig(skills=SKILLS)
+    assert methods["CGM on every skill"].model.denoiser is methods["SMGDiff"].model.denoiser
+    every = comparison_methods(Pipeline.load(tiny_model_dir), database, GuidanceConfig(skills=SKILLS))
+    assert [m.model.contact_guidance for m in every if m.name == "CGM w/o dribbles"] == [GuidanceConfig()]
+    assert "CGM on every skill" not in [method.name for method in every]
 
 
 def test_the_true_trajectory_row_follows_the_truth_and_the_others_the_waypoints(tiny_model_dir, tiny_clips, database):
@@ -341,7 +341,7 @@ def test_eval_runs_end_to_end_and_writes_the_tables(tiny_model_dir, tiny_data, e
     report = json.loads((out / "eval.json").read_text())
     true = report["true_trajectories"]
     assert true["conditions"]["count"] == 2 and set(true["conditions"]["per_skill"]) >= {"trick", "celebrate"}
-    methods = ["SMGDiff", "w/o skill guidance", "CGM w/o dribbles", "w/o cleanup", "w/o TGM", "w/o CGM",
+    methods = ["SMGDiff", "w/o skill guidance", "CGM on every skill", "w/o cleanup", "w/o TGM", "w/o CGM",
                "CM (SMGDiff denoiser)", "Motion matching", "Motion matching (raw)"]
     assert list(true["methods"]) == methods[:5] + ["on the true trajectory"] + methods[5:]
     assert list(report["recorded_inputs"]["methods"]) == methods
@@ -410,7 +410,7 @@ def test_eval_contacts_prints_every_variant(tiny_model_dir, tiny_data, tmp_path,
                  "--json", str(tmp_path / "contacts.json")]) == 0
     lines = capsys.readouterr().out.splitlines()
     variants = {f"{wrt} {rule} {events}" for wrt in ("x0", "x_t") for rule in ("polyak", "dsg") for events in ("label", "accel")}
-    variants |= {"x0 polyak smooth", "x_t polyak smooth", "x0 polyak all items", "x0 polyak no dribble"}
+    variants |= {"x0 polyak smooth", "x_t polyak smooth", "x0 polyak all items", "x0 polyak every skill"}
     for variant in variants | {"ground truth", "no CGM"}:
         assert any(line.startswith(variant + " ") for line in lines), variant
     figures = json.loads((tmp_path / "contacts.json").read_text())

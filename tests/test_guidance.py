@@ -205,11 +205,12 @@ def test_only_generations_that_begin_with_the_ball_in_reach_are_guided(tiny_payl
 
 
 def test_only_the_guided_skills_are_guided(tiny_payloads):
-    """GuidanceConfig.skills: every skill by default (the paper's rule), or some of them."""
+    """GuidanceConfig.skills: every skill but the dribble by default, every skill (the paper's
+    rule), or some of them."""
     from smgdiff.models.pipeline import Pipeline
     eager = GuidanceConfig(acceleration_threshold=0.0, distance_threshold=0.0)
-    configs = {"off": None, "no dribbles": GuidanceConfig(**{**eager.to_dict(), "skills": SKILLS[1:]}),
-               "every skill": eager,
+    configs = {"off": None, "no dribbles": eager,
+               "every skill": GuidanceConfig(**{**eager.to_dict(), "skills": SKILLS}),
                "tricks only": GuidanceConfig(**{**eager.to_dict(), "skills": ("trick",)})}
     pipelines = {name: Pipeline(*tiny_payloads, contact_guidance=config) for name, config in configs.items()}
     stats = pipelines["off"].feature_stats
@@ -225,7 +226,7 @@ def test_only_the_guided_skills_are_guided(tiny_payloads):
     assert not torch.allclose(out["every skill"][0], out["off"][0])
     assert torch.equal(out["no dribbles"][1:], out["every skill"][1:])
     assert torch.equal(out["tricks only"][2], out["off"][2]) and torch.equal(out["tricks only"][1], out["no dribbles"][1])
-    assert configs["no dribbles"].describe_skills() == "all but dribble" and GuidanceConfig().skills == SKILLS
+    assert configs["no dribbles"].describe_skills() == "all but dribble" and GuidanceConfig().skills == SKILLS[1:]
     assert configs["every skill"].describe_skills() == "every skill" and configs["tricks only"].describe_skills() == "trick"
     with pytest.raises(ValueError, match="unknown skill.*dribl.*for contact guidance"):
         GuidanceConfig(skills=("dribl",))

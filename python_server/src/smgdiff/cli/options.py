@@ -83,7 +83,7 @@ def add_contact_guidance(parser, can_turn_off: bool = True) -> None:
         add_no_guidance(parser)
     parser.add_argument("--contact-guidance-skills", metavar="S,..", type=contact_guidance_skills,
                         help="the skills whose generations contact guidance guides, comma-separated, or 'all' "
-                             "(default: all, the paper's rule)")
+                             "(default: every skill but the dribble, chosen on the validation players; 'all' is the paper's rule)")
 
 
 def contact_guidance_skills(text: str) -> tuple:

@@ -25,14 +25,15 @@ from ..progress import Progress
 from ..motion import ball_checks
 from .harness import Conditions, EvalSettings, cost_of, generation_latencies, load_conditions, run_method
 from .intervals import mean_interval, resamples
-from .methods import NO_DRIBBLES, Method, sampling_view
+from ..skills import SKILLS
+from .methods import Method, sampling_view
 
 # (name, changes to the default GuidanceConfig; None: no guidance). "label" events also need the
 # model's own foot-ball contact prediction; "accel" events are the paper's, ball acceleration alone;
 # "smooth" events are the paper's on the ball smoothed as the cleanup shows it (event_sigma);
 # "all items" guides generations that begin without the ball in reach too (the paper's rule;
-# the others guide only those that begin with it, only_with_ball); "no dribble" leaves dribbles
-# unguided (GuidanceConfig.skills).
+# the others guide only those that begin with it, only_with_ball); "every skill" guides dribbles
+# too (the paper's rule; the default leaves them out, GuidanceConfig.skills).
 VARIANTS = (("no CGM", None),
             ("x0 polyak label", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": True}),
             ("x0 dsg label", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": True}),
@@ -40,7 +41,7 @@ VARIANTS = (("no CGM", None),
             ("x_t dsg label", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": True}),
             ("x0 polyak accel", {"wrt": "x0", "step_rule": "polyak", "require_contact_label": False}),
             ("x0 polyak all items", {"wrt": "x0", "step_rule": "polyak", "only_with_ball": False}),
-            ("x0 polyak no dribble", {"wrt": "x0", "step_rule": "polyak", "skills": NO_DRIBBLES}),
+            ("x0 polyak every skill", {"wrt": "x0", "step_rule": "polyak", "skills": SKILLS}),
             ("x0 dsg accel", {"wrt": "x0", "step_rule": "dsg", "require_contact_label": False}),
             ("x_t polyak accel", {"wrt": "x_t", "step_rule": "polyak", "require_contact_label": False}),
             ("x_t dsg accel", {"wrt": "x_t", "step_rule": "dsg", "require_contact_label": False}),

@@ -29,7 +29,7 @@ import torch
 from ..control.feel import ControlFeel
 from ..control.hfte import hfte_blend
 from ..motion.window import FUTURE
-from ..models.guidance import GuidanceConfig
+from ..models.guidance import NO_DRIBBLES, GuidanceConfig
 from ..models.pipeline import Pipeline
 from ..models.rollout import rollout
 from ..motion.cleanup import CleanupConfig
@@ -137,7 +137,6 @@ class Method:
 
 
 TRUE_TRAJECTORY = "on the true trajectory"
-NO_DRIBBLES = tuple(name for name in SKILLS if name != "dribble")
 
 
 def guidance_contrast(guidance: GuidanceConfig) -> tuple[str, GuidanceConfig]:

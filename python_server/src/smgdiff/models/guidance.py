@@ -21,9 +21,11 @@
   contact to mean anything.
 - Only generations that begin with the ball in reach are guided (`only_with_ball`, the played
   ball's rule): without it the model's ball is never shown.
-- Only the skills in `skills` are guided, by default all of them; leaving dribbles out, where
-  the paper's events fire on the generated ball's jitter on most frames, costs the tricks and
-  shots that follow a dribble (python_server/docs/models.md).
+- Only the skills in `skills` are guided: by default every skill but the dribble (the paper
+  guides every skill). In a dribble the paper's events fire on the generated ball's jitter on
+  most frames; on the validation players the shipped pair without guided dribbles reads better
+  on foot slide, skill accuracy and the ball on a foot, separably, at an FID that cannot be told
+  apart (python_server/docs/evaluation.md).
 
 Two ways to take the gradient: with respect to the predicted x0 only (`wrt="x0"`, cheap: FK and
 the loss) or through the denoiser with respect to x_t (`wrt="x_t"`, one backward pass through
@@ -42,6 +44,8 @@ from ..motion.stats import FeatureStats
 from ..rotations import rotation_6d_to_matrix
 from ..skeleton import FOOT_JOINTS, LEG_CHAIN, NUM_JOINTS, PARENTS, Skeleton
 from ..skills import SKILL_INDEX, SKILLS, skills_among
+
+NO_DRIBBLES = tuple(name for name in SKILLS if name != "dribble")
 from .diffusion import GuidanceContext, Sampler
 
 
@@ -78,10 +82,10 @@ class GuidanceConfig:
     # guidance bent the legs of moves and celebrations towards a ball that is not there. False is
     # the paper's rule (every item).
     only_with_ball: bool = True
-    # The skills whose generations are guided; SKILLS, the default, is the paper's rule. Leaving
-    # dribbles out (the evaluation's "CGM w/o dribbles" row) reads more dribbles as dribbles but
-    # costs the tricks and shots that come out of a dribble in play, so every skill is guided.
-    skills: tuple = SKILLS
+    # The skills whose generations are guided; SKILLS is the paper's rule. The default leaves
+    # dribbles out, chosen on the validation players with the shipped pair (the evaluation's
+    # contrast row is then "CGM on every skill"); a dribble's generation also costs less without.
+    skills: tuple = NO_DRIBBLES
     # What the foot is pulled to at a contact event: "model", the paper's and the default, the
     # model's own predicted ball; "played", the ball as it is played (its free roll from the last
     # past frame; the model's own ball lies 10 cm to 1 m off it at a new generation). Pulling to
