@@ -23,6 +23,10 @@ class ServerProcess(process.ServerProcess):
     """The package's server process, with a test's failure on a bad start and checks on stop."""
 
     def __init__(self, model_dir, log_path, *options):
+        # One process unless a test asks for workers: the protocol's cases are the same either way
+        # (tests/test_workers.py plays them through two), and a worker start costs seconds.
+        if "--workers" not in options:
+            options = (*options, "--workers", "1")
         try:
             super().__init__(model_dir, log_path, *options, threads=1, startup_s=120)
         except UserError as error:

@@ -231,3 +231,23 @@ def test_a_worker_answers_every_step_when_one_sessions_open_failed_and_keeps_ser
         front.close(linger=0)
         worker.close(linger=0)
         context.term()
+
+
+def test_serve_without_workers_starts_one_per_core_and_plays(tiny_model_dir, tmp_path):
+    """--workers' default: one worker per CPU core this process may use (1 on a GPU), so a plain
+    `smgdiff serve` uses the machine's cores."""
+    from smgdiff.cli.serve import default_workers
+    from smgdiff.server.process import ServerProcess as PlainServerProcess
+    cores = len(os.sched_getaffinity(0))
+    assert default_workers("cpu") == cores and default_workers("cuda") == 1
+    server = PlainServerProcess(tiny_model_dir, tmp_path / "serve.log", startup_s=240)
+    try:
+        client = Client.connect(server.address("tcp"), timeout_s=60)
+        client.hello(seed=2)
+        assert client.control((0.0, 1.0), 0.6, "dribble", frames=6).count == 6
+        client.bye()
+        client.close()
+        log = server.log()
+        assert (f"starting {cores} worker processes" in log) == (cores >= 2), log[-2000:]
+    finally:
+        server.stop(signal.SIGTERM, timeout_s=90.0)

@@ -13,7 +13,18 @@ from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_no_cleanup, add_skill_guidance, \
     add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
 
-DEFAULT_WORKERS = 1   # measured: python_server/docs/performance.md, "Worker processes"
+# --workers' default: one worker process per CPU core this process may use, each with one torch
+# thread; one process on a GPU. Measured on 2 cores (python_server/docs/performance.md, "Many
+# players"): 8 clients at 30 Hz hold their playback with two workers and fall behind with one.
+
+
+def default_workers(device: str) -> int:
+    if device != "cpu":
+        return 1
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # no sched_getaffinity (macOS, Windows)
+        return os.cpu_count() or 1
 
 
 def register(commands):
@@ -75,11 +86,13 @@ def add_server_options(parser, zmq_port: int, tcp_port: int, ws_port: int) -> No
     add_no_cleanup(parser, "send")
     add_ball_rule(parser)
     add_threads(parser)
-    parser.add_argument("--workers", type=int, default=DEFAULT_WORKERS, metavar="N",
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="worker processes that play the sessions, each with its own model and sessions "
                              "(sticky: a session stays on its worker), so generations run on N cores at once; "
-                             f"0 or 1: all in this process (default {DEFAULT_WORKERS}; "
-                             "python_server/docs/performance.md has the measurements)")
+                             "0 or 1: all in this process (default: one per CPU core this process may use, "
+                             f"{default_workers('cpu')} here, each with one torch thread unless --threads says "
+                             "otherwise; 1 with --device cuda; python_server/docs/performance.md has the "
+                             "measurements)")
     parser.add_argument("--spread-regenerations", action="store_true",
                         help="give each new session the regeneration phase least used among the open ones, so "
                              "sessions that start together regenerate in different ticks (its frames then depend "
@@ -120,6 +133,10 @@ def run_serve(args, announce=None) -> int:
     settings.validate()   # before the model loads: a mistake in the options shows at once
     if args.test_generation_delay < 0:
         raise UserError(f"--test-generation-delay must be 0 or more milliseconds, got {args.test_generation_delay:g}")
+    if args.workers is None:
+        args.workers = default_workers(device)
+        if args.workers >= 2 and args.threads is None:
+            args.threads = 1   # N workers of torch's default (a thread per core) would fight for the cores
     if args.workers < 0:
         raise UserError(f"--workers must be 0 or more, got {args.workers}")
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
