@@ -35,8 +35,8 @@ KNOWN_LIMITS = """\
   plausible for every control.
 - Contact guidance takes the paper's contact events (ball acceleration over 2 m/s^2), which fire
   on the generated ball's jitter: a foot is at the ball far more often than in the data ("Ball on
-  foot" under "What it does" above). Leaving dribbles out brings that down but costs the recorded
-  plays, where tricks and shots follow a dribble.
+  foot" under "What it does" above). The server leaves dribbles out (GuidanceConfig.skills), which
+  brings that down; on the recorded plays it costs some realism and path-following.
 - The model's own ball does not obey physics: while it has the ball its velocity changes with no
   foot at it and an airborne ball is carried off its ballistic path, and at each new generation it
   places the ball 10 cm to 1 m from where its past has it. The served ball is free-ball physics that
