@@ -107,10 +107,11 @@ def test_data_check_and_serve_say_the_file_holds_code(poisoned, tmp_path, capsys
     assert_refused_as_code(listed)
     (tmp_path / "model").mkdir()
     shutil.copy(zipped, tmp_path / "model" / TRAJECTORY_FILE)
-    assert main(["serve", "--model", str(tmp_path / "model")]) == 2
-    error = capsys.readouterr().err
-    assert error.startswith("smgdiff: error: ") and "holds code" in error
-    assert_refused_as_code(error)
+    for workers in ("1", "2"):   # in this process, and in worker processes that say why to the front
+        assert main(["serve", "--model", str(tmp_path / "model"), "--workers", workers]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith("smgdiff: error: ") and "holds code" in error, error
+        assert_refused_as_code(error)
     assert not marker.exists()
 
 

@@ -27,7 +27,7 @@ def test_a_slowed_engine_makes_a_client_without_lead_read_late_frames_and_one_wi
         tiny_model_dir):
     printed = []
     results = run_server_bench(tiny_model_dir, [1], seconds=3.0, transport="zmq", threads=1, out=printed.append,
-                               lead=1, server_options=("--test-generation-delay", str(DELAY_MS)))
+                               lead=1, server_options=("--test-generation-delay", str(DELAY_MS), "--workers", "1"))
     figures = results["eager", 1]
     client = figures["clients"][0]
     generations = len(client.model_ms)
@@ -41,7 +41,8 @@ def test_a_slowed_engine_makes_a_client_without_lead_read_late_frames_and_one_wi
     assert figures["late_frames"] == client.late_frames(1) == figures["late_frames_per_client"][0]
     row = next(line.split() for line in printed if line.strip().startswith("1 "))
     assert int(row[-1]) == figures["late_frames"]
-    # The loop's tick, from the server's statistics line: a tick that played a generation holds it.
+    # The loop's tick, from the server's statistics line: in one process a tick that played a
+    # generation holds it.
     tick_p50, tick_p99 = figures["loop_tick_ms"]
     assert tick_p99 >= DELAY_MS > tick_p50
     assert figures["batch_step_ms"][1] >= DELAY_MS

@@ -30,6 +30,7 @@ import zmq
 
 from ..control.controller import Engine, FrameChunk
 from ..control.feel import ControlFeel
+from ..errors import UserError
 
 log = logging.getLogger("smgdiff.server")
 
@@ -65,11 +66,20 @@ def worker_main(address: str, load_engine, index: int, log_level: str) -> None:
     logging.basicConfig(level=log_level, stream=sys.stderr,
                         format=f"%(asctime)s %(levelname)-7s [worker {index}] %(message)s")
     parent = os.getppid()
-    engine = load_engine()
     context = zmq.Context()
     socket = context.socket(zmq.PAIR)
-    socket.setsockopt(zmq.LINGER, 0)
+    socket.setsockopt(zmq.LINGER, 1000)   # a "failed" message must reach the front before we exit
     socket.connect(address)
+    try:
+        engine = load_engine()
+    except Exception as error:
+        # The front says why, as the one-process server would (a UserError: exit code 2, no traceback)
+        log.debug("the model did not load", exc_info=True)
+        socket.send_pyobj(("failed", isinstance(error, UserError), str(error) or type(error).__name__))
+        socket.close()
+        context.term()
+        sys.exit(1)
+    socket.setsockopt(zmq.LINGER, 0)
     socket.send_pyobj(("ready", os.getpid(), engine.model_ids))
     controllers = {}
     try:
@@ -189,6 +199,7 @@ class Worker:
     # worker answers them in that order, several "step" messages' controls in one batch at times.
     in_flight: deque = field(default_factory=deque)
     alive: bool = True
+    gave_up: bool = False           # started again, its model did not load: not started once more
 
     def send(self, message) -> None:
         """Never blocks the front: a live worker's queue has no bound (SNDHWM 0), and a message to
@@ -237,12 +248,24 @@ class WorkerPool:
                 worker.process.kill()
                 raise RuntimeError(f"worker {worker.index} did not start (exit code {worker.process.exitcode}); "
                                    "its log lines above say why")
-        self._ready(worker)
+        failure = self._ready(worker)
+        if failure is not None:
+            self.close()
+            user_error, text = failure
+            raise UserError(text) if user_error else RuntimeError(f"worker {worker.index} did not start: {text}")
 
-    def _ready(self, worker: Worker) -> None:
-        _, worker.pid, model_ids = worker.socket.recv_pyobj()
+    def _ready(self, worker: Worker):
+        """Reads a starting worker's first message: None once it is ready, else (whether its model
+        failed with a UserError, why)."""
+        message = worker.socket.recv_pyobj()
+        if message[0] == "failed":
+            worker.alive = False
+            worker.process.join(timeout=10.0)
+            return message[1], message[2]
+        _, worker.pid, model_ids = message
         self.model_ids = self.model_ids or model_ids
         log.info("worker %d (pid %d) ready", worker.index, worker.pid)
+        return None
 
     def new_controller(self, sid: str, seed: int, feel: ControlFeel | None, phase: int) -> RemoteController:
         ready = [w for w in self.workers if w.alive and w.pid is not None]
@@ -266,8 +289,12 @@ class WorkerPool:
         """[(handles and their chunks or exceptions, step ms)] of every answer that has arrived."""
         answers = []
         for worker in self.workers:
-            if worker.pid is None and worker.socket.poll(0):
-                self._ready(worker)   # one started again
+            if worker.pid is None and worker.alive and worker.socket.poll(0):
+                failure = self._ready(worker)   # one started again
+                if failure is not None:
+                    worker.gave_up = True        # as in `failed`: its model no longer loads
+                    log.error("worker %d did not start again (%s); the server goes on with the others",
+                              worker.index, failure[1])
             while worker.pid is not None and worker.alive and worker.socket.poll(0):
                 _, played, step_ms = worker.socket.recv_pyobj()
                 sent = [worker.in_flight.popleft() for _ in played]
@@ -283,8 +310,17 @@ class WorkerPool:
         the last call; each is started again (its sessions are not: their state died with it)."""
         dead = []
         for position, worker in enumerate(self.workers):
-            if worker.process.is_alive():
+            if worker.process.is_alive() or worker.gave_up:
                 continue
+            if worker.pid is None:
+                # it died while starting again: its model no longer loads (a file changed under a
+                # running server); not started once more, so as not to start one after another
+                failure = self._ready(worker) if worker.socket.poll(0) else None
+                if failure is not None or worker.pid is None:
+                    worker.gave_up, worker.alive = True, False
+                    log.error("worker %d did not start again (%s); the server goes on with the others",
+                              worker.index, failure[1] if failure else f"exit code {worker.process.exitcode}")
+                    continue
             worker.alive = False
             handles = [handle for _, handle in worker.in_flight]
             log.error("worker %d (pid %s) died (exit code %s) with %d sessions; starting it again", worker.index,
