@@ -252,3 +252,31 @@ def test_serve_without_workers_starts_one_per_core_and_plays(tiny_model_dir, tmp
         assert (f"starting {cores} worker processes" in log) == (cores >= 2), log[-2000:]
     finally:
         server.stop(signal.SIGTERM, timeout_s=90.0)
+
+
+def test_a_worker_whose_model_no_longer_loads_is_not_started_again_and_the_others_play_on(
+        tiny_model_dir, tmp_path):
+    """The model's file is broken under a running server, then a worker dies: its restart cannot
+    load the model, says why once, and is not tried again; new sessions go to the other worker."""
+    import shutil
+    model = tmp_path / "model"
+    shutil.copytree(tiny_model_dir, model)
+    server = ServerProcess(model, tmp_path / "serve.log", "--workers", "2")
+    try:
+        (model / "trajectory.pt").write_bytes(b"not a checkpoint")
+        victim_pid = worker_pids(server)[0]
+        os.kill(victim_pid, signal.SIGKILL)
+        deadline = time.monotonic() + 120
+        while "worker 0 did not start again" not in server.log():
+            assert time.monotonic() < deadline, server.log()[-3000:]
+            time.sleep(0.2)
+        time.sleep(2.0)   # a loop of restarts would show more starts by now
+        log = server.log()
+        assert log.count("worker 0 did not start again") == 1 and "trajectory.pt" in log
+        for seed in (5, 6):
+            with server.session("tcp", seed=seed) as client:
+                assert client.control((0.0, 1.0), 0.5, "dribble", frames=2).count == 2
+                assert worker_of(server, client.welcome.session) == 1
+                client.bye()
+    finally:
+        server.stop(signal.SIGTERM)
