@@ -25,11 +25,13 @@ namespace SMGDiff.Tests
         public ServerProcess(int zmqPort = 0, int tcpPort = 0)
         {
             var start = new ProcessStartInfo(RepositoryPaths.ServerCommand,
-                "serve --model \"" + RepositoryPaths.Model + "\" --port " + zmqPort + " --tcp-port " + tcpPort)
+                "serve --model \"" + RepositoryPaths.Model + "\" --port " + zmqPort + " --tcp-port " + tcpPort +
+                " --workers 1")
             {
                 UseShellExecute = false, RedirectStandardOutput = true, RedirectStandardError = true, CreateNoWindow = true,
             };
-            // One torch thread: the machine is shared, and the tests need no speed.
+            // One process and one torch thread: the machine is shared, the tests need no speed, and
+            // Dispose kills the server as a crash would, which would leave worker processes behind.
             start.EnvironmentVariables["OMP_NUM_THREADS"] = "1";
             process = new Process { StartInfo = start };
             process.OutputDataReceived += (sender, line) => Append(line.Data);
