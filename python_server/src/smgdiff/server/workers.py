@@ -292,9 +292,7 @@ class WorkerPool:
             if worker.pid is None and worker.alive and worker.socket.poll(0):
                 failure = self._ready(worker)   # one started again
                 if failure is not None:
-                    worker.gave_up = True        # as in `failed`: its model no longer loads
-                    log.error("worker %d did not start again (%s); the server goes on with the others",
-                              worker.index, failure[1])
+                    self._give_up(worker, failure[1])
             while worker.pid is not None and worker.alive and worker.socket.poll(0):
                 _, played, step_ms = worker.socket.recv_pyobj()
                 sent = [worker.in_flight.popleft() for _ in played]
@@ -305,6 +303,13 @@ class WorkerPool:
                 answers.append(([(handle, chunk) for (_, handle), (_, chunk, _) in zip(sent, played)], step_ms))
         return answers
 
+    def _give_up(self, worker: Worker, why: str) -> None:
+        """A worker started again whose model no longer loads (a file changed under a running
+        server): not started once more, so as not to start one after another; new sessions go to
+        the others."""
+        worker.gave_up, worker.alive = True, False
+        log.error("worker %d did not start again (%s); the server goes on with the others", worker.index, why)
+
     def failed(self) -> list:
         """[(worker, its session ids, the handles it had in flight)] for each worker that died since
         the last call; each is started again (its sessions are not: their state died with it)."""
@@ -312,14 +317,10 @@ class WorkerPool:
         for position, worker in enumerate(self.workers):
             if worker.process.is_alive() or worker.gave_up:
                 continue
-            if worker.pid is None:
-                # it died while starting again: its model no longer loads (a file changed under a
-                # running server); not started once more, so as not to start one after another
+            if worker.pid is None:   # it died while starting again
                 failure = self._ready(worker) if worker.socket.poll(0) else None
                 if failure is not None or worker.pid is None:
-                    worker.gave_up, worker.alive = True, False
-                    log.error("worker %d did not start again (%s); the server goes on with the others",
-                              worker.index, failure[1] if failure else f"exit code {worker.process.exitcode}")
+                    self._give_up(worker, failure[1] if failure else f"exit code {worker.process.exitcode}")
                     continue
             worker.alive = False
             handles = [handle for _, handle in worker.in_flight]
