@@ -13,12 +13,11 @@ from ..skills import SKILLS
 from .options import add_ball_rule, add_contact_guidance, add_device, add_execution, add_model, add_no_cleanup, add_skill_guidance, \
     add_threads, apply_threads, check_device, contact_guidance, executions, skill_guidance
 
-# --workers' default: one worker process per CPU core this process may use, each with one torch
-# thread; one process on a GPU. Measured on 2 cores (python_server/docs/performance.md, "Many
-# players"): 8 clients at 30 Hz hold their playback with two workers and fall behind with one.
-
-
 def default_workers(device: str) -> int:
+    """--workers' default: one worker process per CPU core this process may use (each gets one
+    torch thread), one process on a GPU. Measured on 2 cores (python_server/docs/performance.md,
+    "Measured (2026-12-20, quiet)"): 8 clients at 30 Hz hold their playback with two workers and
+    fall behind with one."""
     if device != "cpu":
         return 1
     try:
